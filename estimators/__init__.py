@@ -1,0 +1,1 @@
+"""Estimators: what the controller needs that no sensor measures directly."""

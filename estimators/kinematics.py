@@ -1,0 +1,39 @@
+"""Kinematic relations between IMU readings and the body-frame derivatives the controller uses."""
+
+from __future__ import annotations
+
+import numpy as np
+
+GRAVITY_M_S2 = 9.81
+
+
+def rotation_matrix(q: np.ndarray) -> np.ndarray:
+    """R(q), body FRD to NED, for a scalar-last unit quaternion ``[qx, qy, qz, qw]``."""
+    x, y, z, w = (float(c) for c in q)
+    n = x * x + y * y + z * z + w * w
+    s = 2.0 / n if n > 0.0 else 0.0
+    return np.array(
+        [
+            [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
+            [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
+            [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)],
+        ]
+    )
+
+
+def v_body_from_ned(q: np.ndarray, v_ned: np.ndarray) -> np.ndarray:
+    """Body-frame velocity ``v_body = R(q)^T v_ned`` (DESIGN.md, conventions)."""
+    return rotation_matrix(q).T @ np.asarray(v_ned, dtype=float)
+
+
+def v_dot_body_from_imu(
+    specific_force_body: np.ndarray, w_body: np.ndarray, v_body: np.ndarray, q: np.ndarray
+) -> np.ndarray:
+    """Body acceleration from the accelerometer, Eq. 2 rearranged:
+    ``v_dot = f - w x v + R^T g e3`` where ``f`` is the specific force in body FRD."""
+    R = rotation_matrix(q)
+    return (
+        np.asarray(specific_force_body, dtype=float)
+        - np.cross(w_body, v_body)
+        + GRAVITY_M_S2 * R[2, :]
+    )
