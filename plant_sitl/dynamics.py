@@ -1,0 +1,443 @@
+"""Rigid-body quadrotor of the paper (Eqs. 1-4) with motors, ground, drag and a slung load.
+
+Model (NED inertial frame, FRD body frame, g = 9.81 m/s² along +z NED):
+
+* Translation is integrated with the inertial velocity: ``p_dot = v_ned``,
+  ``m v_ned_dot = R(q) (-T e3 + F_drag,body) + m g e3 + F_cable``. With ``v = R^T v_ned`` this is
+  exactly Eqs. 1-2 (``v_dot = -[w×] v - T/m e3 + R^T g e3`` plus the external forces); the NED
+  form keeps the cable and ground simple. ``v_body`` and ``v_dot_body`` are reported.
+* Attitude: ``q_dot = 1/2 q ⊗ [w, 0]`` (Eq. 3, Hamilton, scalar last, body rates) and
+  ``J w_dot = -w × J w + tau`` (Eq. 4), J diagonal. q is renormalised after every step.
+* Motors: the command is allocated with the inverse of Eq. 64 (plus the mixer bias), each motor
+  set-point clipped to ``[0, T_i,max]``; each thrust follows its set-point with a first-order lag
+  ``T_i_dot = (T_i,cmd - T_i) / tau_m``. The lag is solved exactly over the step and evaluated at
+  the RK4 stage times, so RK4 integrates the body with the true thrust history.
+* Fixed-step classic RK4 at ``physics_hz`` (1 kHz default); the command is held over each step.
+* Ground (z = 0): the vehicle starts at rest on it. While on the ground it is held level and
+  still; it lifts off in the first step whose end-of-step net force points up. When z would pass
+  0 going down it lands: z = 0, v = 0, w = 0, attitude levelled keeping its yaw. z never exceeds 0.
+* Drag (``Perturbations(drag=True)``): ``F_body = -d v_body - c |v_body| v_body`` per axis
+  (coefficients from the vehicle file), still air.
+* Slung load: a point mass on an elastic cable fixed at the centre of mass, so it pulls on the
+  vehicle (no torque). The cable pulls only when stretched beyond its length:
+  ``tension = k (L - l_p) + c L_dot`` while positive. The load has ground contact (it cannot go
+  below z = 0; resting on the ground it feels Coulomb friction, linear below a small speed). It
+  starts at rest on the ground at the take-off point with the cable slack, so it lifts once the
+  vehicle climbs past the cable length; a vehicle started in the air has it hanging at rest
+  straight below (or on the ground if that is closer). A rigid-rod pendulum was not chosen
+  because it cannot rest on the ground at take-off.
+
+Everything inside a step is plain Python floats: numpy on 3-vectors is far slower at this size.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from plant_sitl.mixer import unmix_floats
+from plant_sitl.rotation import quat_from_yaw, quat_normalize, rotation_matrix, yaw_from_quat
+from plant_sitl.vehicle import GRAVITY_M_S2, VehicleModel
+
+PAPER_INERTIA_SCALES = (0.7, 1.3)
+"""The paper's inertia cases, J_true = scale J (Sec. 5.1.1, ±30 %)."""
+
+PAPER_SLUNG_LOADS_KG = (0.021, 0.049, 0.050)
+"""The paper's slung-load masses (Sec. 5.1.1 and 5.2), 1 m cable."""
+
+PAPER_MIXER_BIAS_N = (0.06, 0.0, -0.03, 0.0)
+"""A constant error on the motor allocation (paper Sec. 5.1: "Eq. 64 ... biased by some
+constant"; no value is given). 5 % and 2.5 % of one motor's hover thrust (1.23 N) on motors 1
+and 3: +0.03 N collective and about +0.011, -0.011 and +0.0001 N·m of roll, pitch, yaw torque."""
+
+
+def _finite(name: str, values: Sequence[float], size: int) -> list[float]:
+    try:
+        out = [float(v) for v in values]
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must list {size} numbers, got {values!r}") from exc
+    if len(out) != size or not all(math.isfinite(v) for v in out):
+        raise ValueError(f"{name} must list {size} finite numbers, got {values!r}")
+    return out
+
+
+@dataclass(frozen=True)
+class Perturbations:
+    """Differences between the simulated vehicle and the nominal one (paper Sec. 5.1)."""
+
+    inertia_scale: float = 1.0
+    mass_scale: float = 1.0
+    mixer_bias_n: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    slung_load_kg: float = 0.0
+    drag: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("inertia_scale", "mass_scale"):
+            value = float(getattr(self, name))
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be finite and > 0 (1.0 = nominal), got {value}")
+            object.__setattr__(self, name, value)
+        load = float(self.slung_load_kg)
+        if not (math.isfinite(load) and load >= 0.0):
+            raise ValueError(f"slung_load_kg must be finite and >= 0 (0 = no load), got {load}")
+        object.__setattr__(self, "slung_load_kg", load)
+        bias = tuple(_finite("mixer_bias_n", self.mixer_bias_n, 4))
+        object.__setattr__(self, "mixer_bias_n", bias)
+        if not isinstance(self.drag, bool):
+            raise ValueError(f"drag must be True or False, got {self.drag!r}")
+
+
+NO_PERTURBATIONS = Perturbations()
+
+
+@dataclass(frozen=True)
+class TruthState:
+    """The simulated vehicle's exact state and derivatives at time ``t_s``."""
+
+    t_s: float
+    p_ned: np.ndarray
+    v_ned: np.ndarray
+    v_body: np.ndarray
+    q: np.ndarray  # scalar last [x, y, z, w], body FRD -> NED
+    w_body: np.ndarray
+    v_dot_body: np.ndarray
+    w_dot_body: np.ndarray
+    specific_force_body: np.ndarray  # non-gravitational force / m, body FRD
+    motor_thrust_n: np.ndarray
+    on_ground: bool
+    load_p_ned: np.ndarray | None
+    load_v_ned: np.ndarray | None = None
+
+
+class Quadrotor:
+    """The simulated quadrotor: set a command, advance time, read the truth."""
+
+    def __init__(
+        self,
+        vehicle: VehicleModel,
+        perturbations: Perturbations = NO_PERTURBATIONS,
+        physics_hz: float = 1000.0,
+        p0_ned: Sequence[float] = (0.0, 0.0, 0.0),
+        yaw0_rad: float = 0.0,
+        *,
+        v0_ned: Sequence[float] = (0.0, 0.0, 0.0),
+        w0_body: Sequence[float] = (0.0, 0.0, 0.0),
+        q0: Sequence[float] | None = None,
+        gravity_m_s2: float = GRAVITY_M_S2,
+        load_p0_ned: Sequence[float] | None = None,
+        load_v0_ned: Sequence[float] = (0.0, 0.0, 0.0),
+    ) -> None:
+        """Start at ``p0_ned`` (z = 0: at rest on the ground, z < 0: in the air).
+
+        ``q0`` (scalar last) overrides ``yaw0_rad``; ``v0_ned``, ``w0_body``, ``gravity_m_s2`` and
+        the load's initial state exist for tests and special starts.
+        """
+        if not isinstance(vehicle, VehicleModel):
+            raise TypeError(f"vehicle must be a VehicleModel, got {type(vehicle).__name__}")
+        if not isinstance(perturbations, Perturbations):
+            raise TypeError(
+                f"perturbations must be a Perturbations, got {type(perturbations).__name__}"
+            )
+        physics_hz = float(physics_hz)
+        if not (math.isfinite(physics_hz) and physics_hz > 0.0):
+            raise ValueError(f"physics_hz must be finite and > 0, got {physics_hz}")
+        gravity_m_s2 = float(gravity_m_s2)
+        if not (math.isfinite(gravity_m_s2) and gravity_m_s2 >= 0.0):
+            raise ValueError(f"gravity_m_s2 must be finite and >= 0, got {gravity_m_s2}")
+        p0 = _finite("p0_ned", p0_ned, 3)
+        v0 = _finite("v0_ned", v0_ned, 3)
+        w0 = _finite("w0_body", w0_body, 3)
+        if p0[2] > 0.0:
+            raise ValueError(f"p0_ned z = {p0[2]} is below the ground: give z <= 0 (NED, up is -z)")
+        if q0 is None:
+            yaw = float(yaw0_rad)
+            if not math.isfinite(yaw):
+                raise ValueError(f"yaw0_rad must be finite, got {yaw0_rad!r}")
+            q = quat_from_yaw(yaw)
+        else:
+            q = quat_normalize(_finite("q0", q0, 4))
+        self.vehicle = vehicle
+        self.perturbations = perturbations
+        self.physics_hz = physics_hz
+        self._h = 1.0 / physics_hz
+        self._g = gravity_m_s2
+        self._m = vehicle.mass_kg * perturbations.mass_scale
+        jx, jy, jz = (perturbations.inertia_scale * j for j in vehicle.inertia_kg_m2)
+        self._J = (jx, jy, jz)
+        self._l = vehicle.arm_length_m
+        self._cd = vehicle.c_d_m
+        self._tmax = vehicle.motor_thrust_max_n
+        self._bias = perturbations.mixer_bias_n
+        tau_m = vehicle.motor_time_constant_s
+        self._lag_half = math.exp(-0.5 * self._h / tau_m) if tau_m > 0.0 else 0.0
+        self._lag_full = self._lag_half * self._lag_half
+        self._drag_on = perturbations.drag
+        self._d_lin = vehicle.drag.rotor_linear_n_s_m
+        self._d_quad = vehicle.drag.body_quadratic_n_s2_m2
+
+        self._on_ground = p0[2] == 0.0
+        if self._on_ground:
+            if any(v0) or any(w0):
+                raise ValueError(
+                    "a vehicle starting on the ground (p0_ned z = 0) starts at rest: "
+                    "give zero v0_ned and w0_body, or start it in the air (z < 0)"
+                )
+            if abs(q[0]) > 1e-12 or abs(q[1]) > 1e-12:
+                raise ValueError(
+                    "a vehicle starting on the ground (p0_ned z = 0) is level: "
+                    "give a yaw-only q0 or use yaw0_rad"
+                )
+        self._state: list[float] = [*p0, *v0, *q.tolist(), *w0]
+
+        self._mL = perturbations.slung_load_kg
+        if self._mL > 0.0:
+            self._init_load(p0, load_p0_ned, load_v0_ned)
+        self._motor = [0.0, 0.0, 0.0, 0.0]
+        self._target = [0.0, 0.0, 0.0, 0.0]
+        self._steps = 0
+        self._t_requested_s = 0.0
+
+    def _init_load(
+        self,
+        p0: list[float],
+        load_p0_ned: Sequence[float] | None,
+        load_v0_ned: Sequence[float],
+    ) -> None:
+        sl = self.vehicle.slung_load
+        self._l0 = sl.cable_length_m
+        self._kc = sl.cable_stiffness_n_m
+        self._cc = sl.cable_damping_n_s_m
+        self._mu = sl.ground_friction
+        self._v_eps = sl.ground_friction_speed_m_s
+        omega_h = self._h * math.sqrt(self._kc / self._mL + self._mu * self._g / self._v_eps)
+        if omega_h > 0.5:
+            raise ValueError(
+                f"slung load of {self._mL} kg is too light for the cable stiffness at "
+                f"{self.physics_hz} Hz (step x natural rate = {omega_h:.2f} > 0.5): raise "
+                "physics_hz or the load mass"
+            )
+        if load_p0_ned is None:
+            hang_z = p0[2] + self._l0 + self._mL * self._g / self._kc
+            lp = [p0[0], p0[1], min(hang_z, 0.0)]
+        else:
+            lp = _finite("load_p0_ned", load_p0_ned, 3)
+            if lp[2] > 0.0:
+                raise ValueError(f"load_p0_ned z = {lp[2]} is below the ground: give z <= 0")
+        self._state += [*lp, *_finite("load_v0_ned", load_v0_ned, 3)]
+
+    # ----------------------------------------------------------------- commands
+    def set_command(self, thrust_n: float, torque_nm: Sequence[float]) -> None:
+        """Collective thrust (N) and body torque (N·m): Eq. 64 inverse + mixer bias, clipped."""
+        tx, ty, tz = _finite("torque_nm", torque_nm, 3)
+        thrust_n = float(thrust_n)
+        if not math.isfinite(thrust_n):
+            raise ValueError(f"thrust_n must be finite, got {thrust_n}")
+        motors = unmix_floats(thrust_n, tx, ty, tz, self._l, self._cd)
+        b = self._bias
+        self._set_targets([motors[0] + b[0], motors[1] + b[1], motors[2] + b[2], motors[3] + b[3]])
+
+    def set_motor_targets(self, motor_thrust_n: Sequence[float]) -> None:
+        """Per-motor thrust set-points (N), clipped to [0, T_i,max]; no mixer bias."""
+        self._set_targets(_finite("motor_thrust_n", motor_thrust_n, 4))
+
+    def _set_targets(self, motors: list[float]) -> None:
+        tmax = self._tmax
+        self._target = [0.0 if t < 0.0 else tmax if t > tmax else t for t in motors]
+
+    # ----------------------------------------------------------------- time
+    @property
+    def t_s(self) -> float:
+        """Simulated time (s), a whole number of physics steps."""
+        return self._steps * self._h
+
+    @property
+    def motor_targets_n(self) -> np.ndarray:
+        """The clipped motor set-points (N) the motors are lagging toward."""
+        return np.array(self._target)
+
+    def advance(self, duration_s: float) -> None:
+        """Integrate ``duration_s`` seconds holding the current command.
+
+        Time moves in whole steps: requested durations accumulate and the plant runs the steps
+        that bring its clock nearest to the total requested so far, so durations that are not a
+        multiple of the step neither drift nor get lost (a single tiny call may run 0 steps).
+        """
+        duration_s = float(duration_s)
+        if not (math.isfinite(duration_s) and duration_s >= 0.0):
+            raise ValueError(f"duration_s must be finite and >= 0, got {duration_s}")
+        self._t_requested_s += duration_s
+        n = round(self._t_requested_s * self.physics_hz) - self._steps
+        step = self._step
+        for _ in range(n):
+            step()
+
+    def _mix(self, m: list[float]) -> tuple[float, float, float, float]:
+        """Eq. 64 on floats."""
+        m1, m2, m3, m4 = m
+        lm = self._l
+        return (
+            m1 + m2 + m3 + m4,
+            lm * (m1 - m2 - m3 + m4),
+            lm * (m3 + m4 - m1 - m2),
+            self._cd * (m1 - m2 + m3 - m4),
+        )
+
+    def _step(self) -> None:
+        h = self._h
+        s = self._state
+        tgt = self._target
+        a_half, a_full = self._lag_half, self._lag_full
+        m0 = self._motor
+        m_half = [t + (m - t) * a_half for m, t in zip(m0, tgt, strict=True)]
+        m_end = [t + (m - t) * a_full for m, t in zip(m0, tgt, strict=True)]
+        u0, u_half, u_end = self._mix(m0), self._mix(m_half), self._mix(m_end)
+        load = self._mL > 0.0
+        load_contact = load and s[15] >= 0.0
+        fixed = self._on_ground
+        if fixed and self._deriv(s, u_end, False, load_contact)[5] < 0.0:
+            fixed = self._on_ground = False
+        d = self._deriv
+        hh = 0.5 * h
+        k1 = d(s, u0, fixed, load_contact)
+        k2 = d([x + hh * k for x, k in zip(s, k1, strict=True)], u_half, fixed, load_contact)
+        k3 = d([x + hh * k for x, k in zip(s, k2, strict=True)], u_half, fixed, load_contact)
+        k4 = d([x + h * k for x, k in zip(s, k3, strict=True)], u_end, fixed, load_contact)
+        h6 = h / 6.0
+        s = [
+            x + h6 * (a + 2.0 * (b + c) + e)
+            for x, a, b, c, e in zip(s, k1, k2, k3, k4, strict=True)
+        ]
+        qx, qy, qz, qw = s[6:10]
+        n = 1.0 / math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        s[6:10] = (qx * n, qy * n, qz * n, qw * n)
+        if s[2] > 0.0:
+            self._touch_down(s)
+        if load and s[15] > 0.0:
+            s[15] = 0.0
+            if s[18] > 0.0:
+                s[18] = 0.0
+        self._state = s
+        self._motor = m_end
+        self._steps += 1
+
+    def _touch_down(self, s: list[float]) -> None:
+        """Landing: rest on z = 0, level, keeping the heading."""
+        s[2] = 0.0
+        s[3:6] = (0.0, 0.0, 0.0)
+        s[6:10] = quat_from_yaw(yaw_from_quat(s[6:10])).tolist()
+        s[10:13] = (0.0, 0.0, 0.0)
+        self._on_ground = True
+
+    def _deriv(
+        self,
+        s: list[float],
+        u: tuple[float, float, float, float],
+        fixed: bool,
+        load_contact: bool,
+    ) -> list[float]:
+        """Time derivative of the state (Eqs. 1-4 in NED velocity form, cable, load)."""
+        T, tx, ty, tz = u
+        px, py, pz, vx, vy, vz, qx, qy, qz, qw, wx, wy, wz = s[:13]
+        g = self._g
+        # third column of R(q): body z axis in NED
+        r13 = 2.0 * (qx * qz + qy * qw)
+        r23 = 2.0 * (qy * qz - qx * qw)
+        r33 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        fx = fy = fz = 0.0  # external non-gravitational force, NED
+        if self._drag_on:
+            r11 = 1.0 - 2.0 * (qy * qy + qz * qz)
+            r12 = 2.0 * (qx * qy - qz * qw)
+            r21 = 2.0 * (qx * qy + qz * qw)
+            r22 = 1.0 - 2.0 * (qx * qx + qz * qz)
+            r31 = 2.0 * (qx * qz - qy * qw)
+            r32 = 2.0 * (qy * qz + qx * qw)
+            ux = r11 * vx + r21 * vy + r31 * vz
+            uy = r12 * vx + r22 * vy + r32 * vz
+            uz = r13 * vx + r23 * vy + r33 * vz
+            speed = math.sqrt(ux * ux + uy * uy + uz * uz)
+            dl, dq = self._d_lin, self._d_quad
+            bx = -(dl[0] + dq[0] * speed) * ux
+            by = -(dl[1] + dq[1] * speed) * uy
+            bz = -(dl[2] + dq[2] * speed) * uz
+            fx = r11 * bx + r12 * by + r13 * bz
+            fy = r21 * bx + r22 * by + r23 * bz
+            fz = r31 * bx + r32 * by + r33 * bz
+        if self._mL > 0.0:
+            lx, ly, lz, lvx, lvy, lvz = s[13:19]
+            dx, dy, dz = lx - px, ly - py, lz - pz
+            length = math.sqrt(dx * dx + dy * dy + dz * dz)
+            cx = cy = cz = 0.0  # cable force on the vehicle, NED
+            if length > self._l0:
+                rate = (dx * (lvx - vx) + dy * (lvy - vy) + dz * (lvz - vz)) / length
+                tension = self._kc * (length - self._l0) + self._cc * rate
+                if tension > 0.0:
+                    k = tension / length
+                    cx, cy, cz = k * dx, k * dy, k * dz
+            inv_ml = 1.0 / self._mL
+            alx, aly, alz = -cx * inv_ml, -cy * inv_ml, g - cz * inv_ml
+            if load_contact and alz > 0.0:
+                normal = alz  # ground reaction per unit load mass
+                alz = 0.0
+                vh = math.sqrt(lvx * lvx + lvy * lvy)
+                friction = self._mu * normal / (vh if vh > self._v_eps else self._v_eps)
+                alx -= friction * lvx
+                aly -= friction * lvy
+            fx += cx
+            fy += cy
+            fz += cz
+            tail = [lvx, lvy, lvz, alx, aly, alz]
+        else:
+            tail = []
+        if fixed:
+            return [0.0] * 13 + tail
+        inv_m = 1.0 / self._m
+        a = -T * inv_m
+        jx, jy, jz = self._J
+        return [
+            vx,
+            vy,
+            vz,
+            a * r13 + fx * inv_m,
+            a * r23 + fy * inv_m,
+            a * r33 + g + fz * inv_m,
+            0.5 * (qw * wx + qy * wz - qz * wy),
+            0.5 * (qw * wy + qz * wx - qx * wz),
+            0.5 * (qw * wz + qx * wy - qy * wx),
+            -0.5 * (qx * wx + qy * wy + qz * wz),
+            (tx + (jy - jz) * wy * wz) / jx,
+            (ty + (jz - jx) * wz * wx) / jy,
+            (tz + (jx - jy) * wx * wy) / jz,
+            *tail,
+        ]
+
+    # ----------------------------------------------------------------- output
+    def truth(self) -> TruthState:
+        """The exact state now, with accelerations and the ideal accelerometer reading."""
+        s = self._state
+        load = self._mL > 0.0
+        k = self._deriv(s, self._mix(self._motor), self._on_ground, load and s[15] >= 0.0)
+        q = np.array(s[6:10])
+        R = rotation_matrix(q)
+        v_ned = np.array(s[3:6])
+        w_body = np.array(s[10:13])
+        a_ned = np.array(k[3:6])
+        v_body = R.T @ v_ned
+        specific_ned = a_ned - np.array([0.0, 0.0, self._g])
+        return TruthState(
+            t_s=self.t_s,
+            p_ned=np.array(s[0:3]),
+            v_ned=v_ned,
+            v_body=v_body,
+            q=q,
+            w_body=w_body,
+            v_dot_body=R.T @ a_ned - np.cross(w_body, v_body),
+            w_dot_body=np.array(k[10:13]),
+            specific_force_body=R.T @ specific_ned,
+            motor_thrust_n=np.array(self._motor),
+            on_ground=self._on_ground,
+            load_p_ned=np.array(s[13:16]) if load else None,
+            load_v_ned=np.array(s[16:19]) if load else None,
+        )

@@ -1,0 +1,131 @@
+"""Sensor model: the truth state plus white noise and constant biases, from a seeded generator.
+
+Every noise figure is a standard deviation per sample, whatever the sampling rate (the
+vehicle file states them for the 100 Hz control rate). Position and NED velocity mimic a
+motion-capture system; attitude gets a small random rotation on the body side,
+``q_meas = q ⊗ exp(delta)``, ``delta ~ N(0, sigma² I)`` rad; gyro and accelerometer (specific
+force, body FRD) get a constant bias plus white noise, like a calibrated MEMS IMU.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from plant_sitl.rotation import quat_from_rotvec, quat_multiply
+
+if TYPE_CHECKING:
+    from plant_sitl.dynamics import TruthState
+    from plant_sitl.vehicle import VehicleModel
+
+
+def _vec3(name: str, value) -> tuple[float, float, float]:
+    try:
+        out = tuple(float(v) for v in value)
+    except TypeError as exc:
+        raise ValueError(f"{name} must list 3 numbers, got {value!r}") from exc
+    if len(out) != 3 or not all(math.isfinite(v) for v in out):
+        raise ValueError(f"{name} must list 3 finite numbers, got {value!r}")
+    return out  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """White-noise standard deviations (per sample) and constant biases of the sensor set."""
+
+    position_m: float = 0.0
+    velocity_m_s: float = 0.0
+    attitude_rad: float = 0.0
+    gyro_rad_s: float = 0.0
+    accel_m_s2: float = 0.0
+    gyro_bias_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    accel_bias_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("position_m", "velocity_m_s", "attitude_rad", "gyro_rad_s", "accel_m_s2"):
+            value = float(getattr(self, name))
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"sensor noise {name} must be finite and >= 0, got {value}")
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "gyro_bias_rad_s", _vec3("gyro_bias_rad_s", self.gyro_bias_rad_s))
+        object.__setattr__(self, "accel_bias_m_s2", _vec3("accel_bias_m_s2", self.accel_bias_m_s2))
+
+    @classmethod
+    def none(cls) -> SensorNoise:
+        """Perfect sensors: no noise, no bias."""
+        return cls()
+
+    @classmethod
+    def from_vehicle(cls, vehicle: VehicleModel) -> SensorNoise:
+        """The figures of the vehicle file's [sensors] table."""
+        return vehicle.sensors
+
+    @property
+    def sigmas(self) -> np.ndarray:
+        """The 15 per-channel standard deviations: p, v, attitude, gyro, accel (3 each)."""
+        per_sensor = (
+            self.position_m,
+            self.velocity_m_s,
+            self.attitude_rad,
+            self.gyro_rad_s,
+            self.accel_m_s2,
+        )
+        return np.repeat(np.array(per_sensor), 3)
+
+    @property
+    def is_perfect(self) -> bool:
+        """True when samples equal the truth exactly."""
+        return not (np.any(self.sigmas) or any(self.gyro_bias_rad_s) or any(self.accel_bias_m_s2))
+
+
+@dataclass(frozen=True)
+class SensorSample:
+    """One measurement of the whole sensor set, stamped with simulated time."""
+
+    t_s: float
+    p_ned: np.ndarray
+    v_ned: np.ndarray
+    q: np.ndarray  # scalar last, unit, body FRD -> NED
+    gyro_rad_s: np.ndarray  # body rates
+    accel_m_s2: np.ndarray  # specific force, body FRD
+
+
+class SensorModel:
+    """Draws sensor samples from truth states; the same seed gives the same noise sequence."""
+
+    def __init__(self, noise: SensorNoise, seed: int | None = 0) -> None:
+        if not isinstance(noise, SensorNoise):
+            raise TypeError(f"noise must be a SensorNoise, got {type(noise).__name__}")
+        self.noise = noise
+        self._rng = np.random.default_rng(seed)
+        self._sigma = noise.sigmas
+        self._bias = np.zeros(15)
+        self._bias[9:12] = noise.gyro_bias_rad_s
+        self._bias[12:15] = noise.accel_bias_m_s2
+        self._perfect = noise.is_perfect
+
+    def sample(self, truth: TruthState) -> SensorSample:
+        """Measure ``truth``: truth + bias + sigma * N(0, 1) on each channel."""
+        if self._perfect:
+            return SensorSample(
+                t_s=truth.t_s,
+                p_ned=truth.p_ned.copy(),
+                v_ned=truth.v_ned.copy(),
+                q=truth.q.copy(),
+                gyro_rad_s=truth.w_body.copy(),
+                accel_m_s2=truth.specific_force_body.copy(),
+            )
+        e = self._bias + self._sigma * self._rng.standard_normal(15)
+        q = quat_multiply(truth.q, quat_from_rotvec(e[6:9]))
+        q /= math.sqrt(float(q @ q))
+        return SensorSample(
+            t_s=truth.t_s,
+            p_ned=truth.p_ned + e[0:3],
+            v_ned=truth.v_ned + e[3:6],
+            q=q,
+            gyro_rad_s=truth.w_body + e[9:12],
+            accel_m_s2=truth.specific_force_body + e[12:15],
+        )
