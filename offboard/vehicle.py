@@ -25,8 +25,13 @@ class NominalVehicle:
     motor_thrust_max_n: float
 
     def __post_init__(self) -> None:
-        values = (self.mass_kg, *self.inertia_kg_m2, self.arm_length_m, self.c_d_m,
-                  self.motor_thrust_max_n)
+        values = (
+            self.mass_kg,
+            *self.inertia_kg_m2,
+            self.arm_length_m,
+            self.c_d_m,
+            self.motor_thrust_max_n,
+        )
         if not all(math.isfinite(v) and v > 0 for v in values):
             raise ValueError(f"vehicle {self.name!r}: every parameter must be finite and > 0")
 
@@ -74,7 +79,9 @@ def load_vehicle(path: str | Path | None = None) -> NominalVehicle:
         return _parse(tomllib.loads(text), "ardrone2.toml")
     p = Path(path)
     if not p.is_file():
-        raise FileNotFoundError(f"vehicle file {p} not found: pass a TOML file with a [vehicle] table")
+        raise FileNotFoundError(
+            f"vehicle file {p} not found: pass the path of a TOML file with a [vehicle] table"
+        )
     try:
         data = tomllib.loads(p.read_text())
     except tomllib.TOMLDecodeError as exc:

@@ -1,0 +1,276 @@
+"""The paper's hierarchical controller: body-frame position loop (Eqs. 5-34) feeding the
+quaternion attitude loop (Eqs. 37-63). No I/O: time, state and reference come in, a command
+goes out."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..vehicle import GRAVITY_M_S2, PAPER_VEHICLE, NominalVehicle
+from .attitude import attitude_control
+from .desired import desired_attitude
+from .gains import PAPER_GAINS, Gains, LqrGains, lqr_gains
+from .position import position_control
+from .types import Command, Reference, State
+from .vec import Mat3, Quat, Vec3, quat_from_rotation, rotation_from_quat
+
+
+def _mat(K: np.ndarray) -> Mat3:
+    return tuple(float(x) for x in np.asarray(K, dtype=float).reshape(9))  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Saturations the paper leaves open (Remark 4, DESIGN.md item 8).
+
+    ``tilt_max_rad`` bounds the angle between u_t and body e3 (the R_1 correction);
+    ``theta3_min`` keeps g - p_d''_z positive (Lemma 1); ``q4e_min`` keeps Sigma^-1 finite;
+    ``eta_max`` and ``e_qi_max`` bound the integrators (anti-windup, with conditional
+    integration while a limit is active); ``max_dt_periods`` caps one integration step after a
+    gap in the samples.
+
+    ``eta_band_m``: the position integral (Eq. 7) runs only while |e_p| is below this band
+    (integral separation). The integrator is there for constant offsets (Remark 5); its mode is
+    slow (about 8 s with Table 1), so charging it during a large transient, such as the reference
+    velocity step when the figure-8 starts (DESIGN.md item 10), leaves an error that takes tens of
+    seconds to unwind: with Table 1 and no band the nominal RMSE 3 s after the figure-8's start is
+    about 7 mm, with a 10 cm band about 4 mm. Set it to ``math.inf`` for the paper's law as written.
+    """
+
+    tilt_max_rad: float = math.radians(45.0)
+    theta3_min: float = 0.2 * GRAVITY_M_S2
+    q4e_min: float = 0.1
+    eta_max: float = 2.0
+    e_qi_max: float = 0.05
+    eta_band_m: float = 0.10
+    max_dt_periods: float = 5.0
+
+
+@dataclass(frozen=True)
+class Diagnostics:
+    """Internal signals of the last update, for logs and plots."""
+
+    q_d: np.ndarray
+    omega_d: np.ndarray
+    omega_d_dot: np.ndarray
+    e_q: np.ndarray
+    q4e: float
+    eta: np.ndarray
+    e_qi: np.ndarray
+    rejected_inputs: int
+    numerical_faults: int
+
+
+def _clip(x: float, lim: float) -> float:
+    return lim if x > lim else (-lim if x < -lim else x)
+
+
+def _lift(q: Quat, prev: Quat | None) -> Quat:
+    """Path lifting (DESIGN.md item 9): the sign of q that is continuous with ``prev``."""
+    if prev is not None and q[0] * prev[0] + q[1] * prev[1] + q[2] * prev[2] + q[3] * prev[3] < 0:
+        return (-q[0], -q[1], -q[2], -q[3])
+    return q
+
+
+class LyapunovController:
+    """Position and attitude tracking with Lyapunov transformations (the paper's controller).
+
+    ``update(t, state, ref)`` returns thrust (N) and body torque (N·m) within the vehicle's
+    limits; it never returns NaN or inf. Non-finite inputs are rejected (the previous command is
+    returned and ``rejected_inputs`` counts them).
+
+    Algebraic loop (DESIGN.md item 6): the second derivative of u_t needs the vehicle's angular
+    acceleration, which depends on the torque being computed. It is broken by using
+    ``state.w_dot_body`` when given (an estimate), else the model J^-1 (tau_prev - w x J w) with the
+    previous step's torque. Likewise the vehicle's jerk uses the previous thrust with its rate
+    taken as zero, and the vehicle's acceleration is ``state.v_dot_body`` (accelerometer) when
+    given, else the model g e3 - T_prev/m R e3.
+    """
+
+    def __init__(
+        self,
+        vehicle: NominalVehicle | None = None,
+        gains: Gains | None = None,
+        rate_hz: float = 100.0,
+        limits: Limits | None = None,
+    ) -> None:
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"rate_hz must be a positive number, got {rate_hz}")
+        self.vehicle = vehicle or PAPER_VEHICLE
+        self.gains = gains or PAPER_GAINS
+        self.rate_hz = float(rate_hz)
+        self.limits = limits or Limits()
+        self.lqr: LqrGains = lqr_gains(self.gains)
+        L = self.lqr
+        self._K = tuple(_mat(k) for k in (L.K_p, L.K_v, L.K_eta, L.K_xq, L.K_xw, L.K_eqi))
+        v = self.vehicle
+        self._m = v.mass_kg
+        self._J = tuple(float(j) for j in v.inertia_kg_m2)
+        self._T_max = v.thrust_max_n
+        self._tau_max = tuple(float(x) for x in v.torque_max_nm)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget integrators, path-lifting memory and the previous command."""
+        self._eta: Vec3 = (0.0, 0.0, 0.0)
+        self._e_qi: Vec3 = (0.0, 0.0, 0.0)
+        self._q_prev: Quat | None = None
+        self._qd_prev: Quat | None = None
+        self._t_prev: float | None = None
+        self._T_prev = self._m * GRAVITY_M_S2
+        self._tau_prev: Vec3 = (0.0, 0.0, 0.0)
+        self._last = Command(self._T_prev, np.zeros(3), False)
+        self._omega_d: Vec3 = (0.0, 0.0, 0.0)
+        self._omega_d_dot: Vec3 = (0.0, 0.0, 0.0)
+        self._e_q: Vec3 = (0.0, 0.0, 0.0)
+        self._q4e = 1.0
+        self.rejected_inputs = 0
+        self.numerical_faults = 0
+
+    def diagnostics(self) -> Diagnostics:
+        """Internal signals of the last update."""
+        return Diagnostics(
+            q_d=np.array(self._qd_prev if self._qd_prev else (0.0, 0.0, 0.0, 1.0)),
+            omega_d=np.array(self._omega_d),
+            omega_d_dot=np.array(self._omega_d_dot),
+            e_q=np.array(self._e_q),
+            q4e=self._q4e,
+            eta=np.array(self._eta),
+            e_qi=np.array(self._e_qi),
+            rejected_inputs=self.rejected_inputs,
+            numerical_faults=self.numerical_faults,
+        )
+
+    def update(self, t: float, state: State, ref: Reference) -> Command:
+        """One control step at time ``t`` (s, the vehicle's clock)."""
+        p = state.p_ned.tolist()
+        v_b = state.v_body.tolist()
+        qm = state.q.tolist()
+        w = state.w_body.tolist()
+        v_dot = None if state.v_dot_body is None else state.v_dot_body.tolist()
+        w_dot_m = None if state.w_dot_body is None else state.w_dot_body.tolist()
+        p_d, v_d, a_d = ref.p.tolist(), ref.v.tolist(), ref.a.tolist()
+        j_d, s_d = ref.jerk.tolist(), ref.snap.tolist()
+        values = [t, *p, *v_b, *qm, *w, *p_d, *v_d, *a_d, *j_d, *s_d, ref.yaw, ref.yaw_rate,
+                  ref.yaw_acc, *(v_dot or ()), *(w_dot_m or ())]  # fmt: skip
+        qn = math.sqrt(qm[0] * qm[0] + qm[1] * qm[1] + qm[2] * qm[2] + qm[3] * qm[3])
+        if not (all(map(math.isfinite, values)) and qn > 1e-6):
+            self.rejected_inputs += 1
+            return self._last
+        try:
+            cmd = self._step(t, p, v_b, qm, qn, w, v_dot, w_dot_m, p_d, v_d, a_d, j_d, s_d, ref)
+        except (ValueError, ZeroDivisionError, OverflowError):
+            cmd = None
+        if cmd is None:
+            self.numerical_faults += 1
+            return self._last
+        self._last = cmd
+        return cmd
+
+    def _step(self, t, p, v_b, qm, qn, w, v_dot, w_dot_m, p_d, v_d, a_d, j_d, s_d, ref):
+        K_p, K_v, K_eta, K_xq, K_xw, K_eqi = self._K
+        m, (Jx, Jy, Jz) = self._m, self._J
+        lim = self.limits
+        q = _lift((qm[0] / qn, qm[1] / qn, qm[2] / qn, qm[3] / qn), self._q_prev)
+        R = rotation_from_quat(q)
+
+        # Eqs. 5-6: errors; e_v is used as R e_v (inertial), see position_control.
+        v_n = (
+            R[0] * v_b[0] + R[1] * v_b[1] + R[2] * v_b[2],
+            R[3] * v_b[0] + R[4] * v_b[1] + R[5] * v_b[2],
+            R[6] * v_b[0] + R[7] * v_b[1] + R[8] * v_b[2],
+        )
+        e_p = (p[0] - p_d[0], p[1] - p_d[1], p[2] - p_d[2])
+        e_vn = (v_n[0] - v_d[0], v_n[1] - v_d[1], v_n[2] - v_d[2])
+
+        T_m = self._T_prev / m
+        if v_dot is not None:
+            c = (
+                v_dot[0] + w[1] * v_b[2] - w[2] * v_b[1],
+                v_dot[1] + w[2] * v_b[0] - w[0] * v_b[2],
+                v_dot[2] + w[0] * v_b[1] - w[1] * v_b[0],
+            )
+            a_n = (
+                R[0] * c[0] + R[1] * c[1] + R[2] * c[2],
+                R[3] * c[0] + R[4] * c[1] + R[5] * c[2],
+                R[6] * c[0] + R[7] * c[1] + R[8] * c[2],
+            )
+        else:
+            a_n = (-T_m * R[2], -T_m * R[5], GRAVITY_M_S2 - T_m * R[8])
+        # jerk of -T/m R e3 with T' = 0: -T/m R (w x e3), w x e3 = (w_y, -w_x, 0)
+        j_n = (
+            -T_m * (R[0] * w[1] - R[1] * w[0]),
+            -T_m * (R[3] * w[1] - R[4] * w[0]),
+            -T_m * (R[6] * w[1] - R[7] * w[0]),
+        )
+        if w_dot_m is not None:
+            w_dot = (w_dot_m[0], w_dot_m[1], w_dot_m[2])
+        else:
+            tp = self._tau_prev
+            w_dot = (
+                (tp[0] - (w[1] * Jz * w[2] - w[2] * Jy * w[1])) / Jx,
+                (tp[1] - (w[2] * Jx * w[0] - w[0] * Jz * w[2])) / Jy,
+                (tp[2] - (w[0] * Jy * w[1] - w[1] * Jx * w[0])) / Jz,
+            )
+
+        pos = position_control(
+            K_p, K_v, K_eta, R, w, w_dot, e_p, e_vn, self._eta, a_n, j_n,
+            a_d, j_d, s_d, m, self._T_max, lim.tilt_max_rad, lim.theta3_min,
+        )  # fmt: skip
+        R_d, omega_d, omega_d_dot, _ = desired_attitude(
+            pos.u_t, pos.u_t_d, pos.u_t_dd, pos.theta, pos.theta_d, pos.theta_dd,
+            ref.yaw, ref.yaw_rate, ref.yaw_acc,
+        )  # fmt: skip
+        q_d = _lift(quat_from_rotation(R_d), self._qd_prev)
+        att = attitude_control(
+            K_xq, K_xw, K_eqi, self._J, q, q_d, R, R_d, w, omega_d, omega_d_dot,
+            self._e_qi, lim.q4e_min,
+        )  # fmt: skip
+
+        tmx, tmy, tmz = self._tau_max
+        tau = (_clip(att.torque_nm[0], tmx), _clip(att.torque_nm[1], tmy),
+               _clip(att.torque_nm[2], tmz))  # fmt: skip
+        torque_saturated = tau != att.torque_nm
+        thrust = pos.thrust_n
+        out = (thrust, *tau, *omega_d, *omega_d_dot, *q_d)
+        if not all(map(math.isfinite, out)):
+            return None
+
+        # Integrators (Eqs. 7 and 61), explicit Euler on the vehicle's clock, frozen while a
+        # limit is active (conditional integration) and bounded.
+        if self._t_prev is not None:
+            dt = min(t - self._t_prev, lim.max_dt_periods / self.rate_hz)
+            band2 = lim.eta_band_m * lim.eta_band_m
+            if dt > 0.0:
+                if not (pos.tilt_saturated or pos.thrust_saturated) and (
+                    e_p[0] * e_p[0] + e_p[1] * e_p[1] + e_p[2] * e_p[2] < band2
+                ):
+                    em = lim.eta_max
+                    eta = self._eta
+                    self._eta = (
+                        _clip(eta[0] + e_p[0] * dt, em),
+                        _clip(eta[1] + e_p[1] * dt, em),
+                        _clip(eta[2] + e_p[2] * dt, em),
+                    )
+                if not torque_saturated:
+                    em = lim.e_qi_max
+                    eq, ei = att.e_q, self._e_qi
+                    self._e_qi = (
+                        _clip(ei[0] + eq[0] * dt, em),
+                        _clip(ei[1] + eq[1] * dt, em),
+                        _clip(ei[2] + eq[2] * dt, em),
+                    )
+        if self._t_prev is None or t > self._t_prev:
+            self._t_prev = t
+        self._q_prev, self._qd_prev = q, q_d
+        self._T_prev, self._tau_prev = thrust, tau
+        self._omega_d, self._omega_d_dot = omega_d, omega_d_dot
+        self._e_q, self._q4e = att.e_q, att.q4e
+        return Command(
+            thrust,
+            np.array(tau),
+            pos.tilt_saturated or pos.thrust_saturated or torque_saturated,
+        )
