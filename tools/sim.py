@@ -1,0 +1,390 @@
+"""``quad-sim``: fly a mission in one process (plant + sensors + the paper's controller).
+
+The loop runs at the control rate with a zero-order hold between control steps: read the
+truth, sample the sensors, build the controller's State from the sample (velocity rotated to
+body, v_dot from the accelerometer), compute the command, hold it while the plant integrates
+one control period. Everything is logged against the plant's TRUE state (``tools.metrics``).
+
+The controller always assumes the NOMINAL vehicle (``offboard/vehicles``); the plant flies the
+TRUTH one (``plant_sitl/vehicles``) with the case's perturbations.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from estimators.kinematics import v_body_from_ned, v_dot_body_from_imu
+from offboard.control import LyapunovController, State
+from offboard.missions import MISSIONS, Mission, get_mission
+from offboard.vehicle import NominalVehicle, load_vehicle
+from plant_sitl.dynamics import PAPER_MIXER_BIAS_N, Perturbations, Quadrotor
+from plant_sitl.sensors import SensorModel, SensorNoise
+from plant_sitl.vehicle import VehicleModel, load_vehicle_model
+from tools.metrics import TRANSIENT_S, FlightMetrics, flight_metrics
+
+if TYPE_CHECKING:
+    from estimators.common import Estimator
+
+SLUNG_ALTITUDE_OFFSET_M = 0.3
+"""The paper raised the figure-8 by 30 cm for its slung-load runs; with the 1 m cable the load
+then clears the ground over the whole curve (lowest vehicle altitude 1.097 m)."""
+
+
+@dataclass(frozen=True)
+class Case:
+    """One named simulation case: plant perturbations, sensor noise on/off, mission changes.
+
+    ``perturbations`` holds keyword arguments of ``plant_sitl.dynamics.Perturbations``.
+    """
+
+    name: str
+    description: str
+    perturbations: Mapping[str, object] = field(default_factory=dict)
+    noise: bool = False
+    altitude_offset_m: float = 0.0
+
+    def plant_perturbations(self) -> Perturbations:
+        return Perturbations(**self.perturbations)
+
+
+PAPER_SUITE: tuple[Case, ...] = (
+    Case("nominal", "truth = nominal vehicle, perfect sensors"),
+    Case("noise", "sensor noise and biases of the vehicle file", noise=True),
+    Case("inertia+30", "true inertia 1.3 J", {"inertia_scale": 1.3}),
+    Case("inertia-30", "true inertia 0.7 J", {"inertia_scale": 0.7}),
+    Case("slung21", "21 g load on a 1 m cable, figure-8 raised 0.3 m", {"slung_load_kg": 0.021},
+         altitude_offset_m=SLUNG_ALTITUDE_OFFSET_M),
+    Case("slung49", "49 g load on a 1 m cable, figure-8 raised 0.3 m", {"slung_load_kg": 0.049},
+         altitude_offset_m=SLUNG_ALTITUDE_OFFSET_M),
+    Case("slung50", "50 g load on a 1 m cable, figure-8 raised 0.3 m", {"slung_load_kg": 0.050},
+         altitude_offset_m=SLUNG_ALTITUDE_OFFSET_M),
+    Case("mixer_bias", "constant bias on the motor allocation (Eq. 64)",
+         {"mixer_bias_n": PAPER_MIXER_BIAS_N}),
+    Case("combined", "noise + inertia 1.3 J + mixer bias + 50 g load, figure-8 raised 0.3 m",
+         {"inertia_scale": 1.3, "mixer_bias_n": PAPER_MIXER_BIAS_N, "slung_load_kg": 0.050},
+         noise=True, altitude_offset_m=SLUNG_ALTITUDE_OFFSET_M),
+    Case("drag", "rotor and body drag of the vehicle file", {"drag": True}),
+)  # fmt: skip
+SUITES: dict[str, tuple[Case, ...]] = {"paper": PAPER_SUITE}
+
+
+def get_case(name: str, suite: Sequence[Case] = PAPER_SUITE) -> Case:
+    """The case called ``name``; ValueError listing the valid names otherwise."""
+    for case in suite:
+        if case.name == name:
+            return case
+    raise ValueError(f"unknown case {name!r}; valid: {', '.join(c.name for c in suite)}")
+
+
+@dataclass(frozen=True)
+class FlightLog:
+    """Per control step k (time ``t_s[k]``): the TRUE state at t_k, the reference at t_k and the
+    command computed at t_k and held until t_k+1. Arrays have N rows."""
+
+    t_s: np.ndarray  # (N,)
+    p_ned: np.ndarray  # (N, 3) true position
+    v_ned: np.ndarray  # (N, 3) true NED velocity
+    q: np.ndarray  # (N, 4) true attitude, scalar last
+    w_body: np.ndarray  # (N, 3) true body rates
+    p_ref_ned: np.ndarray  # (N, 3)
+    v_ref_ned: np.ndarray  # (N, 3)
+    yaw_ref_rad: np.ndarray  # (N,)
+    q_d: np.ndarray  # (N, 4) controller's desired attitude (identity while inactive)
+    thrust_n: np.ndarray  # (N,) command
+    torque_nm: np.ndarray  # (N, 3) command
+    motor_target_n: np.ndarray  # (N, 4) clipped motor set-points of the command
+    motor_saturated: np.ndarray  # (N,) any set-point at 0 or at T_i,max
+    ctrl_saturated: np.ndarray  # (N,) the controller clipped something
+    active: np.ndarray  # (N,) motors running
+    load_p_ned: np.ndarray | None  # (N, 3) slung-load position, None without a load
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """A flown case: its log, metrics and how long it took."""
+
+    case: Case
+    mission: Mission
+    log: FlightLog
+    metrics: FlightMetrics
+    wall_s: float
+
+    @property
+    def speedup(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        return self.mission.t_end_s / self.wall_s if self.wall_s > 0 else math.inf
+
+    def to_dict(self) -> dict:
+        out = {"name": self.case.name, "mission": self.mission.name}
+        out.update(self.metrics.to_dict())
+        out.update(sim_s=self.mission.t_end_s, wall_s=self.wall_s, speedup=self.speedup)
+        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                for k, v in out.items()}  # fmt: skip
+
+
+def simulate(
+    mission: Mission,
+    truth_vehicle: VehicleModel | None = None,
+    nominal_vehicle: NominalVehicle | None = None,
+    perturbations: Perturbations | None = None,
+    noise: SensorNoise | None = None,
+    seed: int = 0,
+    rate_hz: float = 100.0,
+    physics_hz: float = 1000.0,
+    estimator: Estimator | None = None,
+) -> FlightLog:
+    """Fly ``mission`` from t = 0 to its end and return the log.
+
+    ``noise`` None means perfect sensors. With ``estimator`` (see ``estimators.common``) the
+    State carries its w_dot and v_dot estimates; without it v_dot comes from the accelerometer
+    and w_dot is left to the controller's model.
+    """
+    if not (math.isfinite(rate_hz) and rate_hz > 0):
+        raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+    truth_vehicle = truth_vehicle or load_vehicle_model()
+    quad = Quadrotor(truth_vehicle, perturbations or Perturbations(), physics_hz)
+    sensors = SensorModel(noise or SensorNoise.none(), seed)
+    ctrl = LyapunovController(nominal_vehicle, rate_hz=rate_hz)
+    dt = 1.0 / rate_hz
+    n = round(mission.t_end_s * rate_hz) + 1
+    t_log = np.empty(n)
+    p, v, w = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    q, q_d = np.empty((n, 4)), np.empty((n, 4))
+    p_ref, v_ref, yaw_ref = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
+    thrust, torque = np.zeros(n), np.zeros((n, 3))
+    motors = np.zeros((n, 4))
+    ctrl_sat, active = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+    has_load = quad.perturbations.slung_load_kg > 0.0
+    load = np.empty((n, 3)) if has_load else None
+    identity_q = np.array([0.0, 0.0, 0.0, 1.0])
+    zero3 = np.zeros(3)
+    cmd_thrust, cmd_torque = 0.0, zero3
+    for k in range(n):
+        tr = quad.truth()
+        sample = sensors.sample(tr)
+        t = tr.t_s
+        ref = mission.reference(t)
+        if mission.active(t):
+            q_m, gyro = sample.q, sample.gyro_rad_s
+            v_b = v_body_from_ned(q_m, sample.v_ned)
+            if estimator is None:
+                v_dot, w_dot = v_dot_body_from_imu(sample.accel_m_s2, gyro, v_b, q_m), None
+            else:
+                est = estimator.update(t, gyro, sample.accel_m_s2, q_m, v_b, cmd_torque,
+                                       cmd_thrust)  # fmt: skip
+                v_dot, w_dot = est.v_dot_body, est.w_dot_body
+            cmd = ctrl.update(t, State(sample.p_ned, v_b, q_m, gyro, v_dot, w_dot), ref)
+            cmd_thrust, cmd_torque = cmd.thrust_n, cmd.torque_nm
+            ctrl_sat[k] = cmd.saturated
+            active[k] = True
+            q_d[k] = ctrl.diagnostics().q_d
+        else:
+            cmd_thrust, cmd_torque = 0.0, zero3
+            q_d[k] = identity_q
+        quad.set_command(cmd_thrust, cmd_torque)
+        t_log[k] = t
+        p[k], v[k], q[k], w[k] = tr.p_ned, tr.v_ned, tr.q, tr.w_body
+        p_ref[k], v_ref[k], yaw_ref[k] = ref.p, ref.v, ref.yaw
+        thrust[k], torque[k] = cmd_thrust, cmd_torque
+        motors[k] = quad.motor_targets_n
+        if load is not None:
+            load[k] = tr.load_p_ned
+        if k < n - 1:
+            quad.advance(dt)
+    t_max = truth_vehicle.motor_thrust_max_n
+    motor_sat = np.any((motors <= 0.0) | (motors >= t_max), axis=1)
+    return FlightLog(t_log, p, v, q, w, p_ref, v_ref, yaw_ref, q_d, thrust, torque, motors,
+                     motor_sat, ctrl_sat, active, load)  # fmt: skip
+
+
+def metrics_of(log: FlightLog, mission: Mission, transient_s: float = TRANSIENT_S) -> FlightMetrics:
+    """``tools.metrics.flight_metrics`` applied to a log."""
+    return flight_metrics(
+        log.t_s, log.p_ned, log.p_ref_ned, log.q, log.q_d, log.thrust_n, log.torque_nm,
+        log.active, log.motor_saturated, log.ctrl_saturated, mission.t_track_s, transient_s,
+    )  # fmt: skip
+
+
+def run_case(
+    case: Case,
+    mission_name: str = "paper",
+    t_end_s: float | None = None,
+    truth_vehicle: VehicleModel | None = None,
+    nominal_vehicle: NominalVehicle | None = None,
+    seed: int = 0,
+    rate_hz: float = 100.0,
+    physics_hz: float = 1000.0,
+    estimator: Estimator | None = None,
+) -> CaseResult:
+    """Fly one case of a suite and score it."""
+    truth_vehicle = truth_vehicle or load_vehicle_model()
+    params: dict[str, float] = {"altitude_offset_m": case.altitude_offset_m}
+    if t_end_s is not None:
+        params["t_end_s"] = t_end_s
+    mission = get_mission(mission_name, **params)
+    noise = SensorNoise.from_vehicle(truth_vehicle) if case.noise else SensorNoise.none()
+    t0 = time.perf_counter()
+    log = simulate(mission, truth_vehicle, nominal_vehicle, case.plant_perturbations(), noise,
+                   seed, rate_hz, physics_hz, estimator)  # fmt: skip
+    wall = time.perf_counter() - t0
+    return CaseResult(case, mission, log, metrics_of(log, mission), wall)
+
+
+_TABLE_COLUMNS = (
+    ("case", "{:<11}", lambda r: r.case.name),
+    ("rmse_mm", "{:>8.2f}", lambda r: 1e3 * r.metrics.rmse_m),
+    ("max_mm", "{:>8.2f}", lambda r: 1e3 * r.metrics.max_err_m),
+    ("settle_s", "{:>8}", lambda r: "never" if r.metrics.settle_s is None
+     else f"{r.metrics.settle_s:.2f}"),
+    ("steady_mm", "{:>9.2f}", lambda r: 1e3 * r.metrics.steady_err_m),
+    ("att_deg", "{:>7.3f}", lambda r: r.metrics.att_err_rmse_deg),
+    ("T_max_N", "{:>7.2f}", lambda r: r.metrics.peak_thrust_n),
+    ("tau_max_mNm", "{:>17}", lambda r: "/".join(
+        f"{1e3 * x:.1f}" for x in (r.metrics.peak_torque_x_nm, r.metrics.peak_torque_y_nm,
+                                   r.metrics.peak_torque_z_nm))),
+    ("motor_sat_s", "{:>11.2f}", lambda r: r.metrics.motor_sat_s),
+    ("x_realtime", "{:>10.1f}", lambda r: r.speedup),
+)  # fmt: skip
+
+
+def format_table(results: Sequence[CaseResult]) -> str:
+    """The metrics table, one row per case."""
+    header = " ".join(
+        f"{name:<11}" if i == 0 else f"{name:>{len(fmt.format(fn(results[0])))}}"
+        for i, (name, fmt, fn) in enumerate(_TABLE_COLUMNS)
+    ) if results else ""  # fmt: skip
+    rows = [" ".join(fmt.format(fn(r)) for _, fmt, fn in _TABLE_COLUMNS) for r in results]
+    return "\n".join([header, *rows])
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``quad-sim`` command line."""
+    case_names = [c.name for c in PAPER_SUITE]
+    ap = argparse.ArgumentParser(
+        prog="quad-sim",
+        description="Fly the paper's controller against the simulated vehicle in one process "
+        "and report tracking metrics measured against the true state.",
+    )
+    ap.add_argument(
+        "--mission",
+        choices=sorted(MISSIONS),
+        default="paper",
+        help="reference to fly (default: paper, take-off then Eq. 65 figure-8)",
+    )
+    which = ap.add_mutually_exclusive_group()
+    which.add_argument(
+        "--case",
+        choices=case_names,
+        default="nominal",
+        help="one case of the paper suite (default: nominal)",
+    )
+    which.add_argument("--suite", choices=sorted(SUITES), help="fly every case of a suite")
+    ap.add_argument(
+        "--duration",
+        type=_positive_float,
+        metavar="S",
+        help="end of the flight in s of simulated time (default: the mission's, "
+        "35.3 s for paper/figure8)",
+    )
+    ap.add_argument(
+        "--rate-hz", type=_positive_float, default=100.0, help="control rate (default 100)"
+    )
+    ap.add_argument(
+        "--physics-hz",
+        type=_positive_float,
+        default=1000.0,
+        help="plant integration rate (default 1000)",
+    )
+    ap.add_argument("--seed", type=int, default=0, help="sensor-noise seed (default 0)")
+    ap.add_argument(
+        "--vehicle",
+        type=Path,
+        metavar="FILE",
+        help="TRUTH vehicle file for the plant (default plant_sitl/vehicles/ardrone2.toml)",
+    )
+    ap.add_argument(
+        "--nominal",
+        type=Path,
+        metavar="FILE",
+        help="NOMINAL vehicle file for the controller (default offboard/vehicles/ardrone2.toml)",
+    )
+    ap.add_argument("--json", type=Path, metavar="FILE", help="write the metrics as JSON")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=Path("out"),
+        metavar="DIR",
+        help="directory for the PNG plots (default out/)",
+    )
+    ap.add_argument("--no-plots", action="store_true", help="do not draw plots")
+    return ap  # fmt: skip
+
+
+def _load_vehicles(ap, args) -> tuple[VehicleModel, NominalVehicle]:
+    try:
+        return load_vehicle_model(args.vehicle), load_vehicle(args.nominal)
+    except (OSError, ValueError) as exc:
+        ap.error(str(exc))
+        raise  # unreachable: ap.error exits
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``quad-sim``."""
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    truth, nominal = _load_vehicles(ap, args)
+    cases = SUITES[args.suite] if args.suite else (get_case(args.case),)
+    try:
+        get_mission(args.mission, t_end_s=args.duration)
+    except ValueError as exc:
+        ap.error(f"--duration: {exc}")
+    results = []
+    for case in cases:
+        try:
+            result = run_case(case, args.mission, args.duration, truth, nominal, args.seed,
+                              args.rate_hz, args.physics_hz)  # fmt: skip
+        except ValueError as exc:
+            ap.error(f"case {case.name}: {exc}")
+        results.append(result)
+        print(format_table(results[-1:]).splitlines()[-1] if len(results) > 1
+              else format_table(results), flush=True)  # fmt: skip
+    if args.json:
+        doc = {
+            "settings": {"mission": args.mission, "rate_hz": args.rate_hz,
+                         "physics_hz": args.physics_hz, "seed": args.seed,
+                         "transient_s": TRANSIENT_S},
+            "cases": [r.to_dict() for r in results],
+        }  # fmt: skip
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(doc, indent=2) + "\n")
+    if not args.no_plots:
+        from tools.plots import plot_case
+
+        for r in results:
+            for path in plot_case(r, args.out):
+                print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
