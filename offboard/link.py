@@ -1,0 +1,270 @@
+"""The offboard's MAVLink edge: unit and frame conversions (one function each way) and a thin
+I/O wrapper around a pymavlink connection.
+
+Everything MAVLink-shaped stops here: the rest of the offboard sees SI values in the frames of
+``shared/DESIGN.md`` (NED, FRD body, scalar-last quaternions).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import select
+import struct
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLink 1
+
+from pymavlink import mavutil
+
+mavlink = mavutil.mavlink
+
+PX4_MAIN_MODE_MANUAL = 1
+PX4_MAIN_MODE_POSCTL = 3
+PX4_MAIN_MODE_AUTO = 4
+PX4_MAIN_MODE_OFFBOARD = 6
+PX4_SUB_MODE_AUTO_LOITER = 3
+PX4_SUB_MODE_AUTO_LAND = 6
+
+_PX4_MODE_NAMES = {
+    (1, 0): "MANUAL",
+    (2, 0): "ALTCTL",
+    (3, 0): "POSCTL",
+    (4, 2): "AUTO.TAKEOFF",
+    (4, 3): "AUTO.LOITER",
+    (4, 4): "AUTO.MISSION",
+    (4, 5): "AUTO.RTL",
+    (4, 6): "AUTO.LAND",
+    (5, 0): "ACRO",
+    (6, 0): "OFFBOARD",
+    (7, 0): "STABILIZED",
+}
+
+
+def q_xyzw_from_mavlink(q_wxyz: Sequence[float]) -> np.ndarray:
+    """MAVLink's ATTITUDE_QUATERNION ``q1..q4 = [w, x, y, z]`` to the project's ``[x, y, z, w]``."""
+    w, x, y, z = (float(c) for c in q_wxyz)
+    return np.array([x, y, z, w])
+
+
+def q_mavlink_from_xyzw(q_xyzw: Sequence[float]) -> list[float]:
+    """The project's scalar-last ``[x, y, z, w]`` to MAVLink's scalar-first ``[w, x, y, z]``."""
+    x, y, z, w = (float(c) for c in q_xyzw)
+    return [w, x, y, z]
+
+
+def actuator_controls_from_command(
+    thrust_n: float, torque_nm: Sequence[float], thrust_max_n: float, torque_max_nm: Sequence[float]
+) -> list[float]:
+    """SET_ACTUATOR_CONTROL_TARGET ``controls`` (group 0) for a thrust and body torque.
+
+    ``controls[0..2]`` = torque / torque_max in [-1, 1], ``controls[3]`` = thrust / thrust_max in
+    [0, 1], ``controls[4..7]`` = 0 (DESIGN.md, MAVLink mapping). Values beyond the range are
+    clipped; a non-finite input raises ValueError."""
+    tau = np.asarray(torque_nm, dtype=float).reshape(3)
+    tau_max = np.asarray(torque_max_nm, dtype=float).reshape(3)
+    if not (math.isfinite(thrust_n) and np.all(np.isfinite(tau))):
+        raise ValueError(f"actuator command is not finite: thrust {thrust_n}, torque {tau}")
+    if thrust_max_n <= 0 or np.any(tau_max <= 0):
+        raise ValueError("thrust_max_n and torque_max_nm must be > 0 (check the vehicle file)")
+    u_tau = np.clip(tau / tau_max, -1.0, 1.0)
+    u_t = min(max(thrust_n / thrust_max_n, 0.0), 1.0)
+    return [float(u_tau[0]), float(u_tau[1]), float(u_tau[2]), u_t, 0.0, 0.0, 0.0, 0.0]
+
+
+def command_from_actuator_controls(
+    controls: Sequence[float], thrust_max_n: float, torque_max_nm: Sequence[float]
+) -> tuple[float, np.ndarray]:
+    """Inverse of :func:`actuator_controls_from_command`: ``(thrust_n, torque_nm)``."""
+    c = np.asarray(controls, dtype=float).reshape(-1)
+    if c.shape[0] < 4:
+        raise ValueError(f"controls must have at least 4 elements, got {c.shape[0]}")
+    return float(c[3]) * float(thrust_max_n), c[:3] * np.asarray(torque_max_nm, dtype=float)
+
+
+def px4_custom_mode(main_mode: int, sub_mode: int = 0) -> int:
+    """PX4's HEARTBEAT ``custom_mode``: main mode in byte 2, sub mode in byte 3."""
+    return (int(main_mode) & 0xFF) << 16 | (int(sub_mode) & 0xFF) << 24
+
+
+def px4_modes_from_custom_mode(custom_mode: int) -> tuple[int, int]:
+    """``(main_mode, sub_mode)`` of a PX4 ``custom_mode``."""
+    return (int(custom_mode) >> 16) & 0xFF, (int(custom_mode) >> 24) & 0xFF
+
+
+def px4_mode_name(custom_mode: int) -> str:
+    """Readable PX4 mode name ("OFFBOARD", "AUTO.LAND", ...) of a ``custom_mode``."""
+    main, sub = px4_modes_from_custom_mode(custom_mode)
+    return _PX4_MODE_NAMES.get((main, sub), _PX4_MODE_NAMES.get((main, 0), f"MODE({main},{sub})"))
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """One sensor sample of the vehicle in SI units, project frames, stamped with vehicle time.
+
+    ``stamp_us`` is HIGHRES_IMU's ``time_usec``, echoed in the actuator target computed from it."""
+
+    stamp_us: int
+    t_s: float
+    p_ned: np.ndarray
+    v_ned: np.ndarray
+    q: np.ndarray
+    gyro_rad_s: np.ndarray
+    accel_m_s2: np.ndarray
+
+
+class TelemetryAssembler:
+    """Joins the latest LOCAL_POSITION_NED and ATTITUDE_QUATERNION with each HIGHRES_IMU.
+
+    The IMU sample is the control trigger: the plant sends it last in a tick."""
+
+    def __init__(self) -> None:
+        self._p_ned: np.ndarray | None = None
+        self._v_ned: np.ndarray | None = None
+        self._q: np.ndarray | None = None
+
+    def add(self, msg) -> Telemetry | None:
+        """Feed one decoded message; returns a Telemetry when it completes a sample."""
+        kind = msg.get_type()
+        if kind == "LOCAL_POSITION_NED":
+            self._p_ned = np.array([msg.x, msg.y, msg.z], dtype=float)
+            self._v_ned = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
+        elif kind == "ATTITUDE_QUATERNION":
+            self._q = q_xyzw_from_mavlink((msg.q1, msg.q2, msg.q3, msg.q4))
+        elif kind == "HIGHRES_IMU" and self._q is not None and self._p_ned is not None:
+            return Telemetry(
+                stamp_us=int(msg.time_usec),
+                t_s=msg.time_usec * 1e-6,
+                p_ned=self._p_ned,
+                v_ned=self._v_ned,
+                q=self._q,
+                gyro_rad_s=np.array([msg.xgyro, msg.ygyro, msg.zgyro], dtype=float),
+                accel_m_s2=np.array([msg.xacc, msg.yacc, msg.zacc], dtype=float),
+            )
+        return None
+
+
+class LinkError(RuntimeError):
+    """The MAVLink endpoint could not be opened or did not answer."""
+
+
+class TlogWriter:
+    """A ``.tlog`` (big-endian µs wall-clock stamp + raw packet, as mavlogdump.py reads) of both
+    directions of a link."""
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self._file = open(path, "wb")  # noqa: SIM115
+
+    def write(self, msgbuf: bytes) -> None:
+        """Append one packet stamped with the wall clock."""
+        usec = int(time.time() * 1e6) & ~3
+        self._file.write(struct.pack(">Q", usec) + bytes(msgbuf))
+
+    def close(self) -> None:
+        """Flush and close the file."""
+        self._file.close()
+
+
+class VehicleLink:
+    """A pymavlink connection to one vehicle: receive, send commands, send actuator targets."""
+
+    def __init__(
+        self,
+        url: str,
+        source_system: int = 1,
+        source_component: int = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER,
+        tlog_path: str | os.PathLike | None = None,
+    ) -> None:
+        try:
+            self.conn = mavutil.mavlink_connection(
+                url, source_system=source_system, source_component=source_component
+            )
+        except (OSError, ValueError) as exc:
+            raise LinkError(f"cannot open MAVLink endpoint {url!r}: {exc}") from exc
+        self.url = url
+        self.target_system = 0
+        self.target_component = 0
+        self._tlog = TlogWriter(tlog_path) if tlog_path is not None else None
+        if self._tlog is not None:
+            self.conn.mav.set_send_callback(self._log_sent)
+
+    def _log_sent(self, msg) -> None:
+        self._tlog.write(msg.get_msgbuf())
+
+    def close(self) -> None:
+        """Close the socket and the tlog."""
+        self.conn.close()
+        if self._tlog is not None:
+            self._tlog.close()
+            self._tlog = None
+
+    def receive(self, timeout_s: float) -> list:
+        """All messages available within ``timeout_s`` (wall time) of waiting for the first."""
+        fd = self.conn.fd
+        if fd is not None:
+            ready, _, _ = select.select([fd], [], [], max(timeout_s, 0.0))
+            if not ready:
+                return []
+        out = []
+        while True:
+            msg = self.conn.recv_msg()
+            if msg is None:
+                break
+            if msg.get_type() == "BAD_DATA":
+                continue
+            if self._tlog is not None:
+                self._tlog.write(msg.get_msgbuf())
+            out.append(msg)
+        return out
+
+    def wait_heartbeat(
+        self, timeout_s: float, on_message: Callable[[object], None] | None = None
+    ) -> object:
+        """Wait for a vehicle's HEARTBEAT and lock onto its system and component ids."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for msg in self.receive(min(0.1, deadline - time.monotonic())):
+                if on_message is not None:
+                    on_message(msg)
+                if msg.get_type() == "HEARTBEAT" and self.conn.probably_vehicle_heartbeat(msg):
+                    self.target_system = msg.get_srcSystem()
+                    self.target_component = msg.get_srcComponent()
+                    return msg
+        raise LinkError(
+            f"no vehicle heartbeat on {self.url} within {timeout_s:g} s: is the vehicle running "
+            "and sending to this address? (plant-sitl pushes to 127.0.0.1:14540 by default)"
+        )
+
+    def is_from_vehicle(self, msg) -> bool:
+        """True when ``msg`` comes from the vehicle this link locked onto."""
+        return (
+            msg.get_srcSystem() == self.target_system
+            and msg.get_srcComponent() == self.target_component
+        )
+
+    def send_command(self, command: int, params: Sequence[float], confirmation: int = 0) -> None:
+        """Send a COMMAND_LONG to the vehicle (params padded to 7)."""
+        p = [float(x) for x in params] + [0.0] * (7 - len(params))
+        self.conn.mav.command_long_send(
+            self.target_system, self.target_component, command, confirmation, *p
+        )
+
+    def send_actuator_target(self, stamp_us: int, controls: Sequence[float]) -> None:
+        """SET_ACTUATOR_CONTROL_TARGET, group 0, stamped with the sensor sample it answers."""
+        self.conn.mav.set_actuator_control_target_send(
+            int(stamp_us), 0, self.target_system, self.target_component, list(controls)
+        )
+
+    def send_heartbeat(self) -> None:
+        """This component's own HEARTBEAT (an onboard computer)."""
+        self.conn.mav.heartbeat_send(
+            mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+            mavlink.MAV_AUTOPILOT_INVALID,
+            0,
+            0,
+            mavlink.MAV_STATE_ACTIVE,
+        )

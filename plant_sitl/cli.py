@@ -1,0 +1,172 @@
+"""``plant-sitl``: the simulated quadrotor as a MAVLink 2 vehicle (PX4 SITL look-alike)."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import signal
+import sys
+from collections.abc import Sequence
+
+from plant_sitl.dynamics import Perturbations, Quadrotor
+from plant_sitl.sensors import SensorModel, SensorNoise
+from plant_sitl.server import DEFAULT_LINKS, DEFAULT_RATES_HZ, STREAMS, ServerConfig, VehicleServer
+from plant_sitl.vehicle import load_vehicle_model
+
+
+def _rate(text: str) -> tuple[str, float]:
+    name, sep, hz = text.partition("=")
+    name = name.strip().upper()
+    if not sep or name not in STREAMS:
+        raise argparse.ArgumentTypeError(
+            f"--rate wants NAME=HZ with NAME one of {', '.join(STREAMS)}; got {text!r}"
+        )
+    try:
+        return name, float(hz)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--rate {text!r}: {hz!r} is not a number") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line options."""
+    p = argparse.ArgumentParser(
+        prog="plant-sitl",
+        description="Simulated quadrotor behind MAVLink 2 endpoints, behaving like a PX4 SITL "
+        "vehicle (system 1, component 1).",
+    )
+    p.add_argument(
+        "--mavlink",
+        action="append",
+        metavar="URL",
+        help="a link, pymavlink URL syntax (udpin:HOST:PORT, udpout:HOST:PORT, tcpin:...); "
+        "udpin:HOST:PORT@PUSH_HOST:PUSH_PORT binds and pushes to PUSH from the start. Repeatable;"
+        f" replaces the defaults {' and '.join(DEFAULT_LINKS)}",
+    )
+    p.add_argument("--vehicle", metavar="FILE", help="truth vehicle TOML (default: AR.Drone 2.0)")
+    timing = p.add_mutually_exclusive_group()
+    timing.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="physics waits for the actuator target answering each HIGHRES_IMU sample",
+    )
+    timing.add_argument(
+        "--speed", type=float, default=1.0, metavar="X", help="X times real time (default 1)"
+    )
+    p.add_argument("--physics-hz", type=float, default=1000.0, help="physics rate (default 1000)")
+    p.add_argument(
+        "--rate",
+        type=_rate,
+        action="append",
+        default=[],
+        metavar="NAME=HZ",
+        help="default rate of a stream on every link (0 disables); defaults: "
+        + ", ".join(f"{k}={v:g}" for k, v in DEFAULT_RATES_HZ.items()),
+    )
+    p.add_argument(
+        "--offboard-timeout",
+        type=float,
+        default=0.5,
+        metavar="S",
+        help="failsafe after this long (simulated s) without a valid actuator target (0.5)",
+    )
+    p.add_argument(
+        "--failsafe",
+        choices=("land", "kill"),
+        default="land",
+        help="on offboard loss: controlled descent and disarm (default), or motors off",
+    )
+    p.add_argument(
+        "--lockstep-wait",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="lockstep: wall seconds to wait for a silent partner before running on the wall "
+        "clock again (default 1)",
+    )
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
+    p.add_argument("--noise", action="store_true", help="sensor white noise of the vehicle file")
+    p.add_argument("--bias", action="store_true", help="sensor biases of the vehicle file")
+    p.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
+    p.add_argument("--mass-scale", type=float, default=1.0, help="true mass / file mass")
+    p.add_argument("--inertia-scale", type=float, default=1.0, help="true inertia / file inertia")
+    p.add_argument("--slung-load", type=float, default=0.0, metavar="KG", help="slung load mass")
+    p.add_argument("--drag", action="store_true", help="aerodynamic drag of the vehicle file")
+    p.add_argument(
+        "--truth-log", metavar="FILE", help="CSV of the true state at every HIGHRES_IMU sample"
+    )
+    return p
+
+
+def sensor_noise(vehicle_noise: SensorNoise, noise: bool, bias: bool) -> SensorNoise:
+    """The vehicle file's sensor figures with white noise and/or biases switched on."""
+    zero = SensorNoise.none()
+    keep_noise = {
+        f: getattr(vehicle_noise if noise else zero, f)
+        for f in ("position_m", "velocity_m_s", "attitude_rad", "gyro_rad_s", "accel_m_s2")
+    }
+    keep_bias = {
+        f: getattr(vehicle_noise if bias else zero, f)
+        for f in ("gyro_bias_rad_s", "accel_bias_m_s2")
+    }
+    return dataclasses.replace(zero, **keep_noise, **keep_bias)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the vehicle until SIGINT/SIGTERM or ``--duration``."""
+    args = build_parser().parse_args(argv)
+    rates = dict(DEFAULT_RATES_HZ)
+    rates.update(dict(args.rate))
+    try:
+        vehicle = load_vehicle_model(args.vehicle)
+        perturbations = Perturbations(
+            inertia_scale=args.inertia_scale,
+            mass_scale=args.mass_scale,
+            slung_load_kg=args.slung_load,
+            drag=args.drag,
+        )
+        config = ServerConfig(
+            links=tuple(args.mavlink or DEFAULT_LINKS),
+            physics_hz=args.physics_hz,
+            rates_hz=rates,
+            speed=args.speed,
+            lockstep=args.lockstep,
+            lockstep_wait_s=args.lockstep_wait,
+            offboard_timeout_s=args.offboard_timeout,
+            failsafe=args.failsafe,
+            duration_s=args.duration,
+        )
+        quad = Quadrotor(vehicle, perturbations, physics_hz=args.physics_hz)
+        sensors = SensorModel(sensor_noise(vehicle.sensors, args.noise, args.bias), args.seed)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"plant-sitl: {exc}", file=sys.stderr)
+        return 2
+    with contextlib.ExitStack() as stack:
+        truth_log = None
+        if args.truth_log:
+            try:
+                truth_log = stack.enter_context(open(args.truth_log, "w", buffering=1 << 16))
+            except OSError as exc:
+                print(f"plant-sitl: cannot write the truth log: {exc}", file=sys.stderr)
+                return 2
+        try:
+            server = VehicleServer(quad, sensors, vehicle, config, truth_log=truth_log)
+        except (OSError, ValueError) as exc:
+            print(f"plant-sitl: {exc}", file=sys.stderr)
+            return 2
+        stack.callback(server.close)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: server.stop())
+        mode = "lockstep" if args.lockstep else f"{args.speed:g}x real time"
+        print(
+            f"plant-sitl: {vehicle.name} on {', '.join(config.links)} ({mode})",
+            file=sys.stderr,
+            flush=True,
+        )
+        server.run()
+        print(f"plant-sitl: stopped: {server.summary()}", file=sys.stderr, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,842 @@
+"""The simulated vehicle behind MAVLink 2 endpoints, behaving like a PX4 SITL vehicle.
+
+The server owns the clock: physics advances in integer microsecond ticks and every message it
+sends carries that simulated time. Three timing modes: real time (deadlines on the wall clock,
+never ``sleep(dt)``, so no drift), faster than real time (the same deadlines scaled by a speed
+factor) and lockstep (the physics waits for the actuator target answering the last HIGHRES_IMU
+sample). The MAVLink mapping is DESIGN.md's: SET_ACTUATOR_CONTROL_TARGET group 0 drives the
+motors while armed in OFFBOARD; the rest of the vehicle (modes, arming, streams, failsafe) is
+the small state machine below.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import select
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import TextIO
+
+import numpy as np
+
+os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLink 1
+
+from pymavlink import mavutil
+
+from plant_sitl.failsafe import BuiltinAutopilot
+from plant_sitl.rotation import rotation_matrix
+
+mavlink = mavutil.mavlink
+
+PX4_MAIN_MANUAL = 1
+PX4_MAIN_POSCTL = 3
+PX4_MAIN_AUTO = 4
+PX4_MAIN_OFFBOARD = 6
+PX4_SUB_AUTO_LOITER = 3
+PX4_SUB_AUTO_LAND = 6
+
+MODE_NAMES: dict[tuple[int, int], str] = {
+    (PX4_MAIN_MANUAL, 0): "MANUAL",
+    (PX4_MAIN_POSCTL, 0): "POSCTL",
+    (PX4_MAIN_AUTO, PX4_SUB_AUTO_LOITER): "AUTO.LOITER",
+    (PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND): "AUTO.LAND",
+    (PX4_MAIN_OFFBOARD, 0): "OFFBOARD",
+}
+"""The PX4 modes this vehicle flies; a request for any other is refused."""
+
+FORCE_DISARM_MAGIC = 21196.0
+"""MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in the air (as PX4)."""
+
+HOME_LAT_DEG = 47.397742
+HOME_LON_DEG = 8.545594
+HOME_ALT_M = 488.0
+"""Geodetic home of the local NED origin (PX4 SITL's default), for GLOBAL_POSITION_INT."""
+EARTH_RADIUS_M = 6_378_137.0
+
+STREAMS: dict[str, int] = {
+    "HEARTBEAT": mavlink.MAVLINK_MSG_ID_HEARTBEAT,
+    "SYS_STATUS": mavlink.MAVLINK_MSG_ID_SYS_STATUS,
+    "EXTENDED_SYS_STATE": mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+    "ATTITUDE": mavlink.MAVLINK_MSG_ID_ATTITUDE,
+    "ATTITUDE_QUATERNION": mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+    "LOCAL_POSITION_NED": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    "GLOBAL_POSITION_INT": mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    "ACTUATOR_CONTROL_TARGET": mavlink.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
+    "HIGHRES_IMU": mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
+}
+"""Streamed messages by name, in the order they are sent within a tick: HIGHRES_IMU last, since
+it is the offboard's control trigger and the lockstep's sample."""
+
+DEFAULT_RATES_HZ: dict[str, float] = {
+    "HEARTBEAT": 1.0,
+    "SYS_STATUS": 1.0,
+    "EXTENDED_SYS_STATE": 1.0,
+    "ATTITUDE": 10.0,
+    "ATTITUDE_QUATERNION": 100.0,
+    "LOCAL_POSITION_NED": 100.0,
+    "GLOBAL_POSITION_INT": 5.0,
+    "ACTUATOR_CONTROL_TARGET": 10.0,
+    "HIGHRES_IMU": 100.0,
+}
+"""Default stream rates of every link (the control rate for the three the offboard flies on)."""
+
+TRUTH_LOG_COLUMNS = (
+    "t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,qx,qy,qz,qw,wx_rad_s,wy_rad_s,wz_rad_s,"
+    "thrust_n,tau_x_nm,tau_y_nm,tau_z_nm,armed,on_ground"
+)
+
+
+def thrust_torque_from_controls(
+    controls: Sequence[float], thrust_max_n: float, torque_max_nm: Sequence[float]
+) -> tuple[float, np.ndarray]:
+    """The plant's reading of SET_ACTUATOR_CONTROL_TARGET group 0 (DESIGN.md, MAVLink mapping):
+    ``(thrust_n, torque_nm)`` = ``(controls[3] T_max, controls[0..2] tau_max)``.
+
+    Raises ValueError when a value is not finite or out of range (torques in [-1, 1], thrust in
+    [0, 1]): such a target is refused, never clipped into a command."""
+    c = [float(x) for x in controls]
+    if len(c) < 4 or not all(math.isfinite(x) for x in c[:4]):
+        raise ValueError(f"controls[0..3] must be 4 finite numbers, got {c[:4]}")
+    if not all(-1.0 <= x <= 1.0 for x in c[:3]):
+        raise ValueError(f"torque controls[0..2] must lie in [-1, 1], got {c[:3]}")
+    if not 0.0 <= c[3] <= 1.0:
+        raise ValueError(f"thrust controls[3] must lie in [0, 1], got {c[3]}")
+    tau_max = np.asarray(torque_max_nm, dtype=float).reshape(3)
+    return c[3] * float(thrust_max_n), np.array(c[:3]) * tau_max
+
+
+def controls_from_thrust_torque(
+    thrust_n: float, torque_nm: Sequence[float], thrust_max_n: float, torque_max_nm: Sequence[float]
+) -> list[float]:
+    """Inverse of :func:`thrust_torque_from_controls` (for ACTUATOR_CONTROL_TARGET telemetry)."""
+    tau = np.asarray(torque_nm, dtype=float).reshape(3) / np.asarray(torque_max_nm, dtype=float)
+    return [float(tau[0]), float(tau[1]), float(tau[2]), float(thrust_n) / float(thrust_max_n)] + [
+        0.0
+    ] * 4
+
+
+def q_wxyz_from_xyzw(q_xyzw: Sequence[float]) -> list[float]:
+    """The plant's scalar-last quaternion to MAVLink's ``q1..q4 = [w, x, y, z]``."""
+    x, y, z, w = (float(c) for c in q_xyzw)
+    return [w, x, y, z]
+
+
+def euler_from_q(q_xyzw: Sequence[float]) -> tuple[float, float, float]:
+    """Z-Y-X (roll, pitch, yaw) in rad of a scalar-last quaternion, for the ATTITUDE message."""
+    R = rotation_matrix(q_xyzw)
+    roll = math.atan2(R[2, 1], R[2, 2])
+    pitch = -math.asin(max(-1.0, min(1.0, R[2, 0])))
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    return roll, pitch, yaw
+
+
+def px4_custom_mode(main_mode: int, sub_mode: int = 0) -> int:
+    """PX4's HEARTBEAT ``custom_mode``: main mode in byte 2, sub mode in byte 3."""
+    return (int(main_mode) & 0xFF) << 16 | (int(sub_mode) & 0xFF) << 24
+
+
+def px4_modes_from_custom_mode(custom_mode: int) -> tuple[int, int]:
+    """``(main_mode, sub_mode)`` of a PX4 ``custom_mode``."""
+    return (int(custom_mode) >> 16) & 0xFF, (int(custom_mode) >> 24) & 0xFF
+
+
+def geodetic_from_ned(p_ned: Sequence[float]) -> tuple[float, float, float]:
+    """(lat_deg, lon_deg, alt_m AMSL) of a local NED point, flat-earth about the home point."""
+    lat = HOME_LAT_DEG + math.degrees(float(p_ned[0]) / EARTH_RADIUS_M)
+    lon = HOME_LON_DEG + math.degrees(
+        float(p_ned[1]) / (EARTH_RADIUS_M * math.cos(math.radians(HOME_LAT_DEG)))
+    )
+    return lat, lon, HOME_ALT_M - float(p_ned[2])
+
+
+def parse_link_url(url: str) -> tuple[str, tuple[str, int] | None]:
+    """Split ``udpin:HOST:PORT@PUSH_HOST:PUSH_PORT`` into the pymavlink URL and the push address.
+
+    Without ``@`` the URL is passed to pymavlink unchanged (``udpin:``, ``udpout:``, ``tcp:``...).
+    With it, the link binds HOST:PORT, sends to PUSH_HOST:PUSH_PORT from the start, and also
+    answers whoever talks to it (PX4 SITL's behaviour)."""
+    if "@" not in url:
+        return url, None
+    base, push = url.rsplit("@", 1)
+    if not base.startswith("udpin:"):
+        raise ValueError(f"link {url!r}: a push address (@HOST:PORT) needs a udpin: URL")
+    host, sep, port = push.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"link {url!r}: push address must be HOST:PORT, got {push!r}")
+    return base, (host, int(port))
+
+
+DEFAULT_LINKS = ("udpin:0.0.0.0:14580@127.0.0.1:14540", "udpin:0.0.0.0:18570@127.0.0.1:14550")
+"""PX4 SITL's ports: offboard/API link and ground-station link."""
+
+
+@dataclass
+class LinkStats:
+    """Per-link counters."""
+
+    received: int = 0
+    targets_applied: int = 0
+    targets_ignored: int = 0
+    targets_refused: int = 0
+
+
+class Link:
+    """One MAVLink endpoint of the vehicle, with its own stream intervals (as PX4 instances)."""
+
+    def __init__(
+        self, url: str, system_id: int, component_id: int, rates_hz: dict[str, float], tick_us: int
+    ) -> None:
+        base, push = parse_link_url(url)
+        try:
+            self.conn = mavutil.mavlink_connection(
+                base, source_system=system_id, source_component=component_id, input=True
+            )
+        except OSError as exc:
+            raise OSError(f"cannot open MAVLink link {url!r}: {exc}") from exc
+        if push is not None:
+            port = self.conn
+            if hasattr(port, "clients"):
+                port.clients.add(push)
+                port.clients_last_alive[push] = time.time()
+            else:
+                port.last_address = push
+        self.url = url
+        self.tick_us = tick_us
+        self.interval_us: dict[int, int] = {}
+        self.next_due_us: dict[int, int] = {}
+        for name, hz in rates_hz.items():
+            self.set_interval(STREAMS[name], interval_us_from_hz(hz))
+        self.stats = LinkStats()
+        self.lockstep_partner = False
+        self.awaiting_stamp_us: int | None = None
+        self.last_imu_stamp_us: int | None = None
+
+    @property
+    def fd(self) -> int | None:
+        """The socket's file descriptor, for select()."""
+        return self.conn.fd
+
+    def set_interval(self, msg_id: int, interval_us: int) -> int:
+        """Stream ``msg_id`` every ``interval_us`` (0 disables); returns the interval in force,
+        rounded to a whole number of physics ticks."""
+        if interval_us <= 0:
+            self.interval_us.pop(msg_id, None)
+            self.next_due_us.pop(msg_id, None)
+            return 0
+        ticks = max(1, round(interval_us / self.tick_us))
+        self.interval_us[msg_id] = ticks * self.tick_us
+        self.next_due_us.setdefault(msg_id, 0)
+        return ticks * self.tick_us
+
+    def due(self, msg_id: int, now_us: int) -> bool:
+        """True (and reschedule) when ``msg_id`` is due at ``now_us``."""
+        nxt = self.next_due_us.get(msg_id)
+        if nxt is None or now_us < nxt:
+            return False
+        interval = self.interval_us[msg_id]
+        nxt += interval
+        self.next_due_us[msg_id] = nxt if nxt > now_us else now_us + interval
+        return True
+
+    def close(self) -> None:
+        """Close the socket."""
+        self.conn.close()
+
+
+def interval_us_from_hz(rate_hz: float) -> int:
+    """Message interval in µs of a rate in Hz; 0 Hz (or less) disables the stream."""
+    if not math.isfinite(rate_hz):
+        raise ValueError(f"stream rate must be finite, got {rate_hz}")
+    return 0 if rate_hz <= 0 else round(1e6 / rate_hz)
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    """Timing, streams and failsafe of the vehicle server."""
+
+    links: tuple[str, ...] = DEFAULT_LINKS
+    physics_hz: float = 1000.0
+    rates_hz: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_RATES_HZ))
+    speed: float = 1.0
+    lockstep: bool = False
+    lockstep_wait_s: float = 1.0
+    offboard_timeout_s: float = 0.5
+    failsafe: str = "land"
+    landed_disarm_s: float = 0.5
+    duration_s: float | None = None
+    system_id: int = 1
+    component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.physics_hz) and self.physics_hz > 0):
+            raise ValueError(f"physics rate must be > 0 Hz, got {self.physics_hz}")
+        if (1e6 / self.physics_hz) != round(1e6 / self.physics_hz):
+            raise ValueError(
+                f"physics rate {self.physics_hz} Hz gives no whole number of µs per tick: "
+                "use e.g. 1000, 500 or 2000 Hz"
+            )
+        if not (math.isfinite(self.speed) and self.speed > 0):
+            raise ValueError(f"--speed must be > 0, got {self.speed}")
+        if self.failsafe not in ("land", "kill"):
+            raise ValueError(f"unknown failsafe {self.failsafe!r}: use 'land' or 'kill'")
+        if not self.offboard_timeout_s > 0:
+            raise ValueError(f"offboard timeout must be > 0 s, got {self.offboard_timeout_s}")
+        if not self.links:
+            raise ValueError("the vehicle needs at least one MAVLink link")
+        unknown = sorted(set(self.rates_hz) - set(STREAMS))
+        if unknown:
+            raise ValueError(
+                f"unknown stream(s) {', '.join(unknown)}; streamable: {', '.join(STREAMS)}"
+            )
+
+
+class VehicleServer:
+    """The vehicle: dynamics + sensors behind MAVLink links, flight modes, arming, failsafe.
+
+    ``quad`` is a ``plant_sitl.dynamics.Quadrotor``, ``sensors`` a ``SensorModel``, ``vehicle``
+    the truth ``VehicleModel`` (its maxima de-normalise the actuator targets)."""
+
+    def __init__(
+        self,
+        quad,
+        sensors,
+        vehicle,
+        config: ServerConfig,
+        truth_log: TextIO | None = None,
+        log: Callable[[str], None] | None = None,
+    ) -> None:
+        self.quad = quad
+        self.sensors = sensors
+        self.vehicle = vehicle
+        self.config = config
+        self.tick_us = round(1e6 / config.physics_hz)
+        self.thrust_max_n = float(vehicle.thrust_max_n)
+        self.torque_max_nm = np.asarray(vehicle.torque_max_nm, dtype=float)
+        self.autopilot = BuiltinAutopilot(
+            vehicle.mass_kg, vehicle.inertia_kg_m2, self.thrust_max_n, self.torque_max_nm
+        )
+        self._log = log or (lambda text: print(f"plant-sitl: {text}", file=sys.stderr, flush=True))
+        self.links = [
+            Link(u, config.system_id, config.component_id, config.rates_hz, self.tick_us)
+            for u in config.links
+        ]
+        self.truth_log = truth_log
+        if truth_log is not None:
+            truth_log.write(TRUTH_LOG_COLUMNS + "\n")
+        self.now_us = 0
+        self.armed = False
+        self.mode = (PX4_MAIN_POSCTL, 0)
+        self.failsafe_active = False
+        self.last_target_us: int | None = None
+        self.thrust_n = 0.0
+        self.torque_nm = np.zeros(3)
+        self._ground_since_us: int | None = None
+        self._truth = quad.truth()
+        self._sample = None
+        self._sample_tick_us = -1
+        self._stop = False
+        self._refusal_reported_us = -(10**12)
+        self.overruns = 0
+        self.lockstep_dropouts = 0
+        self._apply_motors()
+
+    # --- state -------------------------------------------------------------------------------
+    @property
+    def mode_name(self) -> str:
+        """Readable PX4 mode name."""
+        return MODE_NAMES[self.mode]
+
+    @property
+    def custom_mode(self) -> int:
+        """HEARTBEAT custom_mode of the current mode."""
+        return px4_custom_mode(*self.mode)
+
+    @property
+    def on_ground(self) -> bool:
+        """Whether the vehicle rests on the ground (truth)."""
+        return bool(self._truth.on_ground)
+
+    def offboard_signal_ok(self) -> bool:
+        """A valid actuator target arrived within the offboard timeout (simulated time)."""
+        if self.last_target_us is None:
+            return False
+        return (self.now_us - self.last_target_us) * 1e-6 <= self.config.offboard_timeout_s
+
+    def stop(self) -> None:
+        """Ask the run loop to return (signal-safe)."""
+        self._stop = True
+
+    def statustext(self, severity: int, text: str) -> None:
+        """STATUSTEXT on every link and a line on stderr."""
+        self._log(text)
+        data = text.encode("ascii", "replace")[:50]
+        for link in self.links:
+            link.conn.mav.statustext_send(severity, data)
+
+    def _set_armed(self, armed: bool, why: str) -> None:
+        if armed == self.armed:
+            return
+        self.armed = armed
+        if not armed:
+            self.thrust_n, self.torque_nm = 0.0, np.zeros(3)
+            self.failsafe_active = False
+        self._ground_since_us = None
+        self._apply_motors()
+        self.statustext(mavlink.MAV_SEVERITY_INFO, f"{'Armed' if armed else 'Disarmed'}: {why}")
+        self._send_heartbeats()
+
+    def _set_mode(self, mode: tuple[int, int], why: str) -> None:
+        if mode == self.mode:
+            return
+        self.mode = mode
+        if mode[0] != PX4_MAIN_OFFBOARD:
+            est = self._sensor_sample()
+            self.autopilot.engage(mode == (PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND), est.p_ned, est.q)
+        self.statustext(mavlink.MAV_SEVERITY_INFO, f"Mode {self.mode_name}: {why}")
+        self._send_heartbeats()
+
+    def _apply_motors(self) -> None:
+        if self.armed:
+            self.quad.set_command(self.thrust_n, self.torque_nm)
+        else:
+            self.quad.set_command(0.0, np.zeros(3))
+
+    # --- command handling ---------------------------------------------------------------------
+    def _ack(self, link: Link, msg, command: int, result: int) -> None:
+        link.conn.mav.command_ack_send(
+            command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+        )
+
+    def _deny(self, link: Link, msg, command: int, text: str) -> None:
+        self._ack(link, msg, command, mavlink.MAV_RESULT_DENIED)
+        self.statustext(mavlink.MAV_SEVERITY_WARNING, text)
+
+    def _arm_refusal(self) -> str | None:
+        if self.failsafe_active:
+            return "Arming denied: failsafe active"
+        if not self.on_ground:
+            return "Arming denied: not on the ground"
+        if self.mode == (PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND):
+            return "Arming denied: mode AUTO.LAND"
+        if self.mode[0] == PX4_MAIN_OFFBOARD and not self.offboard_signal_ok():
+            return "Arming denied: no offboard actuator target"
+        return None
+
+    def _mode_refusal(self, mode: tuple[int, int]) -> str | None:
+        if mode not in MODE_NAMES:
+            return f"Mode ({mode[0]},{mode[1]}) not supported"
+        if mode[0] == PX4_MAIN_OFFBOARD and not self.offboard_signal_ok():
+            return "Offboard denied: stream actuator targets first"
+        if self.failsafe_active and mode != (PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND):
+            return "Mode change denied: failsafe active"
+        return None
+
+    def _command_long(self, link: Link, msg) -> None:
+        cmd = msg.command
+        if msg.target_system not in (0, self.config.system_id):
+            return
+        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            if msg.param1 >= 0.5:
+                refusal = None if self.armed else self._arm_refusal()
+                if refusal:
+                    self._deny(link, msg, cmd, refusal)
+                    return
+                self._set_armed(True, f"by {msg.get_srcSystem()}/{msg.get_srcComponent()}")
+            else:
+                if self.armed and not self.on_ground and msg.param2 != FORCE_DISARM_MAGIC:
+                    self._deny(link, msg, cmd, "Disarm denied: flying (force: param2=21196)")
+                    return
+                self._set_armed(False, f"by {msg.get_srcSystem()}/{msg.get_srcComponent()}")
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
+        elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
+            if not int(msg.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                self._deny(link, msg, cmd, "Mode denied: only PX4 custom modes")
+                return
+            mode = (int(msg.param2), int(msg.param3) if int(msg.param2) == PX4_MAIN_AUTO else 0)
+            self._request_mode(link, msg, cmd, mode)
+        elif cmd == mavlink.MAV_CMD_NAV_LAND:
+            self._request_mode(link, msg, cmd, (PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND))
+        elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            self._set_message_interval(link, msg, int(msg.param1), msg.param2)
+        elif cmd == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
+            msg_id = int(msg.param1)
+            link.conn.mav.message_interval_send(msg_id, link.interval_us.get(msg_id, -1))
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
+        elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            ok = self._send_once(link, int(msg.param1))
+            self._ack(
+                link,
+                msg,
+                cmd,
+                mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_UNSUPPORTED,
+            )
+        elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self._send_once(link, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
+        else:
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_UNSUPPORTED)
+
+    def _request_mode(self, link: Link, msg, cmd: int | None, mode: tuple[int, int]) -> None:
+        refusal = self._mode_refusal(mode)
+        if refusal:
+            if cmd is None:
+                self.statustext(mavlink.MAV_SEVERITY_WARNING, refusal)
+            else:
+                self._deny(link, msg, cmd, refusal)
+            return
+        self._set_mode(mode, f"by {msg.get_srcSystem()}/{msg.get_srcComponent()}")
+        if cmd is not None:
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
+
+    def _set_message_interval(self, link: Link, msg, msg_id: int, interval: float) -> None:
+        cmd = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+        if msg_id not in STREAMS.values():
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_UNSUPPORTED)
+            return
+        if interval == 0:
+            name = next(n for n, i in STREAMS.items() if i == msg_id)
+            link.set_interval(msg_id, interval_us_from_hz(self.config.rates_hz.get(name, 0.0)))
+        elif interval < 0:
+            link.set_interval(msg_id, 0)
+        else:
+            link.set_interval(msg_id, int(interval))
+        self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
+
+    def _actuator_target(self, link: Link, msg) -> None:
+        if msg.target_system not in (0, self.config.system_id):
+            return
+        if link.awaiting_stamp_us is not None and msg.time_usec >= link.awaiting_stamp_us:
+            link.awaiting_stamp_us = None
+        if (
+            not link.lockstep_partner
+            and self.config.lockstep
+            and link.last_imu_stamp_us is not None
+            and msg.time_usec == link.last_imu_stamp_us
+        ):
+            link.lockstep_partner = True
+            self._log(f"lockstep partner on {link.url}")
+        try:
+            if msg.group_mlx != 0:
+                raise ValueError(f"group {msg.group_mlx} not supported (only group 0)")
+            thrust_n, torque_nm = thrust_torque_from_controls(
+                msg.controls, self.thrust_max_n, self.torque_max_nm
+            )
+        except ValueError as exc:
+            link.stats.targets_refused += 1
+            if self.now_us - self._refusal_reported_us >= 1_000_000:
+                self._refusal_reported_us = self.now_us
+                self.statustext(mavlink.MAV_SEVERITY_WARNING, f"Actuator target refused: {exc}")
+            return
+        self.last_target_us = self.now_us
+        if self.armed and self.mode[0] == PX4_MAIN_OFFBOARD and not self.failsafe_active:
+            self.thrust_n, self.torque_nm = thrust_n, torque_nm
+            self._apply_motors()
+            link.stats.targets_applied += 1
+        else:
+            link.stats.targets_ignored += 1
+
+    def handle(self, link: Link, msg) -> None:
+        """React to one received message."""
+        link.stats.received += 1
+        kind = msg.get_type()
+        if kind == "SET_ACTUATOR_CONTROL_TARGET":
+            self._actuator_target(link, msg)
+        elif kind == "COMMAND_LONG":
+            self._command_long(link, msg)
+        elif kind == "SET_MODE":
+            if msg.target_system in (0, self.config.system_id):
+                main, sub = px4_modes_from_custom_mode(msg.custom_mode)
+                self._request_mode(link, msg, None, (main, sub if main == PX4_MAIN_AUTO else 0))
+        elif kind == "MISSION_REQUEST_LIST":
+            link.conn.mav.mission_count_send(msg.get_srcSystem(), msg.get_srcComponent(), 0)
+
+    # --- telemetry ----------------------------------------------------------------------------
+    def _sensor_sample(self):
+        if self._sample_tick_us != self.now_us:
+            self._sample = self.sensors.sample(self._truth)
+            self._sample_tick_us = self.now_us
+        return self._sample
+
+    def _landed_state(self) -> int:
+        if self.on_ground:
+            return mavlink.MAV_LANDED_STATE_ON_GROUND
+        if self.mode == (PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND):
+            return mavlink.MAV_LANDED_STATE_LANDING
+        return mavlink.MAV_LANDED_STATE_IN_AIR
+
+    def _heartbeat(self, link: Link) -> None:
+        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if self.armed:
+            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        if self.failsafe_active:
+            status = mavlink.MAV_STATE_CRITICAL
+        else:
+            status = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+        link.conn.mav.heartbeat_send(
+            mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, self.custom_mode, status
+        )
+
+    def _send_heartbeats(self) -> None:
+        for link in self.links:
+            self._heartbeat(link)
+
+    def _send(self, link: Link, msg_id: int) -> bool:
+        """Send one message of type ``msg_id`` on ``link``; False when it is not one we send."""
+        mav = link.conn.mav
+        t_ms = self.now_us // 1000
+        if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+            self._heartbeat(link)
+        elif msg_id == mavlink.MAVLINK_MSG_ID_HIGHRES_IMU:
+            s = self._sensor_sample()
+            g, a = s.gyro_rad_s, s.accel_m_s2
+            mav.highres_imu_send(
+                self.now_us,
+                a[0],
+                a[1],
+                a[2],
+                g[0],
+                g[1],
+                g[2],
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0b111111,
+            )
+            link.last_imu_stamp_us = self.now_us
+            if link.lockstep_partner:
+                link.awaiting_stamp_us = self.now_us
+        elif msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
+            s = self._sensor_sample()
+            w, x, y, z = q_wxyz_from_xyzw(s.q)
+            g = s.gyro_rad_s
+            mav.attitude_quaternion_send(t_ms, w, x, y, z, g[0], g[1], g[2])
+        elif msg_id == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+            s = self._sensor_sample()
+            p, v = s.p_ned, s.v_ned
+            mav.local_position_ned_send(t_ms, p[0], p[1], p[2], v[0], v[1], v[2])
+        elif msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE:
+            s = self._sensor_sample()
+            roll, pitch, yaw = euler_from_q(s.q)
+            g = s.gyro_rad_s
+            mav.attitude_send(t_ms, roll, pitch, yaw, g[0], g[1], g[2])
+        elif msg_id == mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            s = self._sensor_sample()
+            lat, lon, alt = geodetic_from_ned(s.p_ned)
+            yaw = euler_from_q(s.q)[2]
+            v = s.v_ned
+            mav.global_position_int_send(
+                t_ms,
+                round(lat * 1e7),
+                round(lon * 1e7),
+                round(alt * 1000),
+                round(-s.p_ned[2] * 1000),
+                round(v[0] * 100),
+                round(v[1] * 100),
+                round(v[2] * 100),
+                round(math.degrees(yaw) % 360 * 100),
+            )
+        elif msg_id == mavlink.MAVLINK_MSG_ID_SYS_STATUS:
+            sensors = (
+                mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+                | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                | mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION
+            )
+            refused = sum(lk.stats.targets_refused for lk in self.links)
+            mav.sys_status_send(
+                sensors, sensors, sensors, 0, 65535, -1, -1, 0, 0, min(refused, 65535), 0, 0, 0
+            )
+        elif msg_id == mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_MC, self._landed_state())
+        elif msg_id == mavlink.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET:
+            controls = controls_from_thrust_torque(
+                self.thrust_n if self.armed else 0.0,
+                self.torque_nm if self.armed else np.zeros(3),
+                self.thrust_max_n,
+                self.torque_max_nm,
+            )
+            mav.actuator_control_target_send(self.now_us, 0, controls)
+        elif msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            caps = (
+                mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET
+                | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+            )
+            version = (0 << 24) | (1 << 16) | (0 << 8) | mavlink.FIRMWARE_VERSION_TYPE_DEV
+            mav.autopilot_version_send(
+                caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.config.system_id
+            )
+        elif msg_id == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
+            mav.home_position_send(
+                round(HOME_LAT_DEG * 1e7),
+                round(HOME_LON_DEG * 1e7),
+                round(HOME_ALT_M * 1000),
+                0.0,
+                0.0,
+                0.0,
+                [1.0, 0.0, 0.0, 0.0],
+                0.0,
+                0.0,
+                0.0,
+                self.now_us,
+            )
+        else:
+            return False
+        return True
+
+    def _send_once(self, link: Link, msg_id: int) -> bool:
+        return self._send(link, msg_id)
+
+    def _emit_streams(self) -> None:
+        imu_sent = False
+        for link in self.links:
+            for msg_id in STREAMS.values():
+                if link.due(msg_id, self.now_us):
+                    self._send(link, msg_id)
+                    imu_sent |= msg_id == mavlink.MAVLINK_MSG_ID_HIGHRES_IMU
+        if imu_sent and self.truth_log is not None:
+            self._write_truth()
+
+    def _write_truth(self) -> None:
+        s = self._truth
+        thrust = self.thrust_n if self.armed else 0.0
+        tau = self.torque_nm if self.armed else np.zeros(3)
+        values = [self.now_us * 1e-6, *s.p_ned, *s.v_ned, *s.q, *s.w_body, thrust, *tau]
+        row = ",".join(f"{v:.9g}" for v in values)
+        self.truth_log.write(f"{row},{int(self.armed)},{int(self.on_ground)}\n")
+
+    # --- physics and supervision --------------------------------------------------------------
+    def _supervise(self) -> None:
+        """Failsafe on offboard loss, built-in modes, land detection (once per tick)."""
+        if not self.armed:
+            return
+        if self.mode[0] == PX4_MAIN_OFFBOARD and not self.offboard_signal_ok():
+            lost = self.config.offboard_timeout_s
+            if self.config.failsafe == "kill":
+                self.statustext(
+                    mavlink.MAV_SEVERITY_CRITICAL,
+                    f"Failsafe: no offboard target {lost:.2f} s, kill",
+                )
+                self._set_armed(False, "failsafe kill")
+                return
+            self.failsafe_active = True
+            self.statustext(
+                mavlink.MAV_SEVERITY_CRITICAL, f"Failsafe: no offboard target {lost:.2f} s, land"
+            )
+            self._set_mode((PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND), "offboard lost")
+        if self.mode[0] != PX4_MAIN_OFFBOARD:
+            landing = self.mode == (PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND)
+            if self.on_ground and not landing:
+                self.thrust_n, self.torque_nm = 0.0, np.zeros(3)
+            else:
+                s = self._sensor_sample()
+                self.thrust_n, self.torque_nm = self.autopilot.update(
+                    s.p_ned, s.v_ned, s.q, s.gyro_rad_s
+                )
+            self._apply_motors()
+            if landing:
+                if not self.on_ground:
+                    self._ground_since_us = None
+                elif self._ground_since_us is None:
+                    self._ground_since_us = self.now_us
+                elif (self.now_us - self._ground_since_us) * 1e-6 >= self.config.landed_disarm_s:
+                    self._set_armed(False, "landed")
+
+    def tick(self) -> None:
+        """Advance the physics one tick, then supervise and send what is due."""
+        self.quad.advance(self.tick_us * 1e-6)
+        self.now_us += self.tick_us
+        self._truth = self.quad.truth()
+        self._supervise()
+        self._emit_streams()
+
+    def poll(self, timeout_s: float) -> bool:
+        """Wait up to ``timeout_s`` (wall) for traffic and handle all of it; True if any came."""
+        fds = [lk.fd for lk in self.links]
+        try:
+            ready, _, _ = select.select(fds, [], [], max(timeout_s, 0.0))
+        except InterruptedError:
+            return False
+        got = False
+        for link in self.links:
+            if link.fd not in ready:
+                continue
+            while True:
+                msg = link.conn.recv_msg()
+                if msg is None:
+                    break
+                if msg.get_type() != "BAD_DATA":
+                    got = True
+                    self.handle(link, msg)
+        return got
+
+    def _awaiting(self) -> list[Link]:
+        return [lk for lk in self.links if lk.awaiting_stamp_us is not None]
+
+    def run(self) -> None:
+        """Run until :meth:`stop` is called or ``duration_s`` of simulated time has passed."""
+        cfg = self.config
+        tick_wall_s = self.tick_us * 1e-6 / cfg.speed
+        end_us = None if cfg.duration_s is None else round(cfg.duration_s * 1e6)
+        self._emit_streams()
+        t0 = time.perf_counter()
+        k = 0  # ticks since the wall-clock anchor t0
+        while not self._stop and (end_us is None or self.now_us < end_us):
+            if cfg.lockstep and any(lk.lockstep_partner for lk in self.links):
+                self._lockstep_wait()
+                self.tick()
+                t0, k = time.perf_counter(), 0
+                continue
+            deadline = t0 + (k + 1) * tick_wall_s
+            while not self._stop:
+                remaining = deadline - time.perf_counter()
+                if remaining <= 0:
+                    break
+                self.poll(remaining)
+            self.tick()
+            k += 1
+            if time.perf_counter() - (t0 + k * tick_wall_s) > 0.25:
+                self.overruns += 1
+                t0, k = time.perf_counter(), 0
+
+    def _lockstep_wait(self) -> None:
+        """Handle traffic until every partner answered its last sample; a partner silent for
+        ``lockstep_wait_s`` (wall) is dropped and the clock falls back to the wall clock."""
+        self.poll(0.0)
+        deadline = time.perf_counter() + self.config.lockstep_wait_s
+        while self._awaiting() and not self._stop:
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0:
+                for link in self._awaiting():
+                    link.lockstep_partner = False
+                    link.awaiting_stamp_us = None
+                    self.lockstep_dropouts += 1
+                    self._log(
+                        f"lockstep partner on {link.url} silent for "
+                        f"{self.config.lockstep_wait_s:g} s: running on the wall clock"
+                    )
+                return
+            self.poll(remaining)
+
+    def summary(self) -> str:
+        """One line of counters for the end of a run."""
+        parts = [f"t={self.now_us * 1e-6:.3f} s"]
+        for link in self.links:
+            st = link.stats
+            parts.append(
+                f"{link.url}: rx {st.received}, targets applied {st.targets_applied}, "
+                f"ignored {st.targets_ignored}, refused {st.targets_refused}"
+            )
+        parts.append(f"overruns {self.overruns}, lockstep dropouts {self.lockstep_dropouts}")
+        return "; ".join(parts)
+
+    def close(self) -> None:
+        """Close every link."""
+        for link in self.links:
+            link.close()

@@ -1,0 +1,72 @@
+"""Loopback plumbing shared by the demo, the benchmarks and the tests: free UDP ports and
+child processes that are always cleaned up."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import socket
+import subprocess
+import sys
+from collections.abc import Iterator, Sequence
+
+
+def free_udp_ports(count: int, host: str = "127.0.0.1") -> list[int]:
+    """``count`` distinct UDP ports that are free on ``host`` right now (the OS picks them)."""
+    if count < 1:
+        raise ValueError(f"free_udp_ports: count must be >= 1, got {count}")
+    sockets: list[socket.socket] = []
+    try:
+        for _ in range(count):
+            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            s.bind((host, 0))
+            sockets.append(s)
+        return [s.getsockname()[1] for s in sockets]
+    finally:
+        for s in sockets:
+            s.close()
+
+
+def python_module_command(module: str, args: Sequence[str]) -> list[str]:
+    """The command line that runs ``python -m module args...`` with this interpreter."""
+    return [sys.executable, "-m", module, *args]
+
+
+def stop_process(proc: subprocess.Popen, timeout_s: float = 5.0) -> int:
+    """Stop ``proc``: SIGINT (clean shutdown), then SIGTERM, then SIGKILL; returns its code."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        if proc.poll() is not None:
+            return proc.returncode
+        with contextlib.suppress(ProcessLookupError):
+            proc.send_signal(sig)
+        try:
+            return proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            continue
+    proc.kill()
+    return proc.wait()
+
+
+@contextlib.contextmanager
+def child_process(
+    cmd: Sequence[str], log_path: str | os.PathLike | None = None
+) -> Iterator[subprocess.Popen]:
+    """Run ``cmd`` as a child process for the duration of the block, stopping it on exit.
+
+    Its stdout and stderr go to ``log_path`` (or are inherited when None)."""
+    log = open(log_path, "w") if log_path is not None else None  # noqa: SIM115
+    try:
+        proc = subprocess.Popen(
+            list(cmd),
+            stdout=log,
+            stderr=subprocess.STDOUT if log else None,
+            stdin=subprocess.DEVNULL,
+        )
+        try:
+            yield proc
+        finally:
+            stop_process(proc)
+    finally:
+        if log is not None:
+            log.close()
