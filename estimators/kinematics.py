@@ -34,6 +34,19 @@ def v_dot_body_from_imu(
     R = rotation_matrix(q)
     return (
         np.asarray(specific_force_body, dtype=float)
-        - np.cross(w_body, v_body)
+        - cross3(w_body, v_body)
         + GRAVITY_M_S2 * R[2, :]
     )
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a × b`` for 3-vectors (``np.cross`` costs tens of µs per call at this size)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def skew(a: np.ndarray) -> np.ndarray:
+    """[a×], the cross-product matrix of the paper's notation: ``skew(a) @ b == a × b``."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    return np.array([[0.0, -a2, a1], [a2, 0.0, -a0], [-a1, a0, 0.0]])

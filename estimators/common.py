@@ -1,0 +1,135 @@
+"""What every estimator shares: the value it returns, its counters and the sample clock.
+
+All estimators take one IMU sample at a time (with the attitude, body velocity and last command
+that go with it) and return an :class:`Estimate`. Time comes from the sensor stamps only
+(DESIGN.md, Time): the clock below turns them into steps and counts what is wrong with them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+# A step longer than this many nominal sample periods counts as a gap (a dropped sample or more).
+GAP_PERIODS = 1.5
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Body rates (rad/s), angular acceleration (rad/s²) and body acceleration (m/s²), FRD,
+    valid at sensor time ``t_s``."""
+
+    t_s: float
+    w_body: np.ndarray
+    w_dot_body: np.ndarray
+    v_dot_body: np.ndarray
+
+
+@dataclass(frozen=True)
+class EstimatorCounters:
+    """What an estimator refused or noticed so far.
+
+    ``rejected_gyro`` / ``rejected_accel``: samples not used (not finite, or outside the innovation
+    gate); ``gaps``: steps longer than ``GAP_PERIODS`` nominal periods; ``out_of_order``: samples
+    whose stamp was not after the previous one (dropped); ``resets``: re-initialisations after a
+    run of gated samples; ``bad_attitude``: samples whose q or v_body was not finite (the last
+    good ones were used)."""
+
+    samples: int = 0
+    rejected_gyro: int = 0
+    rejected_accel: int = 0
+    gaps: int = 0
+    out_of_order: int = 0
+    resets: int = 0
+    bad_attitude: int = 0
+
+
+class Estimator(Protocol):
+    """The interface the simulation and the offboard process fly with."""
+
+    def update(
+        self,
+        t_s: float,
+        gyro_rad_s: np.ndarray,
+        accel_m_s2: np.ndarray,
+        q: np.ndarray,
+        v_body: np.ndarray,
+        torque_nm: np.ndarray,
+        thrust_n: float,
+    ) -> Estimate:
+        """Take one sample; ``torque_nm``/``thrust_n`` are the command applied since the last
+        sample."""
+        ...
+
+    @property
+    def counters(self) -> EstimatorCounters: ...
+
+
+def finite_vector(x: np.ndarray, n: int) -> np.ndarray | None:
+    """``x`` as a float array of ``n`` elements, or None when any element is not finite."""
+    a = np.asarray(x, dtype=float).reshape(-1)
+    if a.shape != (n,):
+        raise ValueError(f"expected {n} elements, got shape {np.shape(x)}")
+    return a if np.isfinite(a).all() else None
+
+
+def command_vector(torque_nm: np.ndarray, thrust_n: float) -> tuple[np.ndarray, float]:
+    """Validate the command: it comes from our own controller, so non-finite is a bug."""
+    tau = np.asarray(torque_nm, dtype=float).reshape(-1)
+    if tau.shape != (3,) or not np.isfinite(tau).all() or not math.isfinite(thrust_n):
+        raise ValueError(
+            f"command must be a finite 3-vector torque and a finite thrust, got torque_nm={tau!r}"
+            f" thrust_n={thrust_n!r}: check the controller output before feeding the estimator"
+        )
+    return tau, float(thrust_n)
+
+
+class SampleClock:
+    """Turns sensor stamps into steps, counting gaps and out-of-order stamps."""
+
+    def __init__(self, imu_rate_hz: float) -> None:
+        if not (math.isfinite(imu_rate_hz) and imu_rate_hz > 0):
+            raise ValueError(f"imu_rate_hz must be finite and > 0, got {imu_rate_hz!r}")
+        self.period_s = 1.0 / imu_rate_hz
+        self.t_last_s: float | None = None
+        self.gaps = 0
+        self.out_of_order = 0
+
+    def step(self, t_s: float) -> float | None:
+        """The step since the previous accepted stamp (0.0 for the first sample), or None when
+        the stamp is not after it (the sample must then be dropped)."""
+        if not math.isfinite(t_s):
+            self.out_of_order += 1
+            return None
+        if self.t_last_s is None:
+            self.t_last_s = t_s
+            return 0.0
+        dt = t_s - self.t_last_s
+        if dt <= 0.0:
+            self.out_of_order += 1
+            return None
+        if dt > GAP_PERIODS * self.period_s:
+            self.gaps += 1
+        self.t_last_s = t_s
+        return dt
+
+
+class AttitudeHold:
+    """Keeps the last finite attitude and body velocity for samples that lack them."""
+
+    def __init__(self) -> None:
+        self.q = np.array([0.0, 0.0, 0.0, 1.0])
+        self.v_body = np.zeros(3)
+        self.bad = 0
+
+    def get(self, q: np.ndarray, v_body: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        qq = finite_vector(q, 4)
+        vv = finite_vector(v_body, 3)
+        if qq is None or vv is None or not np.any(qq):
+            self.bad += 1
+        else:
+            self.q, self.v_body = qq, vv
+        return self.q, self.v_body

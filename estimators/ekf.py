@@ -1,0 +1,393 @@
+"""The EKF that estimates body rates and angular acceleration, and the body-acceleration filter.
+
+Angular part (filterpy ``ExtendedKalmanFilter``), state ``x = [w, d, k]``:
+
+    w_dot = (1 + k) ⊙ J^-1 (tau - w × J w) + d      (paper Eq. 4 with two corrections)
+    d_dot = white noise      unmodelled angular acceleration, rad/s² (mixer bias, loads)
+    k_dot = white noise      per-axis error of the nominal inverse inertia (1 + k = J/J_true)
+    gyro  = w + noise
+
+``J`` is the nominal inertia and ``tau`` the torque acting, both known: the caller passes the
+commanded torque, and the motors' first-order lag (time constant ``tau_m``, 0 for none) is solved
+exactly over each step, so the filter integrates the mean acting torque and reports the
+acceleration at the acting torque at the sample time.
+
+Specific-force part (linear Kalman filter, per axis): ``f = -T/m e3 + b`` with ``T`` the lagged
+thrust command and ``b`` a random walk, measured by the accelerometer; the body acceleration then
+follows from Eq. 2 as ``v_dot = f - w × v + R^T g e3`` with the EKF's ``w``.
+
+Tuning comes from the sensor noise description (per-sample standard deviations) and from the size
+and time scale of what the model misses; see :class:`EkfTuning`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+from scipy.stats import chi2
+
+from estimators.common import (
+    AttitudeHold,
+    Estimate,
+    EstimatorCounters,
+    SampleClock,
+    command_vector,
+    finite_vector,
+)
+from estimators.kinematics import cross3, skew, v_dot_body_from_imu
+
+_H_GYRO = np.hstack([np.eye(3), np.zeros((3, 6))])
+_I3 = np.eye(3)
+
+
+@dataclass(frozen=True)
+class EkfTuning:
+    """Noise description the filters are tuned from.
+
+    ``gyro_noise_rad_s`` / ``accel_noise_m_s2``: standard deviation of one gyro / accelerometer
+    sample (the measurement noise R). ``model_error_rad_s2`` and ``model_error_time_s``: size and
+    time scale of the angular acceleration the rigid-body model misses; as a random walk its
+    intensity is ``2 sigma² / tau`` (the short-term increment of a Gauss-Markov process of that
+    size and time constant). ``inertia_error`` / ``inertia_error_time_s``: the same for the
+    relative error of the nominal inverse inertia (the paper tests ±30 %).
+    ``force_error_m_s2`` / ``force_error_time_s``: the same for the specific force the thrust
+    model misses. ``gate_false_alarm``: probability that a good sample falls outside the
+    innovation gate (chi-square, 3 degrees of freedom). ``reset_after_s``: after this long with
+    every sample gated out, the filter re-initialises from the measurement.
+    """
+
+    gyro_noise_rad_s: float
+    accel_noise_m_s2: float
+    model_error_rad_s2: float = 0.5
+    model_error_time_s: float = 0.5
+    inertia_error: float = 0.3
+    inertia_error_time_s: float = 10.0
+    force_error_m_s2: float = 0.5
+    force_error_time_s: float = 0.5
+    gate_false_alarm: float = 1e-6
+    reset_after_s: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in (
+            "gyro_noise_rad_s",
+            "accel_noise_m_s2",
+            "model_error_rad_s2",
+            "model_error_time_s",
+            "inertia_error",
+            "inertia_error_time_s",
+            "force_error_m_s2",
+            "force_error_time_s",
+            "reset_after_s",
+        ):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"EkfTuning.{name} must be finite and > 0, got {v!r}")
+        if not 0.0 < self.gate_false_alarm < 1.0:
+            raise ValueError(
+                f"EkfTuning.gate_false_alarm must be in (0, 1), got {self.gate_false_alarm!r}"
+            )
+
+    @property
+    def q_d(self) -> float:
+        """Random-walk intensity of the unmodelled angular acceleration, (rad/s²)²/s."""
+        return 2.0 * self.model_error_rad_s2**2 / self.model_error_time_s
+
+    @property
+    def q_k(self) -> float:
+        """Random-walk intensity of the inverse-inertia error, 1/s."""
+        return 2.0 * self.inertia_error**2 / self.inertia_error_time_s
+
+    @property
+    def q_b(self) -> float:
+        """Random-walk intensity of the unmodelled specific force, (m/s²)²/s."""
+        return 2.0 * self.force_error_m_s2**2 / self.force_error_time_s
+
+    @property
+    def gate_nis(self) -> float:
+        """Largest normalised innovation squared a sample may have (3 degrees of freedom)."""
+        return float(chi2.isf(self.gate_false_alarm, 3))
+
+
+def _inertia(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    J = np.asarray(J, dtype=float)
+    if J.shape != (3, 3) or not np.isfinite(J).all():
+        raise ValueError(f"J must be a finite 3x3 inertia matrix (kg·m²), got shape {J.shape}")
+    if not np.allclose(J, J.T) or np.linalg.eigvalsh(J).min() <= 0.0:
+        raise ValueError("J must be symmetric positive definite: pass the nominal vehicle's J")
+    return J, np.linalg.inv(J)
+
+
+def angular_acceleration_model(
+    w_body: np.ndarray, torque_nm: np.ndarray, J: np.ndarray, J_inv: np.ndarray
+) -> np.ndarray:
+    """Eq. 4: ``w_dot = J^-1 (tau - w × J w)``."""
+    return J_inv @ (torque_nm - cross3(w_body, J @ w_body))
+
+
+def angular_acceleration_jacobian(
+    w_body: np.ndarray, J: np.ndarray, J_inv: np.ndarray
+) -> np.ndarray:
+    """d(w_dot)/dw of Eq. 4: ``J^-1 ([(J w)×] - [w×] J)``."""
+    return J_inv @ (skew(J @ w_body) - skew(w_body) @ J)
+
+
+class MotorLag:
+    """First-order lag of the acting torque and thrust behind their commands, solved exactly
+    for a command held over a step: ``x(h) = c + (x0 - c) e^(-h/tau_m)``."""
+
+    def __init__(self, time_constant_s: float) -> None:
+        if not (math.isfinite(time_constant_s) and time_constant_s >= 0):
+            raise ValueError(
+                f"motor_time_constant_s must be finite and >= 0 (0: no lag), got "
+                f"{time_constant_s!r}"
+            )
+        self.time_constant_s = float(time_constant_s)
+
+    def step(self, x0: np.ndarray, cmd: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """(mean over the step, value at its end) of the lagged quantity."""
+        tm = self.time_constant_s
+        if tm == 0.0:
+            return cmd, cmd
+        e = math.exp(-h / tm)
+        gap = x0 - cmd
+        return cmd + gap * (tm * (1.0 - e) / h), cmd + gap * e
+
+
+class _RigidBodyEkf(ExtendedKalmanFilter):
+    """filterpy EKF whose prior is the rigid-body model (Eq. 4) over a step of length ``h_s``."""
+
+    def __init__(self) -> None:
+        super().__init__(dim_x=9, dim_z=3)
+        self.h_s = 0.0
+
+    def predict_x(self, u: np.ndarray = 0) -> None:
+        """Euler step of ``w`` with ``u`` the model acceleration ``J^-1 (tau - w × J w)``."""
+        x = self.x.copy()
+        x[:3] += self.h_s * ((1.0 + x[6:]) * u + x[3:6])
+        self.x = x
+
+
+def _nis3(y: np.ndarray, S: np.ndarray) -> float:
+    """``y^T S^-1 y`` for a symmetric positive definite 3x3 ``S`` (adjugate over determinant)."""
+    a, b, c, d, e, f = (float(v) for v in (S[0, 0], S[0, 1], S[0, 2], S[1, 1], S[1, 2], S[2, 2]))
+    y0, y1, y2 = float(y[0]), float(y[1]), float(y[2])
+    A, B, C = d * f - e * e, c * e - b * f, b * e - c * d
+    det = a * A + b * B + c * C
+    D, E, F = a * f - c * c, b * c - a * e, a * d - b * b
+    quad = A * y0 * y0 + D * y1 * y1 + F * y2 * y2 + 2.0 * (B * y0 * y1 + C * y0 * y2 + E * y1 * y2)
+    return quad / det
+
+
+def _hx(x: np.ndarray) -> np.ndarray:
+    return x[:3]
+
+
+def _h_jacobian(x: np.ndarray) -> np.ndarray:
+    return _H_GYRO
+
+
+class EkfEstimator:
+    """Angular-rate/acceleration EKF plus specific-force filter behind the common interface.
+
+    ``J`` is the nominal inertia (kg·m²), ``mass_kg`` the nominal mass, ``imu_rate_hz`` the IMU
+    stream's nominal rate (longer steps are split into sub-steps of at most one period and
+    counted as gaps), ``motor_time_constant_s`` the motors' first-order lag (0: none)."""
+
+    def __init__(
+        self,
+        J: np.ndarray,
+        mass_kg: float,
+        imu_rate_hz: float,
+        tuning: EkfTuning,
+        motor_time_constant_s: float = 0.0,
+    ) -> None:
+        self._J, self._J_inv = _inertia(J)
+        if not (math.isfinite(mass_kg) and mass_kg > 0):
+            raise ValueError(f"mass_kg must be finite and > 0, got {mass_kg!r}")
+        self._mass_kg = float(mass_kg)
+        self._tuning = tuning
+        self._lag = MotorLag(motor_time_constant_s)
+        self._clock = SampleClock(imu_rate_hz)
+        self._attitude = AttitudeHold()
+        self._gate_nis = tuning.gate_nis
+        self._r_gyro = tuning.gyro_noise_rad_s**2
+        self._r_accel = tuning.accel_noise_m_s2**2
+        self._ekf = _RigidBodyEkf()
+        self._ekf.R = np.eye(3) * self._r_gyro
+        self._F = np.eye(9)
+        self._Q = np.zeros((9, 9))
+        self._Q_h = -1.0
+        self._b = np.zeros(3)
+        self._P_b = np.zeros(3)
+        self._gyro_ok = False
+        self._accel_ok = False
+        self._gyro_gated_since: float | None = None
+        self._accel_gated_since: float | None = None
+        self._tau_act = np.zeros(3)
+        self._thrust_act = np.zeros(1)
+        self._samples = 0
+        self._rejected_gyro = 0
+        self._rejected_accel = 0
+        self._resets = 0
+        self._last = Estimate(0.0, np.zeros(3), np.zeros(3), np.zeros(3))
+
+    @property
+    def counters(self) -> EstimatorCounters:
+        return EstimatorCounters(
+            samples=self._samples,
+            rejected_gyro=self._rejected_gyro,
+            rejected_accel=self._rejected_accel,
+            gaps=self._clock.gaps,
+            out_of_order=self._clock.out_of_order,
+            resets=self._resets,
+            bad_attitude=self._attitude.bad,
+        )
+
+    @property
+    def state(self) -> np.ndarray:
+        """EKF state ``[w (rad/s), d (rad/s²), k (1)]``, a copy."""
+        return self._ekf.x.copy()
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """EKF covariance, a copy."""
+        return self._ekf.P.copy()
+
+    # --- angular part -------------------------------------------------------------------------
+
+    def _init_gyro(self, gyro: np.ndarray) -> None:
+        t = self._tuning
+        self._ekf.x = np.concatenate([gyro, np.zeros(6)])
+        self._ekf.P = np.diag(
+            [self._r_gyro] * 3 + [t.model_error_rad_s2**2] * 3 + [t.inertia_error**2] * 3
+        )
+        self._gyro_ok = True
+        self._gyro_gated_since = None
+
+    def _process_noise(self, h: float) -> np.ndarray:
+        """Q of the random walks over a step ``h`` (d integrated into w)."""
+        if h != self._Q_h:
+            q, Q = self._tuning.q_d, self._Q
+            Q[:3, :3] = q * h**3 / 3.0 * _I3
+            Q[:3, 3:6] = Q[3:6, :3] = q * h**2 / 2.0 * _I3
+            Q[3:6, 3:6] = q * h * _I3
+            Q[6:, 6:] = self._tuning.q_k * h * _I3
+            self._Q_h = h
+        return self._Q
+
+    def _predict_gyro(self, dt: float, tau_cmd: np.ndarray) -> None:
+        n = max(1, math.ceil(dt / self._clock.period_s - 1e-9))
+        h = dt / n
+        ekf, F = self._ekf, self._F
+        ekf.h_s = h
+        ekf.Q = self._process_noise(h)
+        for _ in range(n):
+            tau_mean, self._tau_act = self._lag.step(self._tau_act, tau_cmd, h)
+            w, k = ekf.x[:3], ekf.x[6:]
+            F[:3, :3] = _I3 + h * (
+                (1.0 + k)[:, None] * angular_acceleration_jacobian(w, self._J, self._J_inv)
+            )
+            F[:3, 3:6] = h * _I3
+            a_m = angular_acceleration_model(w, tau_mean, self._J, self._J_inv)
+            F[:3, 6:] = h * np.diag(a_m)
+            ekf.F = F
+            ekf.predict(u=a_m)
+
+    def _update_gyro(self, t_s: float, gyro: np.ndarray | None) -> None:
+        if gyro is None:
+            self._rejected_gyro += 1
+            return
+        ekf = self._ekf
+        y = gyro - ekf.x[:3]
+        if _nis3(y, ekf.P[:3, :3] + ekf.R) > self._gate_nis:
+            self._rejected_gyro += 1
+            if self._gyro_gated_since is None:
+                self._gyro_gated_since = t_s
+            elif t_s - self._gyro_gated_since >= self._tuning.reset_after_s:
+                self._resets += 1
+                self._init_gyro(gyro)
+            return
+        self._gyro_gated_since = None
+        ekf.update(gyro, _h_jacobian, _hx)
+
+    # --- specific-force part ------------------------------------------------------------------
+
+    def _f_model(self) -> np.ndarray:
+        return np.array([0.0, 0.0, -float(self._thrust_act[0]) / self._mass_kg])
+
+    def _init_accel(self, accel: np.ndarray) -> None:
+        self._b = accel - self._f_model()
+        self._P_b = np.full(3, self._r_accel)
+        self._accel_ok = True
+        self._accel_gated_since = None
+
+    def _filter_accel(self, t_s: float, dt: float, accel: np.ndarray | None) -> None:
+        self._P_b = self._P_b + self._tuning.q_b * dt
+        if accel is None:
+            self._rejected_accel += 1
+            return
+        y = accel - self._f_model() - self._b
+        S = self._P_b + self._r_accel
+        if float(np.sum(y * y / S)) > self._gate_nis:
+            self._rejected_accel += 1
+            if self._accel_gated_since is None:
+                self._accel_gated_since = t_s
+            elif t_s - self._accel_gated_since >= self._tuning.reset_after_s:
+                self._resets += 1
+                self._init_accel(accel)
+            return
+        self._accel_gated_since = None
+        K = self._P_b / S
+        self._b = self._b + K * y
+        self._P_b = (1.0 - K) * self._P_b
+
+    # --- interface ----------------------------------------------------------------------------
+
+    def update(
+        self,
+        t_s: float,
+        gyro_rad_s: np.ndarray,
+        accel_m_s2: np.ndarray,
+        q: np.ndarray,
+        v_body: np.ndarray,
+        torque_nm: np.ndarray,
+        thrust_n: float,
+    ) -> Estimate:
+        """Take one IMU sample; ``torque_nm``/``thrust_n`` are the command held since the
+        previous sample. Out-of-order samples are dropped (the last estimate is returned)."""
+        tau_cmd, thrust_cmd = command_vector(torque_nm, thrust_n)
+        gyro = finite_vector(gyro_rad_s, 3)
+        accel = finite_vector(accel_m_s2, 3)
+        dt = self._clock.step(float(t_s))
+        if dt is None:
+            return self._last
+        self._samples += 1
+        if self._gyro_ok:
+            self._predict_gyro(dt, tau_cmd)
+            self._update_gyro(t_s, gyro)
+        else:
+            self._tau_act = self._lag.step(self._tau_act, tau_cmd, dt)[1] if dt else tau_cmd
+            if gyro is not None:
+                self._init_gyro(gyro)
+            else:
+                self._rejected_gyro += 1
+        thrust = np.array([thrust_cmd])
+        self._thrust_act = self._lag.step(self._thrust_act, thrust, dt)[1] if dt else thrust
+        if self._accel_ok:
+            self._filter_accel(t_s, dt, accel)
+        elif accel is not None:
+            self._init_accel(accel)
+        else:
+            self._rejected_accel += 1
+        q_ok, v_ok = self._attitude.get(q, v_body)
+        x = self._ekf.x
+        w = x[:3].copy()
+        w_dot = (1.0 + x[6:]) * angular_acceleration_model(
+            w, self._tau_act, self._J, self._J_inv
+        ) + x[3:6]
+        f = self._f_model() + self._b
+        self._last = Estimate(float(t_s), w, w_dot, v_dot_body_from_imu(f, w, v_ok, q_ok))
+        return self._last
