@@ -290,7 +290,7 @@ class Quadrotor:
         s = self._state
         tgt = self._target
         a_half, a_full = self._lag_half, self._lag_full
-        m0 = self._motor
+        m0 = tgt if self._lag_half == 0.0 else self._motor  # no lag: thrust jumps at the step
         m_half = [t + (m - t) * a_half for m, t in zip(m0, tgt, strict=True)]
         m_end = [t + (m - t) * a_full for m, t in zip(m0, tgt, strict=True)]
         u0, u_half, u_end = self._mix(m0), self._mix(m_half), self._mix(m_end)

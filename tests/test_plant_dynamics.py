@@ -1,0 +1,286 @@
+"""Rigid body (Eqs. 1-4), RK4 accuracy, motors, ground contact, perturbations and drag."""
+
+import dataclasses
+import itertools
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad as quad_integral
+from scipy.integrate import solve_ivp
+from scipy.spatial.transform import Rotation
+
+from plant_sitl import (
+    GRAVITY_M_S2,
+    PAPER_MIXER_BIAS_N,
+    Perturbations,
+    Quadrotor,
+    load_vehicle_model,
+    mix,
+    unmix,
+)
+from plant_sitl.rotation import rotation_matrix, yaw_from_quat
+
+VEH = load_vehicle_model()
+INSTANT = dataclasses.replace(VEH, motor_time_constant_s=0.0)
+HOVER_N = VEH.mass_kg * GRAVITY_M_S2
+Q_TILTED = (0.1, 0.2, 0.3, 0.9)
+
+
+def _momentum_energy(quad: Quadrotor) -> tuple[np.ndarray, float]:
+    tr = quad.truth()
+    J = np.diag(quad.vehicle.inertia_kg_m2)
+    return rotation_matrix(tr.q) @ J @ tr.w_body, 0.5 * tr.w_body @ J @ tr.w_body
+
+
+def _free_body_errors(physics_hz: float) -> tuple[float, float]:
+    quad = Quadrotor(
+        VEH,
+        physics_hz=physics_hz,
+        p0_ned=(0.0, 0.0, -5.0),
+        w0_body=(2.0, -3.0, 1.5),
+        q0=Q_TILTED,
+        gravity_m_s2=0.0,
+    )
+    L0, E0 = _momentum_energy(quad)
+    quad.advance(5.0)
+    L1, E1 = _momentum_energy(quad)
+    return float(np.linalg.norm(L1 - L0) / np.linalg.norm(L0)), abs(E1 - E0) / E0
+
+
+def test_free_rigid_body_conserves_momentum_and_energy_to_rk4_accuracy() -> None:
+    assert len(set(VEH.inertia_kg_m2)) == 3  # asymmetric body
+    dL_1k, dE_1k = _free_body_errors(1000.0)
+    assert dL_1k < 1e-11
+    assert dE_1k < 1e-13
+    dL_250, _ = _free_body_errors(250.0)
+    dL_500, _ = _free_body_errors(500.0)
+    assert dL_250 / dL_500 > 12.0  # fourth order: halving the step divides the error by ~16
+
+
+def _paper_body_form(t, x, m, J, thrust_n, torque_nm, g):
+    """Eqs. 1-4 literally: body velocity, quaternion kinematics with Omega(w)."""
+    v, q, w = x[3:6], x[6:10], x[10:13]
+    R = Rotation.from_quat(q).as_matrix()
+    wx, wy, wz = w
+    Omega = np.array(
+        [[0, wz, -wy, wx], [-wz, 0, wx, wy], [wy, -wx, 0, wz], [-wx, -wy, -wz, 0]], dtype=float
+    )
+    e3 = np.array([0.0, 0.0, 1.0])
+    p_dot = R @ v
+    v_dot = -np.cross(w, v) - thrust_n / m * e3 + R.T @ (g * e3)
+    q_dot = 0.5 * Omega @ q
+    w_dot = np.linalg.solve(J, -np.cross(w, J @ w) + torque_nm)
+    return np.concatenate([p_dot, v_dot, q_dot, w_dot])
+
+
+def test_matches_eqs_1_to_4_in_body_form() -> None:
+    thrust_n, torque_nm = 1.1 * HOVER_N, np.array([0.004, -0.003, 0.002])
+    quad = Quadrotor(INSTANT, p0_ned=(1.0, 2.0, -3.0), v0_ned=(0.5, -0.2, 0.1), q0=Q_TILTED)
+    quad.set_command(thrust_n, torque_nm)
+    tr = quad.truth()
+    x0 = np.concatenate([tr.p_ned, tr.v_body, tr.q, tr.w_body])
+    args = (VEH.mass_kg, VEH.J, thrust_n, torque_nm, GRAVITY_M_S2)
+    ref = solve_ivp(_paper_body_form, (0, 1.0), x0, args=args, rtol=1e-12, atol=1e-12).y[:, -1]
+    quad.advance(1.0)
+    tr = quad.truth()
+    np.testing.assert_allclose(tr.p_ned, ref[0:3], atol=1e-8)
+    np.testing.assert_allclose(tr.v_body, ref[3:6], atol=1e-8)
+    np.testing.assert_allclose(tr.q, ref[6:10] / np.linalg.norm(ref[6:10]), atol=1e-8)
+    np.testing.assert_allclose(tr.w_body, ref[10:13], atol=1e-8)
+    f = _paper_body_form(0, ref, *args)
+    np.testing.assert_allclose(tr.v_dot_body, f[3:6], atol=1e-7)
+    np.testing.assert_allclose(tr.w_dot_body, f[10:13], atol=1e-7)
+    np.testing.assert_allclose(tr.specific_force_body, [0, 0, -thrust_n / VEH.mass_kg], atol=1e-12)
+    np.testing.assert_allclose(tr.v_ned, rotation_matrix(tr.q) @ tr.v_body, atol=1e-12)
+
+
+def test_rests_on_the_ground_until_thrust_exceeds_weight() -> None:
+    quad = Quadrotor(VEH, yaw0_rad=0.4)
+    tr = quad.truth()
+    assert tr.on_ground
+    np.testing.assert_allclose(tr.specific_force_body, [0, 0, -GRAVITY_M_S2], atol=1e-12)
+    quad.set_command(0.98 * HOVER_N, (0.05, -0.05, 0.01))  # torques do not tip it over
+    quad.advance(1.0)
+    tr = quad.truth()
+    assert tr.on_ground
+    np.testing.assert_array_equal(tr.p_ned, [0, 0, 0])
+    np.testing.assert_array_equal(tr.w_body, [0, 0, 0])
+    assert yaw_from_quat(tr.q) == pytest.approx(0.4)
+    quad.set_command(0.98 * HOVER_N, (0, 0, 0))  # let the motors forget the torque
+    quad.advance(0.5)
+    quad.set_command(1.05 * HOVER_N, (0, 0, 0))
+    quad.advance(1.0)
+    tr = quad.truth()
+    assert not tr.on_ground
+    # thrust lags from 0.98 to 1.05 m g: T / (m g) = 1.05 - 0.07 exp(-t / tau), up from t0
+    tau = VEH.motor_time_constant_s
+    t0 = tau * math.log(0.07 / 0.05)
+    climb = quad_integral(lambda s: (1 - s) * (0.05 - 0.07 * math.exp(-s / tau)), t0, 1.0)[0]
+    assert tr.p_ned[2] == pytest.approx(-GRAVITY_M_S2 * climb, rel=1e-3)
+    np.testing.assert_allclose(tr.p_ned[:2], 0.0, atol=1e-12)
+
+
+def test_lands_without_sinking_level_and_keeping_yaw() -> None:
+    quad = Quadrotor(VEH, p0_ned=(0.0, 0.0, -0.5), yaw0_rad=1.0)
+    quad.set_command(0.0, (0.002, 0.0, 0.0005))  # falls while rolling and yawing
+    z_max, landed_at, previous = -1.0, None, quad.truth()
+    for i in range(1000):
+        quad.advance(0.001)
+        tr = quad.truth()
+        z_max = max(z_max, tr.p_ned[2])
+        if tr.on_ground and landed_at is None:
+            landed_at = i
+            yaw_before = yaw_from_quat(previous.q)
+        previous = tr
+    assert landed_at is not None and landed_at < 400  # sqrt(2 * 0.5 / g) = 0.32 s
+    assert z_max == 0.0
+    tr = quad.truth()
+    assert tr.on_ground
+    np.testing.assert_array_equal(tr.v_ned, [0, 0, 0])
+    np.testing.assert_array_equal(tr.w_body, [0, 0, 0])
+    assert abs(tr.q[0]) < 1e-15 and abs(tr.q[1]) < 1e-15
+    assert yaw_from_quat(tr.q) == pytest.approx(yaw_before, abs=1e-3)
+    assert yaw_from_quat(tr.q) != pytest.approx(1.0, abs=1e-3)
+
+
+def test_motor_first_order_lag_is_exact() -> None:
+    quad = Quadrotor(VEH, p0_ned=(0, 0, -10.0), gravity_m_s2=0.0)
+    quad.set_motor_targets([1.0, 2.0, 0.5, 0.0])
+    tau = VEH.motor_time_constant_s
+    quad.advance(tau)
+    np.testing.assert_allclose(
+        quad.truth().motor_thrust_n, np.array([1.0, 2.0, 0.5, 0.0]) * (1 - math.exp(-1)), rtol=1e-9
+    )
+    quad.advance(20 * tau)
+    np.testing.assert_allclose(quad.truth().motor_thrust_n, [1.0, 2.0, 0.5, 0.0], rtol=1e-8)
+
+
+def test_instant_motors_without_lag() -> None:
+    quad = Quadrotor(INSTANT, p0_ned=(0, 0, -10.0))
+    quad.set_motor_targets([1.0, 1.0, 1.0, 1.0])
+    quad.advance(0.001)
+    np.testing.assert_array_equal(quad.truth().motor_thrust_n, [1.0, 1.0, 1.0, 1.0])
+
+
+def test_motor_limits_clip_each_motor() -> None:
+    quad = Quadrotor(INSTANT, p0_ned=(0, 0, -10.0))
+    quad.set_command(2 * VEH.thrust_max_n, (0, 0, 0))
+    np.testing.assert_array_equal(quad.motor_targets_n, [VEH.motor_thrust_max_n] * 4)
+    quad.set_command(HOVER_N, (1.0, 0.0, 0.0))  # far beyond the roll authority
+    np.testing.assert_array_equal(quad.motor_targets_n, [3.0, 0.0, 0.0, 3.0])
+    quad.set_motor_targets([-1.0, 4.0, 1.0, 0.0])
+    np.testing.assert_array_equal(quad.motor_targets_n, [0.0, 3.0, 1.0, 0.0])
+
+
+def test_mixer_bias_adds_to_allocation() -> None:
+    pert = Perturbations(mixer_bias_n=PAPER_MIXER_BIAS_N)
+    quad = Quadrotor(INSTANT, pert, p0_ned=(0, 0, -10.0))
+    quad.set_command(HOVER_N, (0.0, 0.0, 0.0))
+    quad.advance(0.001)
+    tr = quad.truth()
+    motors = unmix(HOVER_N, [0, 0, 0], VEH.arm_length_m, VEH.c_d_m) + np.array(PAPER_MIXER_BIAS_N)
+    np.testing.assert_allclose(tr.motor_thrust_n, motors, atol=1e-12)
+    _, tau_bias = mix(PAPER_MIXER_BIAS_N, VEH.arm_length_m, VEH.c_d_m)
+    assert np.all(np.abs(tau_bias) > 0)
+    np.testing.assert_allclose(
+        tr.w_dot_body, tau_bias / np.array(VEH.inertia_kg_m2), rtol=1e-3, atol=1e-9
+    )
+    nominal = Quadrotor(INSTANT, p0_ned=(0, 0, -10.0))
+    nominal.set_command(HOVER_N, (0.0, 0.0, 0.0))
+    nominal.advance(0.001)
+    np.testing.assert_allclose(nominal.truth().w_dot_body, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("scale", [0.7, 1.3])
+def test_inertia_and_mass_scales(scale: float) -> None:
+    quad = Quadrotor(
+        INSTANT, Perturbations(inertia_scale=scale, mass_scale=scale), p0_ned=(0, 0, -10.0)
+    )
+    torque = np.array([0.01, -0.02, 0.003])
+    quad.set_command(HOVER_N, torque)
+    quad.advance(0.001)
+    tr = quad.truth()
+    J = scale * np.array(VEH.inertia_kg_m2)
+    w = tr.w_body
+    gyroscopic = np.cross(w, J * w)
+    np.testing.assert_allclose(tr.w_dot_body, (torque - gyroscopic) / J, rtol=1e-12)
+    np.testing.assert_allclose(tr.w_dot_body, torque / J, rtol=1e-3)
+    np.testing.assert_allclose(
+        tr.specific_force_body, [0, 0, -HOVER_N / (scale * VEH.mass_kg)], rtol=1e-12, atol=1e-15
+    )
+
+
+def test_drag_opposes_body_velocity() -> None:
+    start = dict(p0_ned=(0, 0, -10.0), v0_ned=(2.0, -1.0, 0.5), q0=Q_TILTED, gravity_m_s2=0.0)
+    quad = Quadrotor(VEH, Perturbations(drag=True), **start)
+    tr = quad.truth()
+    d, c = np.array(VEH.drag.rotor_linear_n_s_m), np.array(VEH.drag.body_quadratic_n_s2_m2)
+    v = tr.v_body
+    expected = -(d * v + c * np.linalg.norm(v) * v) / VEH.mass_kg
+    np.testing.assert_allclose(tr.specific_force_body, expected, rtol=1e-12)
+    np.testing.assert_allclose(tr.v_dot_body, expected, rtol=1e-12)  # w = 0
+    assert np.all(tr.v_dot_body * v <= 0)
+    speeds = []
+    for _ in range(5):
+        quad.advance(0.5)
+        speeds.append(np.linalg.norm(quad.truth().v_ned))
+    assert all(b < a for a, b in itertools.pairwise(speeds))
+    still = Quadrotor(VEH, **start)
+    still.advance(2.5)
+    np.testing.assert_allclose(still.truth().v_ned, [2.0, -1.0, 0.5], atol=1e-12)
+
+
+def test_advance_moves_whole_steps_without_drift() -> None:
+    quad = Quadrotor(VEH)
+    for _ in range(10):
+        quad.advance(0.0004)
+    assert quad.t_s == pytest.approx(0.004)
+    quad.advance(0.0101)
+    assert quad.t_s == pytest.approx(0.014)
+    for _ in range(1000):
+        quad.advance(0.01)
+    assert quad.t_s == pytest.approx(10.014, abs=1e-9)
+    with pytest.raises(ValueError, match="duration_s"):
+        quad.advance(-0.01)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        (dict(p0_ned=(0, 0, 0.1)), "below the ground"),
+        (dict(v0_ned=(1.0, 0, 0)), "starts at rest"),
+        (dict(q0=Q_TILTED), "is level"),
+        (dict(physics_hz=0.0), "physics_hz"),
+        (dict(p0_ned=(0, float("nan"), -1)), "p0_ned"),
+        (dict(perturbations=Perturbations(slung_load_kg=1e-5)), "too light"),
+    ],
+)
+def test_bad_start_is_refused(kwargs: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        Quadrotor(VEH, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        (dict(inertia_scale=0.0), "inertia_scale"),
+        (dict(mass_scale=float("nan")), "mass_scale"),
+        (dict(slung_load_kg=-0.1), "slung_load_kg"),
+        (dict(mixer_bias_n=(0.1, 0.0)), "mixer_bias_n"),
+        (dict(drag="yes"), "drag"),
+    ],
+)
+def test_bad_perturbations_are_refused(kwargs: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        Perturbations(**kwargs)
+
+
+def test_bad_command_is_refused() -> None:
+    quad = Quadrotor(VEH)
+    with pytest.raises(ValueError, match="thrust_n"):
+        quad.set_command(float("nan"), (0, 0, 0))
+    with pytest.raises(ValueError, match="torque_nm"):
+        quad.set_command(1.0, (0, 0))
+    with pytest.raises(ValueError, match="motor_thrust_n"):
+        quad.set_motor_targets([1.0, 1.0, float("inf"), 1.0])
