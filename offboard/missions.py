@@ -27,6 +27,8 @@ PAPER_T_END_S = PAPER_T_FIGURE8_S + FIGURE8_PERIOD_S + PAPER_EXTRA_S
 """Default end of the paper mission: one lap of the figure-8 plus 4 s, about 35.3 s."""
 GROUND_YAW_RAD = 0.0
 """Heading of the vehicle standing on the ground before take-off (states at zero, paper 5.1)."""
+TOUCHDOWN_DEPTH_M = 0.05
+"""A landing aims this far below the ground (z = +0.05 m) so that touchdown is firm."""
 
 
 @dataclass(frozen=True)
@@ -154,20 +156,29 @@ def hover_mission(
 
 
 def landing_segment(
-    t0_s: float, p_ned: Sequence[float], yaw: float, mean_speed_m_s: float = 0.2
+    t0_s: float,
+    p_ned: Sequence[float],
+    yaw: float,
+    mean_speed_m_s: float = 0.2,
+    touchdown_depth_m: float = TOUCHDOWN_DEPTH_M,
 ) -> SmoothMove:
-    """Smooth vertical descent from rest at ``p_ned`` to the ground (z = 0) below it.
+    """Smooth vertical descent from rest at ``p_ned`` to ``touchdown_depth_m`` below the ground.
 
-    Duration = height / ``mean_speed_m_s`` (the peak speed is 2.46 times the mean).
+    Aiming slightly below z = 0 makes the touchdown firm: a reference exactly on the ground is
+    approached asymptotically and the vehicle would hover millimetres above it. The ground
+    stops the vehicle at z = 0. Duration = height / ``mean_speed_m_s`` (peak speed 2.46 times
+    the mean).
     """
     p0 = np.asarray(p_ned, dtype=float).reshape(3)
     if not np.all(np.isfinite(p0)):
         raise ValueError(f"landing start p_ned must be finite, got {p0.tolist()}")
     if not mean_speed_m_s > 0.0:
         raise ValueError(f"mean_speed_m_s must be > 0, got {mean_speed_m_s}")
-    height = max(-p0[2], 0.0)
-    duration = max(height / mean_speed_m_s, 1e-3)
-    return SmoothMove(t0_s, t0_s + duration, p0, [p0[0], p0[1], 0.0], yaw, yaw)
+    if not 0.0 <= touchdown_depth_m < 1.0:
+        raise ValueError(f"touchdown_depth_m must be in [0, 1) m, got {touchdown_depth_m}")
+    z_end = touchdown_depth_m
+    duration = max((z_end - p0[2]) / mean_speed_m_s, 1e-3)
+    return SmoothMove(t0_s, t0_s + duration, p0, [p0[0], p0[1], z_end], yaw, yaw)
 
 
 def with_landing(
@@ -182,8 +193,9 @@ def with_landing(
 
     The descent starts at rest from ``p_from_ned`` (default: the reference position at
     ``t_land_s``; an offboard process passes the measured position) with heading ``yaw``
-    (default the reference yaw), reaches z = 0, holds the ground for ``settle_s`` and the motors
-    stop: ``t_end_s = t_motors_off_s`` = touchdown + ``settle_s``.
+    (default the reference yaw) and ends ``TOUCHDOWN_DEPTH_M`` below the ground (see
+    :func:`landing_segment`); the reference stays there ``settle_s`` more, then the motors stop:
+    ``t_end_s = t_motors_off_s`` = end of descent + ``settle_s``.
     """
     t_land = mission.t_end_s if t_land_s is None else float(t_land_s)
     if not mission.t_takeoff_s < t_land:
@@ -235,6 +247,7 @@ __all__ = [
     "FIGURE8_PERIOD_S",
     "MISSIONS",
     "PAPER_T_END_S",
+    "TOUCHDOWN_DEPTH_M",
     "Mission",
     "figure8_mission",
     "get_mission",

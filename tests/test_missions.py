@@ -11,6 +11,7 @@ from offboard.missions import (
     FIGURE8_PERIOD_S,
     MISSIONS,
     PAPER_T_END_S,
+    TOUCHDOWN_DEPTH_M,
     figure8_mission,
     get_mission,
     hover_mission,
@@ -79,23 +80,26 @@ def test_hover_mission():
 
 
 def test_landing_segment_reaches_ground_at_rest():
-    seg = landing_segment(20.0, [1.0, 2.0, -1.0], 0.5, mean_speed_m_s=0.25)
+    seg = landing_segment(20.0, [1.0, 2.0, -0.95], 0.5, mean_speed_m_s=0.25)
+    assert TOUCHDOWN_DEPTH_M == 0.05
     assert seg.t1_s == pytest.approx(24.0)
     end = seg(24.0)
-    np.testing.assert_allclose(end.p, [1.0, 2.0, 0.0])
+    np.testing.assert_allclose(end.p, [1.0, 2.0, 0.05])
     np.testing.assert_allclose(end.v, 0.0)
     assert end.yaw == pytest.approx(0.5)
     with pytest.raises(ValueError, match="mean_speed_m_s"):
         landing_segment(0.0, [0, 0, -1], 0.0, mean_speed_m_s=0.0)
+    with pytest.raises(ValueError, match="touchdown_depth_m"):
+        landing_segment(0.0, [0, 0, -1], 0.0, touchdown_depth_m=-0.1)
 
 
 def test_with_landing_switches_motors_off_after_touchdown():
-    m = with_landing(hover_mission(altitude_m=1.0, hold_s=4.0), mean_speed_m_s=0.5, settle_s=1.0)
-    # hover ends at 10 s; 1 m at 0.5 m/s takes 2 s; then 1 s on the ground.
+    m = with_landing(hover_mission(altitude_m=0.95, hold_s=4.0), mean_speed_m_s=0.5, settle_s=1.0)
+    # hover ends at 10 s; 0.95 m + 5 cm below the ground at 0.5 m/s takes 2 s; then 1 s more.
     assert m.t_motors_off_s == pytest.approx(13.0) == m.t_end_s
     assert m.active(12.9) and not m.active(13.0)
-    np.testing.assert_allclose(m.reference(10.0).p, [0, 0, -1.0])
-    np.testing.assert_allclose(m.reference(12.5).p, [0, 0, 0.0])
+    np.testing.assert_allclose(m.reference(10.0).p, [0, 0, -0.95])
+    np.testing.assert_allclose(m.reference(12.5).p, [0, 0, TOUCHDOWN_DEPTH_M])
     assert m.name == "hover+land"
 
 
@@ -104,7 +108,7 @@ def test_with_landing_from_measured_position_mid_figure8():
     m = with_landing(base, t_land_s=20.0, p_from_ned=[-3.0, 0.5, -1.2], yaw=1.0)
     np.testing.assert_allclose(m.reference(20.0).p, [-3.0, 0.5, -1.2])
     np.testing.assert_allclose(m.reference(19.0).p, base.reference(19.0).p)
-    np.testing.assert_allclose(m.reference(m.t_end_s).p, [-3.0, 0.5, 0.0])
+    np.testing.assert_allclose(m.reference(m.t_end_s).p, [-3.0, 0.5, TOUCHDOWN_DEPTH_M])
     assert m.reference(25.0).yaw == pytest.approx(1.0)
 
 

@@ -1,0 +1,111 @@
+"""In-process flights of the paper suite, scored against the plant's true state, and the CLI."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from offboard.missions import hover_mission, with_landing
+from plant_sitl.dynamics import Perturbations
+from tools.plots import plot_case
+from tools.sim import PAPER_SUITE, get_case, main, run_case, simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# The issue's bounds, a bit looser; RMSE after the 3 s transient, settle within 10 cm.
+BOUNDS_M = {
+    "nominal": 0.006,
+    "noise": 0.010,
+    "inertia+30": 0.006,
+    "inertia-30": 0.006,
+    "slung50": 0.020,
+}
+SETTLE_MAX_S = 3.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(BOUNDS_M))
+def test_paper_case_tracks_within_bounds(name):
+    result = run_case(get_case(name))
+    m = result.metrics
+    assert m.rmse_m <= BOUNDS_M[name], f"{name}: RMSE {1e3 * m.rmse_m:.2f} mm"
+    assert m.settle_s is not None and m.settle_s <= SETTLE_MAX_S, f"{name}: settle {m.settle_s}"
+    assert np.all(np.isfinite(result.log.thrust_n))
+
+
+def test_suite_is_well_formed():
+    names = [c.name for c in PAPER_SUITE]
+    assert len(set(names)) == len(names)
+    assert set(BOUNDS_M) <= set(names)
+    for case in PAPER_SUITE:
+        assert isinstance(case.plant_perturbations(), Perturbations)
+    assert get_case("slung50").plant_perturbations().slung_load_kg == 0.05
+    with pytest.raises(ValueError, match="valid: nominal, noise"):
+        get_case("windy")
+
+
+def test_landing_mission_ends_on_the_ground_with_motors_off():
+    mission = with_landing(hover_mission(altitude_m=0.5, hold_s=3.0, climb_s=2.0),
+                           mean_speed_m_s=0.5, settle_s=1.0)  # fmt: skip
+    log = simulate(mission)
+    hold = (log.t_s > 5.0) & (log.t_s < 7.0)
+    assert np.max(np.abs(log.p_ned[hold, 2] + 0.5)) < 0.02
+    assert not log.active[-1] and log.thrust_n[-1] == 0.0
+    assert log.active[log.t_s.searchsorted(mission.t_motors_off_s) - 1]
+    assert abs(log.p_ned[-1, 2]) < 1e-9
+    np.testing.assert_allclose(log.v_ned[-1], 0.0, atol=1e-9)
+
+
+def test_plots_are_written(tmp_path):
+    result = run_case(get_case("slung21"), "hover", t_end_s=10.0)
+    paths = plot_case(result, tmp_path / "plots")
+    assert [p.name for p in paths] == [
+        f"slung21_{s}.png" for s in ("path3d", "xyz", "errors", "actuation")
+    ]
+    for p in paths:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cli_smoke_writes_json(tmp_path):
+    out = tmp_path / "metrics.json"
+    proc = subprocess.run(
+        [sys.executable, "-m", "tools.sim", "--mission", "hover", "--case", "noise",
+         "--duration", "12", "--seed", "3", "--json", str(out), "--no-plots"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "noise" in proc.stdout and "rmse_mm" in proc.stdout
+    doc = json.loads(out.read_text())
+    assert doc["settings"]["seed"] == 3
+    (case,) = doc["cases"]
+    assert case["name"] == "noise" and case["mission"] == "hover"
+    for key in ("rmse_m", "max_err_m", "settle_s", "steady_err_m", "peak_thrust_n",
+                "peak_torque_x_nm", "motor_sat_s", "att_err_rmse_deg", "speedup"):  # fmt: skip
+        assert key in case
+    assert 0.0 < case["rmse_m"] < 0.05
+    assert case["sim_s"] == 12.0
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--rate-hz", "-5"], "expected a finite number > 0"),
+        (["--duration", "nan"], "expected a finite number > 0"),
+        (["--case", "windy"], "invalid choice"),
+        (["--mission", "loop"], "invalid choice"),
+        (["--frobnicate"], "unrecognized arguments"),
+        (["--case", "noise", "--suite", "paper"], "not allowed with"),
+        (["--vehicle", "/no/such/file.toml"], "not found"),
+        (["--duration", "5"], "--duration"),
+    ],
+)
+def test_cli_rejects_bad_input_with_exit_2(argv, message, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--no-plots"])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
