@@ -25,7 +25,12 @@ Model (NED inertial frame, FRD body frame, g = 9.81 m/s² along +z NED):
   starts at rest on the ground at the take-off point with the cable slack, so it lifts once the
   vehicle climbs past the cable length; a vehicle started in the air has it hanging at rest
   straight below (or on the ground if that is closer). A rigid-rod pendulum was not chosen
-  because it cannot rest on the ground at take-off.
+  because it cannot rest on the ground at take-off. ``Perturbations(load_ground_contact=False)``
+  removes the load's ground, as a pendulum model without ground would: the load then starts
+  hanging at rest below the vehicle even when that is under z = 0, and the vehicle on the ground
+  needs T > (m + m_p) g to lift off. The paper's figure-8 comes down to 0.80 m altitude, so with a
+  1 m cable and ground contact the load touches the ground near the lowest point of each lap
+  (the paper's experiments raised the path by 30 cm for that reason).
 
 Everything inside a step is plain Python floats: numpy on 3-vectors is far slower at this size.
 """
@@ -73,6 +78,7 @@ class Perturbations:
     mixer_bias_n: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     slung_load_kg: float = 0.0
     drag: bool = False
+    load_ground_contact: bool = True
 
     def __post_init__(self) -> None:
         for name in ("inertia_scale", "mass_scale"):
@@ -86,8 +92,9 @@ class Perturbations:
         object.__setattr__(self, "slung_load_kg", load)
         bias = tuple(_finite("mixer_bias_n", self.mixer_bias_n, 4))
         object.__setattr__(self, "mixer_bias_n", bias)
-        if not isinstance(self.drag, bool):
-            raise ValueError(f"drag must be True or False, got {self.drag!r}")
+        for name in ("drag", "load_ground_contact"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
 
 
 NO_PERTURBATIONS = Perturbations()
@@ -193,6 +200,7 @@ class Quadrotor:
         self._state: list[float] = [*p0, *v0, *q.tolist(), *w0]
 
         self._mL = perturbations.slung_load_kg
+        self._load_ground = perturbations.load_ground_contact
         if self._mL > 0.0:
             self._init_load(p0, load_p0_ned, load_v0_ned)
         self._motor = [0.0, 0.0, 0.0, 0.0]
@@ -221,10 +229,10 @@ class Quadrotor:
             )
         if load_p0_ned is None:
             hang_z = p0[2] + self._l0 + self._mL * self._g / self._kc
-            lp = [p0[0], p0[1], min(hang_z, 0.0)]
+            lp = [p0[0], p0[1], min(hang_z, 0.0) if self._load_ground else hang_z]
         else:
             lp = _finite("load_p0_ned", load_p0_ned, 3)
-            if lp[2] > 0.0:
+            if lp[2] > 0.0 and self._load_ground:
                 raise ValueError(f"load_p0_ned z = {lp[2]} is below the ground: give z <= 0")
         self._state += [*lp, *_finite("load_v0_ned", load_v0_ned, 3)]
 
@@ -295,7 +303,7 @@ class Quadrotor:
         m_end = [t + (m - t) * a_full for m, t in zip(m0, tgt, strict=True)]
         u0, u_half, u_end = self._mix(m0), self._mix(m_half), self._mix(m_end)
         load = self._mL > 0.0
-        load_contact = load and s[15] >= 0.0
+        load_contact = load and self._load_ground and s[15] >= 0.0
         fixed = self._on_ground
         if fixed and self._deriv(s, u_end, False, load_contact)[5] < 0.0:
             fixed = self._on_ground = False
@@ -315,7 +323,7 @@ class Quadrotor:
         s[6:10] = (qx * n, qy * n, qz * n, qw * n)
         if s[2] > 0.0:
             self._touch_down(s)
-        if load and s[15] > 0.0:
+        if load and self._load_ground and s[15] > 0.0:
             s[15] = 0.0
             if s[18] > 0.0:
                 s[18] = 0.0
@@ -327,7 +335,10 @@ class Quadrotor:
         """Landing: rest on z = 0, level, keeping the heading."""
         s[2] = 0.0
         s[3:6] = (0.0, 0.0, 0.0)
-        s[6:10] = quat_from_yaw(yaw_from_quat(s[6:10])).tolist()
+        level = quat_from_yaw(yaw_from_quat(s[6:10]))
+        if float(level @ np.array(s[6:10])) < 0.0:
+            level = -level  # keep q continuous (same hemisphere as before)
+        s[6:10] = level.tolist()
         s[10:13] = (0.0, 0.0, 0.0)
         self._on_ground = True
 
@@ -418,7 +429,8 @@ class Quadrotor:
         """The exact state now, with accelerations and the ideal accelerometer reading."""
         s = self._state
         load = self._mL > 0.0
-        k = self._deriv(s, self._mix(self._motor), self._on_ground, load and s[15] >= 0.0)
+        contact = load and self._load_ground and s[15] >= 0.0
+        k = self._deriv(s, self._mix(self._motor), self._on_ground, contact)
         q = np.array(s[6:10])
         R = rotation_matrix(q)
         v_ned = np.array(s[3:6])

@@ -269,6 +269,7 @@ def test_bad_start_is_refused(kwargs: dict, message: str) -> None:
         (dict(slung_load_kg=-0.1), "slung_load_kg"),
         (dict(mixer_bias_n=(0.1, 0.0)), "mixer_bias_n"),
         (dict(drag="yes"), "drag"),
+        (dict(load_ground_contact=1), "load_ground_contact"),
     ],
 )
 def test_bad_perturbations_are_refused(kwargs: dict, message: str) -> None:
@@ -284,3 +285,24 @@ def test_bad_command_is_refused() -> None:
         quad.set_command(1.0, (0, 0))
     with pytest.raises(ValueError, match="motor_thrust_n"):
         quad.set_motor_targets([1.0, 1.0, float("inf"), 1.0])
+
+
+@pytest.mark.parametrize(
+    ("torque_nm", "axis", "direction_ned"),
+    [
+        ((0.002, 0.0, 0.0), 0, (0.0, 1.0)),  # roll right: drifts east
+        ((0.0, 0.002, 0.0), 1, (-1.0, 0.0)),  # nose up: drifts south
+    ],
+)
+def test_frd_torque_signs(torque_nm, axis: int, direction_ned) -> None:
+    quad = Quadrotor(VEH, p0_ned=(0, 0, -10.0))
+    quad.set_command(HOVER_N, torque_nm)
+    quad.advance(0.05)
+    quad.set_command(HOVER_N, (0, 0, 0))
+    quad.advance(0.5)
+    tr = quad.truth()
+    assert tr.w_body[axis] > 0
+    angles = Rotation.from_quat(tr.q).as_euler("ZYX")  # yaw, pitch, roll
+    assert (angles[2] if axis == 0 else angles[1]) > 0
+    horizontal = tr.v_ned[:2] / np.linalg.norm(tr.v_ned[:2])
+    np.testing.assert_allclose(horizontal, direction_ned, atol=1e-3)

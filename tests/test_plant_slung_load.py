@@ -105,3 +105,20 @@ def test_load_slides_to_rest_on_the_ground_by_friction() -> None:
     mu_g = CABLE.ground_friction * GRAVITY_M_S2
     assert tr.load_p_ned[0] == pytest.approx(1.0**2 / (2 * mu_g), rel=0.05)
     np.testing.assert_allclose(tr.p_ned, [0, 0, -0.5], atol=1e-9)  # the vehicle felt nothing
+
+
+def test_without_load_ground_the_vehicle_lifts_the_hanging_load_from_the_start() -> None:
+    quad = Quadrotor(VEH, Perturbations(slung_load_kg=M_LOAD, load_ground_contact=False))
+    stretch = M_LOAD * GRAVITY_M_S2 / CABLE.cable_stiffness_n_m
+    np.testing.assert_allclose(quad.truth().load_p_ned, [0, 0, CABLE.cable_length_m + stretch])
+    weight_n = VEH.mass_kg * GRAVITY_M_S2
+    quad.set_command(1.05 * weight_n, (0, 0, 0))  # lifts the vehicle alone, not with the load
+    quad.advance(1.0)
+    assert quad.truth().on_ground
+    np.testing.assert_allclose(quad.truth().load_v_ned, 0.0, atol=1e-9)
+    quad.set_command(1.2 * weight_n, (0, 0, 0))
+    quad.advance(1.0)
+    tr = quad.truth()
+    assert not tr.on_ground and tr.p_ned[2] < -0.1
+    np.testing.assert_allclose(tr.load_p_ned[:2], 0.0, atol=1e-12)
+    assert tr.load_p_ned[2] - tr.p_ned[2] == pytest.approx(CABLE.cable_length_m, abs=0.01)
