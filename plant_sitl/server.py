@@ -411,8 +411,8 @@ class VehicleServer:
         )
 
     def _deny(self, link: Link, msg, command: int, text: str) -> None:
-        self._ack(link, msg, command, mavlink.MAV_RESULT_DENIED)
         self.statustext(mavlink.MAV_SEVERITY_WARNING, text)
+        self._ack(link, msg, command, mavlink.MAV_RESULT_DENIED)
 
     def _arm_refusal(self) -> str | None:
         if self.failsafe_active:

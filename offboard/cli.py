@@ -1,0 +1,109 @@
+"""``offboard``: fly a mission with the paper's controller over MAVLink."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import signal
+import sys
+from collections.abc import Sequence
+
+from offboard.link import LinkError, VehicleLink
+from offboard.missions import MISSIONS, get_mission
+from offboard.runner import FlightError, OffboardConfig, OffboardRunner
+from offboard.vehicle import load_vehicle
+
+
+def _param(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"--param wants NAME=VALUE, got {text!r}")
+    try:
+        return name.strip(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--param {text!r}: {value!r} is not a number") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line options."""
+    p = argparse.ArgumentParser(
+        prog="offboard",
+        description="Offboard controller: connects to a MAVLink vehicle, takes OFFBOARD, arms, "
+        "flies a mission with the paper's controller, lands and disarms.",
+    )
+    p.add_argument(
+        "--connect",
+        default="udpin:0.0.0.0:14540",
+        metavar="URL",
+        help="vehicle endpoint, pymavlink URL (default udpin:0.0.0.0:14540)",
+    )
+    p.add_argument("--mission", choices=sorted(MISSIONS), default="paper", help="(default paper)")
+    p.add_argument(
+        "--param",
+        type=_param,
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="mission parameter, e.g. altitude_m=1.5, hold_s=5, t_end_s=20 (repeatable)",
+    )
+    p.add_argument("--vehicle", metavar="FILE", help="nominal vehicle TOML (default AR.Drone 2.0)")
+    p.add_argument("--rate-hz", type=float, default=100.0, help="control rate (default 100)")
+    p.add_argument(
+        "--heartbeat-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="give up when no vehicle heartbeat comes within S seconds (default 10)",
+    )
+    p.add_argument(
+        "--telemetry-timeout",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="stop commanding and exit when samples stop for S wall seconds (default 1)",
+    )
+    p.add_argument("--log", metavar="FILE", help="CSV of what was flown (vehicle time)")
+    p.add_argument("--tlog", metavar="FILE", help=".tlog of the raw MAVLink traffic")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Fly; 0 on a clean landing and disarm, 1 on a flight failure, 2 on bad options."""
+    args = build_parser().parse_args(argv)
+    try:
+        mission = get_mission(args.mission, **dict(args.param))
+        vehicle = load_vehicle(args.vehicle)
+        config = OffboardConfig(
+            connect_url=args.connect,
+            rate_hz=args.rate_hz,
+            heartbeat_timeout_s=args.heartbeat_timeout,
+            telemetry_timeout_s=args.telemetry_timeout,
+        )
+    except (ValueError, FileNotFoundError, TypeError) as exc:
+        print(f"offboard: {exc}", file=sys.stderr)
+        return 2
+    with contextlib.ExitStack() as stack:
+        try:
+            log_file = stack.enter_context(open(args.log, "w", newline="")) if args.log else None
+            link = VehicleLink(args.connect, tlog_path=args.tlog)
+        except (OSError, LinkError) as exc:
+            print(f"offboard: {exc}", file=sys.stderr)
+            return 2
+        stack.callback(link.close)
+        runner = OffboardRunner(link, mission, vehicle, config, log_file=log_file)
+        signal.signal(signal.SIGINT, lambda *_: runner.request_abort())
+        try:
+            report = runner.run()
+        except (FlightError, LinkError) as exc:
+            print(f"offboard: error: {exc}", file=sys.stderr)
+            return 1
+        print(
+            f"offboard: done: {report.samples} samples, {report.targets_sent} actuator targets, "
+            f"vehicle time {report.t_first_s:.2f}-{report.t_last_s:.2f} s; landed and disarmed",
+            file=sys.stderr,
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

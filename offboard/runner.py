@@ -1,0 +1,412 @@
+"""The offboard flight: connect, configure the streams, stream set-points, take OFFBOARD, arm,
+fly a mission with the paper's controller on the vehicle's time stamps, land, disarm.
+
+Event driven: every HIGHRES_IMU sample (joined with the latest position and attitude) is
+answered by exactly one actuator target computed from it, stamped with its ``time_usec``; the
+flight sequence advances between samples, one command in flight at a time. Nothing is ever
+re-sent from a timer: when samples stop, commanding stops and the vehicle's failsafe takes over.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, TextIO
+
+import numpy as np
+
+from estimators.kinematics import v_body_from_ned, v_dot_body_from_imu
+from offboard.control import Command, LyapunovController, Reference, State
+from offboard.link import (
+    PX4_MAIN_MODE_OFFBOARD,
+    Telemetry,
+    TelemetryAssembler,
+    VehicleLink,
+    actuator_controls_from_command,
+    mavlink,
+    px4_mode_name,
+    px4_modes_from_custom_mode,
+)
+from offboard.missions import Mission, with_landing
+from offboard.vehicle import NominalVehicle
+
+if TYPE_CHECKING:
+    from estimators.common import Estimator
+
+STREAM_IDS = (
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+    mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
+)
+"""The streams the offboard flies on; it sets each to the control rate."""
+
+LOG_COLUMNS = [
+    "t_s",
+    "t_mission_s",
+    "active",
+    "ref_x_m",
+    "ref_y_m",
+    "ref_z_m",
+    "ref_vx_m_s",
+    "ref_vy_m_s",
+    "ref_vz_m_s",
+    "ref_yaw_rad",
+    "est_x_m",
+    "est_y_m",
+    "est_z_m",
+    "est_vx_body_m_s",
+    "est_vy_body_m_s",
+    "est_vz_body_m_s",
+    "est_qx",
+    "est_qy",
+    "est_qz",
+    "est_qw",
+    "est_wx_rad_s",
+    "est_wy_rad_s",
+    "est_wz_rad_s",
+    "qd_x",
+    "qd_y",
+    "qd_z",
+    "qd_w",
+    "thrust_n",
+    "tau_x_nm",
+    "tau_y_nm",
+    "tau_z_nm",
+    "saturated",
+]
+
+
+class FlightError(RuntimeError):
+    """The flight could not go on; the message says why."""
+
+
+@dataclass(frozen=True)
+class OffboardConfig:
+    """What the offboard process needs besides the mission and the vehicle."""
+
+    connect_url: str = "udpin:0.0.0.0:14540"
+    rate_hz: float = 100.0
+    heartbeat_timeout_s: float = 10.0
+    telemetry_timeout_s: float = 1.0
+    command_timeout_s: float = 1.0
+    command_retries: int = 5
+    prearm_stream_s: float = 0.5
+    disarm_timeout_s: float = 5.0
+    landed_wait_s: float = 1.0
+    source_system: int = 1
+    source_component: int = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
+
+    def __post_init__(self) -> None:
+        for name in ("rate_hz", "heartbeat_timeout_s", "telemetry_timeout_s", "command_timeout_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be > 0, got {value}")
+
+
+def state_from_telemetry(
+    tel: Telemetry, estimator: Estimator | None, last_cmd: Command | None
+) -> State:
+    """The controller's State from one sample (as ``tools.sim`` builds it in process): velocity
+    rotated to body, rates from the gyro, v_dot from the accelerometer (Eq. 2 rearranged) unless
+    an estimator gives v_dot and w_dot."""
+    v_b = v_body_from_ned(tel.q, tel.v_ned)
+    if estimator is None:
+        v_dot = v_dot_body_from_imu(tel.accel_m_s2, tel.gyro_rad_s, v_b, tel.q)
+        return State(tel.p_ned, v_b, tel.q, tel.gyro_rad_s, v_dot, None)
+    torque = np.zeros(3) if last_cmd is None else last_cmd.torque_nm
+    thrust = 0.0 if last_cmd is None else last_cmd.thrust_n
+    est = estimator.update(tel.t_s, tel.gyro_rad_s, tel.accel_m_s2, tel.q, v_b, torque, thrust)
+    return State(tel.p_ned, v_b, tel.q, tel.gyro_rad_s, est.v_dot_body, est.w_dot_body)
+
+
+@dataclass
+class _Pending:
+    command: int
+    params: tuple[float, ...]
+    what: str
+    on_accept: Callable[[], None]
+    attempts: int = 0
+    sent_wall_s: float = -math.inf
+
+
+@dataclass
+class FlightReport:
+    """What happened, for the exit message."""
+
+    samples: int = 0
+    targets_sent: int = 0
+    t_first_s: float | None = None
+    t_last_s: float | None = None
+    t_armed_s: float | None = None
+    messages: list[str] = field(default_factory=list)
+
+
+class OffboardRunner:
+    """Fly ``mission`` over ``link`` with ``controller`` (``vehicle`` gives the actuator maxima)."""
+
+    def __init__(
+        self,
+        link: VehicleLink,
+        mission: Mission,
+        vehicle: NominalVehicle,
+        config: OffboardConfig,
+        estimator: Estimator | None = None,
+        log_file: TextIO | None = None,
+        say: Callable[[str], None] | None = None,
+    ) -> None:
+        self.link = link
+        self.base_mission = mission
+        self.mission = with_landing(mission)
+        self.vehicle = vehicle
+        self.config = config
+        self.estimator = estimator
+        self.controller = LyapunovController(vehicle, rate_hz=config.rate_hz)
+        self.assembler = TelemetryAssembler()
+        self.report = FlightReport()
+        self._say = say or (lambda text: print(f"offboard: {text}", file=sys.stderr, flush=True))
+        self._writer = None
+        if log_file is not None:
+            self._writer = csv.writer(log_file)
+            self._writer.writerow(LOG_COLUMNS)
+        self._queue: list[_Pending] = []
+        self._pending: _Pending | None = None
+        self._last_stamp_us = -1
+        self._last_cmd: Command | None = None
+        self._t0_s: float | None = None  # vehicle time of the mission's t = 0 (armed)
+        self._armed = False
+        self._mode = 0
+        self._stream_since_s: float | None = None
+        self._offboard_requested = False
+        self._disarm_requested = False
+        self._done = False
+        self._abort_requested = 0
+        self._last_text = ""
+        self._heartbeat_wall_s = -math.inf
+        self._landed = False
+        self._motors_off_since_s: float | None = None
+
+    # --- commands -----------------------------------------------------------------------------
+    def _queue_command(
+        self, command: int, params: tuple[float, ...], what: str, on_accept=lambda: None
+    ) -> None:
+        self._queue.append(_Pending(command, params, what, on_accept))
+
+    def _service_commands(self) -> None:
+        now = time.monotonic()
+        if self._pending is None and self._queue:
+            self._pending = self._queue.pop(0)
+        p = self._pending
+        if p is None or now - p.sent_wall_s < self.config.command_timeout_s:
+            return
+        if p.attempts > self.config.command_retries:
+            raise FlightError(
+                f"no COMMAND_ACK for {p.what} after {p.attempts} tries: is the vehicle "
+                "still there? (check the link and the vehicle's console)"
+            )
+        self.link.send_command(p.command, p.params, confirmation=p.attempts)
+        p.attempts += 1
+        p.sent_wall_s = now
+
+    def _on_ack(self, msg) -> None:
+        p = self._pending
+        if p is None or msg.command != p.command:
+            return
+        if msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
+            return
+        self._pending = None
+        if msg.result != mavlink.MAV_RESULT_ACCEPTED:
+            result = mavlink.enums["MAV_RESULT"][msg.result].name
+            why = f" ({self._last_text})" if self._last_text else ""
+            raise FlightError(f"the vehicle refused {p.what}: {result}{why}")
+        p.on_accept()
+
+    # --- telemetry ----------------------------------------------------------------------------
+    def _on_message(self, msg) -> Telemetry | None:
+        if not self.link.is_from_vehicle(msg):
+            return None
+        kind = msg.get_type()
+        if kind == "COMMAND_ACK":
+            self._on_ack(msg)
+        elif kind == "HEARTBEAT":
+            self._on_heartbeat(msg)
+        elif kind == "EXTENDED_SYS_STATE":
+            self._landed = msg.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+        elif kind == "STATUSTEXT":
+            self._last_text = msg.text
+            self._say(f"vehicle: {msg.text}")
+        else:
+            return self.assembler.add(msg)
+        return None
+
+    def _on_heartbeat(self, msg) -> None:
+        armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        main, _ = px4_modes_from_custom_mode(msg.custom_mode)
+        flying = self._t0_s is not None and not self._disarm_requested
+        if flying and self._armed and not armed:
+            raise FlightError("the vehicle disarmed during the flight (failsafe or another client)")
+        if flying and self._offboard_requested and main != PX4_MAIN_MODE_OFFBOARD:
+            now = px4_mode_name(msg.custom_mode)
+            raise FlightError(f"the vehicle left OFFBOARD during the flight (now {now})")
+        self._mode = msg.custom_mode
+        if self._disarm_requested and not armed:
+            self._done = True
+
+    # --- flight sequence ----------------------------------------------------------------------
+    def _configure(self) -> None:
+        interval_us = round(1e6 / self.config.rate_hz)
+        for msg_id in STREAM_IDS:
+            name = mavlink.mavlink_map[msg_id].msgname
+            self._queue_command(
+                mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                (msg_id, interval_us),
+                f"{name} at {self.config.rate_hz:g} Hz",
+            )
+
+    def _request_offboard(self) -> None:
+        self._offboard_requested = True
+        self._queue_command(
+            mavlink.MAV_CMD_DO_SET_MODE,
+            (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_OFFBOARD, 0),
+            "OFFBOARD mode",
+        )
+        self._queue_command(
+            mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), "arming", on_accept=self._on_armed
+        )
+
+    def _on_armed(self) -> None:
+        self._armed = True
+        self._t0_s = self.report.t_last_s
+        self.report.t_armed_s = self._t0_s
+        self._say(
+            f"armed in OFFBOARD at vehicle t = {self._t0_s:.3f} s: flying {self.mission.name}"
+        )
+
+    def _request_disarm(self) -> None:
+        if self._disarm_requested:
+            return
+        self._disarm_requested = True
+        self._queue_command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0.0,), "disarming")
+
+    def request_abort(self) -> None:
+        """Ctrl-C: first land from where the vehicle is, then (again) disarm at once."""
+        self._abort_requested += 1
+
+    def _handle_abort(self, tel: Telemetry, t_m: float | None) -> None:
+        if not self._abort_requested:
+            return
+        if t_m is None or not self.mission.active(t_m):
+            self._say("interrupted: disarming")
+            self._request_disarm()
+        elif self._abort_requested == 1 and self.mission.t_motors_off_s > t_m:
+            if not getattr(self, "_landing_from_abort", False):
+                self._landing_from_abort = True
+                yaw = self.mission.reference(t_m).yaw
+                self.mission = with_landing(
+                    self.base_mission, t_land_s=t_m, p_from_ned=tel.p_ned, yaw=yaw
+                )
+                self._say(f"interrupted: landing from {np.round(tel.p_ned, 2).tolist()} m")
+        else:
+            self._say("interrupted again: forced disarm")
+            self._disarm_requested = True
+            self._queue.clear()
+            self._pending = None
+            self._queue_command(
+                mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0.0, 21196.0), "forced disarm"
+            )
+
+    def _on_sample(self, tel: Telemetry) -> None:
+        if tel.stamp_us <= self._last_stamp_us:
+            return
+        self._last_stamp_us = tel.stamp_us
+        rep = self.report
+        rep.samples += 1
+        rep.t_last_s = tel.t_s
+        if rep.t_first_s is None:
+            rep.t_first_s = tel.t_s
+        t_m = None if self._t0_s is None else tel.t_s - self._t0_s
+        self._handle_abort(tel, t_m)
+        active = t_m is not None and self.mission.active(t_m) and not self._disarm_requested
+        ref: Reference | None = None
+        if active:
+            ref = self.mission.reference(t_m)
+            state = state_from_telemetry(tel, self.estimator, self._last_cmd)
+            cmd = self.controller.update(t_m, state, ref)
+        else:
+            state = None
+            cmd = Command(0.0, np.zeros(3), False)
+        controls = actuator_controls_from_command(
+            cmd.thrust_n, cmd.torque_nm, self.vehicle.thrust_max_n, self.vehicle.torque_max_nm
+        )
+        self.link.send_actuator_target(tel.stamp_us, controls)
+        rep.targets_sent += 1
+        self._last_cmd = cmd
+        if self._writer is not None and t_m is not None:
+            self._log_row(tel, t_m, active, ref, state, cmd)
+        if self._stream_since_s is None:
+            self._stream_since_s = tel.t_s
+        if (
+            not self._offboard_requested
+            and not self._abort_requested
+            and self._pending is None
+            and not self._queue
+            and tel.t_s - self._stream_since_s >= self.config.prearm_stream_s
+        ):
+            self._request_offboard()
+        if t_m is not None and t_m >= self.mission.t_motors_off_s:
+            self._motors_off_since_s = self._motors_off_since_s or tel.t_s
+            waited = tel.t_s - self._motors_off_since_s
+            if self._landed or waited >= self.config.landed_wait_s:
+                self._request_disarm()
+
+    def _log_row(self, tel, t_m, active, ref, state, cmd) -> None:
+        ref = ref or self.mission.reference(t_m)
+        q_d = self.controller.diagnostics().q_d if active else np.array([0.0, 0.0, 0.0, 1.0])
+        v_b = state.v_body if state is not None else v_body_from_ned(tel.q, tel.v_ned)
+        row = [tel.t_s, t_m, int(active), *ref.p, *ref.v, ref.yaw, *tel.p_ned, *v_b, *tel.q,
+               *tel.gyro_rad_s, *q_d, cmd.thrust_n, *cmd.torque_nm, int(cmd.saturated)]  # fmt: skip
+        self._writer.writerow(f"{x:.9g}" for x in row)
+
+    # --- main loop ----------------------------------------------------------------------------
+    def run(self) -> FlightReport:
+        """Fly; returns the report on success, raises FlightError or LinkError otherwise."""
+        cfg = self.config
+        self._say(f"waiting for a vehicle heartbeat on {cfg.connect_url}")
+        hb = self.link.wait_heartbeat(cfg.heartbeat_timeout_s)
+        self._say(
+            f"vehicle {self.link.target_system}/{self.link.target_component} found "
+            f"(autopilot {hb.autopilot}, mode {px4_mode_name(hb.custom_mode)})"
+        )
+        self._configure()
+        last_sample_wall = time.monotonic()
+        disarm_wall: float | None = None
+        while not self._done:
+            now = time.monotonic()
+            if now - self._heartbeat_wall_s >= 1.0:
+                self.link.send_heartbeat()
+                self._heartbeat_wall_s = now
+            self._service_commands()
+            got_sample = False
+            for msg in self.link.receive(0.05):
+                tel = self._on_message(msg)
+                if tel is not None:
+                    self._on_sample(tel)
+                    got_sample = True
+                if self._done:
+                    break
+            now = time.monotonic()
+            if got_sample:
+                last_sample_wall = now
+            elif now - last_sample_wall > cfg.telemetry_timeout_s:
+                raise FlightError(
+                    f"no telemetry from the vehicle for {cfg.telemetry_timeout_s:g} s: stopped "
+                    "commanding (the vehicle's failsafe takes over)"
+                )
+            if self._disarm_requested and disarm_wall is None:
+                disarm_wall = now
+            if disarm_wall is not None and now - disarm_wall > cfg.disarm_timeout_s:
+                raise FlightError("the vehicle did not report disarmed after the landing")
+        return self.report
