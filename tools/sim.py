@@ -35,6 +35,9 @@ from tools.metrics import TRANSIENT_S, FlightMetrics, flight_metrics
 if TYPE_CHECKING:
     from estimators.common import Estimator
 
+TRUTH_ESTIMATOR = "truth"
+"""``estimator`` value that feeds the controller the plant's true w, w_dot and v_dot."""
+
 SLUNG_ALTITUDE_OFFSET_M = 0.3
 """The paper raised the figure-8 by 30 cm for its slung-load runs; with the 1 m cable the load
 then clears the ground over the whole curve (lowest vehicle altitude 1.097 m)."""
@@ -107,6 +110,8 @@ class FlightLog:
     ctrl_saturated: np.ndarray  # (N,) the controller clipped something
     active: np.ndarray  # (N,) motors running
     load_p_ned: np.ndarray | None  # (N, 3) slung-load position, None without a load
+    w_dot_body: np.ndarray | None = None  # (N, 3) true angular acceleration
+    w_dot_est_body: np.ndarray | None = None  # (N, 3) w_dot given to the controller, NaN if none
 
 
 @dataclass(frozen=True)
@@ -141,20 +146,24 @@ def simulate(
     seed: int = 0,
     rate_hz: float = 100.0,
     physics_hz: float = 1000.0,
-    estimator: Estimator | None = None,
+    estimator: Estimator | str | None = None,
+    controller: LyapunovController | None = None,
 ) -> FlightLog:
     """Fly ``mission`` from t = 0 to its end and return the log.
 
     ``noise`` None means perfect sensors. With ``estimator`` (see ``estimators.common``) the
-    State carries its w_dot and v_dot estimates; without it v_dot comes from the accelerometer
-    and w_dot is left to the controller's model.
+    State carries its w, w_dot and v_dot estimates; ``"truth"`` gives the controller the plant's
+    true values instead (diagnosis only); None takes v_dot from the accelerometer and leaves
+    w_dot to the controller's model. ``controller`` replaces the default
+    ``LyapunovController(nominal_vehicle, rate_hz=rate_hz)`` (other gains or limits); pass a
+    fresh or reset one.
     """
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
     truth_vehicle = truth_vehicle or load_vehicle_model()
     quad = Quadrotor(truth_vehicle, perturbations or Perturbations(), physics_hz)
     sensors = SensorModel(noise or SensorNoise.none(), seed)
-    ctrl = LyapunovController(nominal_vehicle, rate_hz=rate_hz)
+    ctrl = controller or LyapunovController(nominal_vehicle, rate_hz=rate_hz)
     dt = 1.0 / rate_hz
     n = round(mission.t_end_s * rate_hz) + 1
     t_log = np.empty(n)
@@ -166,6 +175,7 @@ def simulate(
     ctrl_sat, active = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
     has_load = quad.perturbations.slung_load_kg > 0.0
     load = np.empty((n, 3)) if has_load else None
+    w_dot_true, w_dot_est = np.empty((n, 3)), np.full((n, 3), np.nan)
     identity_q = np.array([0.0, 0.0, 0.0, 1.0])
     zero3 = np.zeros(3)
     cmd_thrust, cmd_torque = 0.0, zero3
@@ -179,10 +189,14 @@ def simulate(
             v_b = v_body_from_ned(q_m, sample.v_ned)
             if estimator is None:
                 v_dot, w_dot = v_dot_body_from_imu(sample.accel_m_s2, gyro, v_b, q_m), None
+            elif estimator == TRUTH_ESTIMATOR:
+                gyro, v_dot, w_dot = tr.w_body, tr.v_dot_body, tr.w_dot_body
             else:
                 est = estimator.update(t, gyro, sample.accel_m_s2, q_m, v_b, cmd_torque,
                                        cmd_thrust)  # fmt: skip
-                v_dot, w_dot = est.v_dot_body, est.w_dot_body
+                gyro, v_dot, w_dot = est.w_body, est.v_dot_body, est.w_dot_body
+            if w_dot is not None:
+                w_dot_est[k] = w_dot
             cmd = ctrl.update(t, State(sample.p_ned, v_b, q_m, gyro, v_dot, w_dot), ref)
             cmd_thrust, cmd_torque = cmd.thrust_n, cmd.torque_nm
             ctrl_sat[k] = cmd.saturated
@@ -199,12 +213,13 @@ def simulate(
         motors[k] = quad.motor_targets_n
         if load is not None:
             load[k] = tr.load_p_ned
+        w_dot_true[k] = tr.w_dot_body
         if k < n - 1:
             quad.advance(dt)
     t_max = truth_vehicle.motor_thrust_max_n
     motor_sat = np.any((motors <= 0.0) | (motors >= t_max), axis=1)
     return FlightLog(t_log, p, v, q, w, p_ref, v_ref, yaw_ref, q_d, thrust, torque, motors,
-                     motor_sat, ctrl_sat, active, load)  # fmt: skip
+                     motor_sat, ctrl_sat, active, load, w_dot_true, w_dot_est)  # fmt: skip
 
 
 def metrics_of(log: FlightLog, mission: Mission, transient_s: float = TRANSIENT_S) -> FlightMetrics:
@@ -224,7 +239,7 @@ def run_case(
     seed: int = 0,
     rate_hz: float = 100.0,
     physics_hz: float = 1000.0,
-    estimator: Estimator | None = None,
+    estimator: Estimator | str | None = None,
 ) -> CaseResult:
     """Fly one case of a suite and score it."""
     truth_vehicle = truth_vehicle or load_vehicle_model()
