@@ -39,8 +39,11 @@ TRUTH_ESTIMATOR = "truth"
 """``estimator`` value that feeds the controller the plant's true w, w_dot and v_dot."""
 
 SLUNG_ALTITUDE_OFFSET_M = 0.3
-"""The paper raised the figure-8 by 30 cm for its slung-load runs; with the 1 m cable the load
-then clears the ground over the whole curve (lowest vehicle altitude 1.097 m)."""
+"""The paper raised the figure-8 by 30 cm for its slung-load experiments (Sec. 5.2.1); with the
+1 m cable the load then clears the ground over the whole curve (lowest vehicle altitude
+1.097 m). The load rests on the ground until the climb passes 1 m (t ≈ 9.4 s), so its weight
+arrives as a step just before the figure-8 starts. ``slung50_pendulum`` is the paper's
+simulation instead: a pendulum without ground, hanging from t = 0, figure-8 not raised."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +74,9 @@ PAPER_SUITE: tuple[Case, ...] = (
          altitude_offset_m=SLUNG_ALTITUDE_OFFSET_M),
     Case("slung50", "50 g load on a 1 m cable, figure-8 raised 0.3 m", {"slung_load_kg": 0.050},
          altitude_offset_m=SLUNG_ALTITUDE_OFFSET_M),
+    Case("slung50_pendulum", "50 g load hanging from t = 0 with no ground (the paper's "
+         "simulated pendulum, Sec. 5.1.1), figure-8 not raised",
+         {"slung_load_kg": 0.050, "load_ground_contact": False}),
     Case("mixer_bias", "constant bias on the motor allocation (Eq. 64)",
          {"mixer_bias_n": PAPER_MIXER_BIAS_N}),
     Case("combined", "noise + inertia 1.3 J + mixer bias + 50 g load, figure-8 raised 0.3 m",
@@ -255,31 +261,41 @@ def run_case(
     return CaseResult(case, mission, log, metrics_of(log, mission), wall)
 
 
+def _settle_text(r: CaseResult) -> str:
+    return "never" if r.metrics.settle_s is None else f"{r.metrics.settle_s:.2f}"
+
+
+def _torque_text(r: CaseResult) -> str:
+    m = r.metrics
+    return "/".join(f"{1e3 * x:.1f}" for x in (m.peak_torque_x_nm, m.peak_torque_y_nm,
+                                                m.peak_torque_z_nm))  # fmt: skip
+
+
 _TABLE_COLUMNS = (
-    ("case", "{:<11}", lambda r: r.case.name),
-    ("rmse_mm", "{:>8.2f}", lambda r: 1e3 * r.metrics.rmse_m),
-    ("max_mm", "{:>8.2f}", lambda r: 1e3 * r.metrics.max_err_m),
-    ("settle_s", "{:>8}", lambda r: "never" if r.metrics.settle_s is None
-     else f"{r.metrics.settle_s:.2f}"),
-    ("steady_mm", "{:>9.2f}", lambda r: 1e3 * r.metrics.steady_err_m),
-    ("att_deg", "{:>7.3f}", lambda r: r.metrics.att_err_rmse_deg),
-    ("T_max_N", "{:>7.2f}", lambda r: r.metrics.peak_thrust_n),
-    ("tau_max_mNm", "{:>17}", lambda r: "/".join(
-        f"{1e3 * x:.1f}" for x in (r.metrics.peak_torque_x_nm, r.metrics.peak_torque_y_nm,
-                                   r.metrics.peak_torque_z_nm))),
-    ("motor_sat_s", "{:>11.2f}", lambda r: r.metrics.motor_sat_s),
-    ("x_realtime", "{:>10.1f}", lambda r: r.speedup),
-)  # fmt: skip
+    ("rmse_mm", lambda r: f"{1e3 * r.metrics.rmse_m:.2f}"),
+    ("max_mm", lambda r: f"{1e3 * r.metrics.max_err_m:.2f}"),
+    ("settle_s", _settle_text),
+    ("steady_mm", lambda r: f"{1e3 * r.metrics.steady_err_m:.2f}"),
+    ("att_deg", lambda r: f"{r.metrics.att_err_rmse_deg:.3f}"),
+    ("T_max_N", lambda r: f"{r.metrics.peak_thrust_n:.2f}"),
+    ("tau_max_mNm", _torque_text),
+    ("motor_sat_s", lambda r: f"{r.metrics.motor_sat_s:.2f}"),
+    ("x_realtime", lambda r: f"{r.speedup:.1f}"),
+)
+_CELL_WIDTHS = (8, 8, 8, 9, 7, 7, 17, 11, 10)
+_NAME_WIDTH = max(len(c.name) for c in PAPER_SUITE)
 
 
-def format_table(results: Sequence[CaseResult]) -> str:
-    """The metrics table, one row per case."""
-    header = " ".join(
-        f"{name:<11}" if i == 0 else f"{name:>{len(fmt.format(fn(results[0])))}}"
-        for i, (name, fmt, fn) in enumerate(_TABLE_COLUMNS)
-    ) if results else ""  # fmt: skip
-    rows = [" ".join(fmt.format(fn(r)) for _, fmt, fn in _TABLE_COLUMNS) for r in results]
-    return "\n".join([header, *rows])
+def format_table(results: Sequence[CaseResult], header: bool = True) -> str:
+    """The metrics table, one row per case (fixed widths, so rows can be printed one by one)."""
+    lines = []
+    if header:
+        cells = (f"{h:>{w}}" for (h, _), w in zip(_TABLE_COLUMNS, _CELL_WIDTHS, strict=True))
+        lines.append(" ".join([f"{'case':<{_NAME_WIDTH}}", *cells]))
+    for r in results:
+        cells = (f"{fn(r):>{w}}" for (_, fn), w in zip(_TABLE_COLUMNS, _CELL_WIDTHS, strict=True))
+        lines.append(" ".join([f"{r.case.name:<{_NAME_WIDTH}}", *cells]))
+    return "\n".join(lines)
 
 
 def _positive_float(text: str) -> float:
@@ -381,8 +397,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except ValueError as exc:
             ap.error(f"case {case.name}: {exc}")
         results.append(result)
-        print(format_table(results[-1:]).splitlines()[-1] if len(results) > 1
-              else format_table(results), flush=True)  # fmt: skip
+        print(format_table([result], header=len(results) == 1), flush=True)
     if args.json:
         doc = {
             "settings": {"mission": args.mission, "rate_hz": args.rate_hz,
