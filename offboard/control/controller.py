@@ -32,12 +32,13 @@ class Limits:
     integration while a limit is active); ``max_dt_periods`` caps one integration step after a
     gap in the samples.
 
-    ``eta_band_m``: the position integral (Eq. 7) runs only while |e_p| is below this band
-    (integral separation). The integrator is there for constant offsets (Remark 5); its mode is
-    slow (about 8 s with Table 1), so charging it during a large transient, such as the reference
-    velocity step when the figure-8 starts (DESIGN.md item 10), leaves an error that takes tens of
-    seconds to unwind: with Table 1 and no band the nominal RMSE 3 s after the figure-8's start is
-    about 7 mm, with a 10 cm band about 4 mm. Set it to ``math.inf`` for the paper's law as written.
+    ``eta_gate_m_s``: the position integral (Eq. 7) runs only while the velocity error |e_v| is
+    below this gate (conditional integration). The integrator is there for constant offsets
+    (Remark 5), which leave e_v near zero; its mode is slow (about 8 s with Table 1), so charging
+    it during a fast transient, such as the reference velocity step of 0.59 m/s when the
+    figure-8 starts (DESIGN.md item 10), leaves an error that takes tens of seconds to unwind.
+    With Table 1 the nominal RMSE from 3 s after the figure-8's start is about 7 mm without the
+    gate and about 4.5 mm with a 0.2 m/s gate. ``math.inf`` gives the paper's law as written.
     """
 
     tilt_max_rad: float = math.radians(45.0)
@@ -45,7 +46,7 @@ class Limits:
     q4e_min: float = 0.1
     eta_max: float = 2.0
     e_qi_max: float = 0.05
-    eta_band_m: float = 0.10
+    eta_gate_m_s: float = 0.2
     max_dt_periods: float = 5.0
 
 
@@ -243,10 +244,10 @@ class LyapunovController:
         # limit is active (conditional integration) and bounded.
         if self._t_prev is not None:
             dt = min(t - self._t_prev, lim.max_dt_periods / self.rate_hz)
-            band2 = lim.eta_band_m * lim.eta_band_m
+            gate2 = lim.eta_gate_m_s * lim.eta_gate_m_s
             if dt > 0.0:
                 if not (pos.tilt_saturated or pos.thrust_saturated) and (
-                    e_p[0] * e_p[0] + e_p[1] * e_p[1] + e_p[2] * e_p[2] < band2
+                    e_vn[0] * e_vn[0] + e_vn[1] * e_vn[1] + e_vn[2] * e_vn[2] < gate2
                 ):
                     em = lim.eta_max
                     eta = self._eta
