@@ -8,9 +8,9 @@ Angular part (filterpy ``ExtendedKalmanFilter``), state ``x = [w, d, k]``:
     gyro  = w + noise
 
 ``J`` is the nominal inertia and ``tau`` the torque acting, both known: the caller passes the
-commanded torque, and the motors' first-order lag (time constant ``tau_m``, 0 for none) is solved
-exactly over each step, so the filter integrates the mean acting torque and reports the
-acceleration at the acting torque at the sample time.
+command, which goes through the nominal mixer's limits and the motors' first-order lag
+(``estimators.actuators``, solved exactly over each step), so the filter integrates the mean
+acting torque and reports the acceleration at the acting torque at the sample time.
 
 Specific-force part (linear Kalman filter, per axis): ``f = -T/m e3 + b`` with ``T`` the lagged
 thrust command and ``b`` a random walk, measured by the accelerometer; the body acceleration then
@@ -29,6 +29,7 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 from scipy.stats import chi2
 
+from estimators.actuators import Mixer, MixerGeometry, MotorLag
 from estimators.common import (
     AttitudeHold,
     Estimate,
@@ -56,7 +57,9 @@ class EkfTuning:
     ``force_error_m_s2`` / ``force_error_time_s``: the same for the specific force the thrust
     model misses. ``gate_false_alarm``: probability that a good sample falls outside the
     innovation gate (chi-square, 3 degrees of freedom). ``reset_after_s``: after this long with
-    every sample gated out, the filter re-initialises from the measurement.
+    ``reset_after_samples``: after this many samples in a row outside the gate the model, not
+    the sensor, is taken to be wrong and the filter re-initialises from the measurement (a
+    single spike is rejected, a real jump is followed one sample late).
     """
 
     gyro_noise_rad_s: float
@@ -68,7 +71,7 @@ class EkfTuning:
     force_error_m_s2: float = 0.5
     force_error_time_s: float = 0.5
     gate_false_alarm: float = 1e-6
-    reset_after_s: float = 0.05
+    reset_after_samples: int = 2
 
     def __post_init__(self) -> None:
         for name in (
@@ -80,11 +83,15 @@ class EkfTuning:
             "inertia_error_time_s",
             "force_error_m_s2",
             "force_error_time_s",
-            "reset_after_s",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"EkfTuning.{name} must be finite and > 0, got {v!r}")
+        if not (isinstance(self.reset_after_samples, int) and self.reset_after_samples >= 1):
+            raise ValueError(
+                f"EkfTuning.reset_after_samples must be an integer >= 1, got "
+                f"{self.reset_after_samples!r}"
+            )
         if not 0.0 < self.gate_false_alarm < 1.0:
             raise ValueError(
                 f"EkfTuning.gate_false_alarm must be in (0, 1), got {self.gate_false_alarm!r}"
@@ -134,28 +141,6 @@ def angular_acceleration_jacobian(
     return J_inv @ (skew(J @ w_body) - skew(w_body) @ J)
 
 
-class MotorLag:
-    """First-order lag of the acting torque and thrust behind their commands, solved exactly
-    for a command held over a step: ``x(h) = c + (x0 - c) e^(-h/tau_m)``."""
-
-    def __init__(self, time_constant_s: float) -> None:
-        if not (math.isfinite(time_constant_s) and time_constant_s >= 0):
-            raise ValueError(
-                f"motor_time_constant_s must be finite and >= 0 (0: no lag), got "
-                f"{time_constant_s!r}"
-            )
-        self.time_constant_s = float(time_constant_s)
-
-    def step(self, x0: np.ndarray, cmd: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-        """(mean over the step, value at its end) of the lagged quantity."""
-        tm = self.time_constant_s
-        if tm == 0.0:
-            return cmd, cmd
-        e = math.exp(-h / tm)
-        gap = x0 - cmd
-        return cmd + gap * (tm * (1.0 - e) / h), cmd + gap * e
-
-
 class _RigidBodyEkf(ExtendedKalmanFilter):
     """filterpy EKF whose prior is the rigid-body model (Eq. 4) over a step of length ``h_s``."""
 
@@ -194,7 +179,8 @@ class EkfEstimator:
 
     ``J`` is the nominal inertia (kg·m²), ``mass_kg`` the nominal mass, ``imu_rate_hz`` the IMU
     stream's nominal rate (longer steps are split into sub-steps of at most one period and
-    counted as gaps), ``motor_time_constant_s`` the motors' first-order lag (0: none)."""
+    counted as gaps), ``motor_time_constant_s`` the motors' first-order lag (0: none),
+    ``mixer`` the nominal mixer whose motor limits clip the command (None: no limits)."""
 
     def __init__(
         self,
@@ -203,6 +189,7 @@ class EkfEstimator:
         imu_rate_hz: float,
         tuning: EkfTuning,
         motor_time_constant_s: float = 0.0,
+        mixer: MixerGeometry | None = None,
     ) -> None:
         self._J, self._J_inv = _inertia(J)
         if not (math.isfinite(mass_kg) and mass_kg > 0):
@@ -210,6 +197,7 @@ class EkfEstimator:
         self._mass_kg = float(mass_kg)
         self._tuning = tuning
         self._lag = MotorLag(motor_time_constant_s)
+        self._mixer = Mixer(mixer)
         self._clock = SampleClock(imu_rate_hz)
         self._attitude = AttitudeHold()
         self._gate_nis = tuning.gate_nis
@@ -224,10 +212,9 @@ class EkfEstimator:
         self._P_b = np.zeros(3)
         self._gyro_ok = False
         self._accel_ok = False
-        self._gyro_gated_since: float | None = None
-        self._accel_gated_since: float | None = None
-        self._tau_act = np.zeros(3)
-        self._thrust_act = np.zeros(1)
+        self._gyro_gated = 0
+        self._accel_gated = 0
+        self._u_act = np.zeros(4)
         self._samples = 0
         self._rejected_gyro = 0
         self._rejected_accel = 0
@@ -265,7 +252,7 @@ class EkfEstimator:
             [self._r_gyro] * 3 + [t.model_error_rad_s2**2] * 3 + [t.inertia_error**2] * 3
         )
         self._gyro_ok = True
-        self._gyro_gated_since = None
+        self._gyro_gated = 0
 
     def _process_noise(self, h: float) -> np.ndarray:
         """Q of the random walks over a step ``h`` (d integrated into w)."""
@@ -278,25 +265,25 @@ class EkfEstimator:
             self._Q_h = h
         return self._Q
 
-    def _predict_gyro(self, dt: float, tau_cmd: np.ndarray) -> None:
+    def _predict_gyro(self, dt: float, u_cmd: np.ndarray) -> None:
         n = max(1, math.ceil(dt / self._clock.period_s - 1e-9))
         h = dt / n
         ekf, F = self._ekf, self._F
         ekf.h_s = h
         ekf.Q = self._process_noise(h)
         for _ in range(n):
-            tau_mean, self._tau_act = self._lag.step(self._tau_act, tau_cmd, h)
+            u_mean, self._u_act = self._lag.step(self._u_act, u_cmd, h)
             w, k = ekf.x[:3], ekf.x[6:]
             F[:3, :3] = _I3 + h * (
                 (1.0 + k)[:, None] * angular_acceleration_jacobian(w, self._J, self._J_inv)
             )
             F[:3, 3:6] = h * _I3
-            a_m = angular_acceleration_model(w, tau_mean, self._J, self._J_inv)
+            a_m = angular_acceleration_model(w, u_mean[1:], self._J, self._J_inv)
             F[:3, 6:] = h * np.diag(a_m)
             ekf.F = F
             ekf.predict(u=a_m)
 
-    def _update_gyro(self, t_s: float, gyro: np.ndarray | None) -> None:
+    def _update_gyro(self, gyro: np.ndarray | None) -> None:
         if gyro is None:
             self._rejected_gyro += 1
             return
@@ -304,27 +291,26 @@ class EkfEstimator:
         y = gyro - ekf.x[:3]
         if _nis3(y, ekf.P[:3, :3] + ekf.R) > self._gate_nis:
             self._rejected_gyro += 1
-            if self._gyro_gated_since is None:
-                self._gyro_gated_since = t_s
-            elif t_s - self._gyro_gated_since >= self._tuning.reset_after_s:
+            self._gyro_gated += 1
+            if self._gyro_gated >= self._tuning.reset_after_samples:
                 self._resets += 1
                 self._init_gyro(gyro)
             return
-        self._gyro_gated_since = None
+        self._gyro_gated = 0
         ekf.update(gyro, _h_jacobian, _hx)
 
     # --- specific-force part ------------------------------------------------------------------
 
     def _f_model(self) -> np.ndarray:
-        return np.array([0.0, 0.0, -float(self._thrust_act[0]) / self._mass_kg])
+        return np.array([0.0, 0.0, -float(self._u_act[0]) / self._mass_kg])
 
     def _init_accel(self, accel: np.ndarray) -> None:
         self._b = accel - self._f_model()
         self._P_b = np.full(3, self._r_accel)
         self._accel_ok = True
-        self._accel_gated_since = None
+        self._accel_gated = 0
 
-    def _filter_accel(self, t_s: float, dt: float, accel: np.ndarray | None) -> None:
+    def _filter_accel(self, dt: float, accel: np.ndarray | None) -> None:
         self._P_b = self._P_b + self._tuning.q_b * dt
         if accel is None:
             self._rejected_accel += 1
@@ -333,13 +319,12 @@ class EkfEstimator:
         S = self._P_b + self._r_accel
         if float(np.sum(y * y / S)) > self._gate_nis:
             self._rejected_accel += 1
-            if self._accel_gated_since is None:
-                self._accel_gated_since = t_s
-            elif t_s - self._accel_gated_since >= self._tuning.reset_after_s:
+            self._accel_gated += 1
+            if self._accel_gated >= self._tuning.reset_after_samples:
                 self._resets += 1
                 self._init_accel(accel)
             return
-        self._accel_gated_since = None
+        self._accel_gated = 0
         K = self._P_b / S
         self._b = self._b + K * y
         self._P_b = (1.0 - K) * self._P_b
@@ -365,19 +350,18 @@ class EkfEstimator:
         if dt is None:
             return self._last
         self._samples += 1
+        u_cmd = self._mixer.applied(np.array([thrust_cmd, *tau_cmd]))
         if self._gyro_ok:
-            self._predict_gyro(dt, tau_cmd)
-            self._update_gyro(t_s, gyro)
+            self._predict_gyro(dt, u_cmd)
+            self._update_gyro(gyro)
         else:
-            self._tau_act = self._lag.step(self._tau_act, tau_cmd, dt)[1] if dt else tau_cmd
+            self._u_act = self._lag.step(self._u_act, u_cmd, dt)[1]
             if gyro is not None:
                 self._init_gyro(gyro)
             else:
                 self._rejected_gyro += 1
-        thrust = np.array([thrust_cmd])
-        self._thrust_act = self._lag.step(self._thrust_act, thrust, dt)[1] if dt else thrust
         if self._accel_ok:
-            self._filter_accel(t_s, dt, accel)
+            self._filter_accel(dt, accel)
         elif accel is not None:
             self._init_accel(accel)
         else:
@@ -385,9 +369,8 @@ class EkfEstimator:
         q_ok, v_ok = self._attitude.get(q, v_body)
         x = self._ekf.x
         w = x[:3].copy()
-        w_dot = (1.0 + x[6:]) * angular_acceleration_model(
-            w, self._tau_act, self._J, self._J_inv
-        ) + x[3:6]
+        a_m = angular_acceleration_model(w, self._u_act[1:], self._J, self._J_inv)
+        w_dot = (1.0 + x[6:]) * a_m + x[3:6]
         f = self._f_model() + self._b
         self._last = Estimate(float(t_s), w, w_dot, v_dot_body_from_imu(f, w, v_ok, q_ok))
         return self._last

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from estimators.actuators import MixerGeometry
 from estimators.baselines import FiniteDifferenceEstimator, Px4Estimator
 from estimators.common import Estimator
 from estimators.ekf import EkfEstimator, EkfTuning
@@ -20,7 +21,8 @@ class EstimatorSetup:
     """What every estimator may need: nominal inertia ``J`` (kg·m², 3x3) and mass, the IMU
     stream's nominal rate, the per-sample noise of gyro and accelerometer (standard
     deviations, as the sensor description gives them) and the motors' first-order time
-    constant (0: thrust follows the command at once)."""
+    constant (0: thrust follows the command at once); ``mixer``, the nominal mixer whose motor
+    limits clip the command (None: no limits)."""
 
     J: np.ndarray
     mass_kg: float
@@ -28,6 +30,7 @@ class EstimatorSetup:
     gyro_noise_rad_s: float
     accel_noise_m_s2: float
     motor_time_constant_s: float = 0.0
+    mixer: MixerGeometry | None = None
 
     def __post_init__(self) -> None:
         J = np.array(self.J, dtype=float)
@@ -49,7 +52,12 @@ def make_estimator(name: str, setup: EstimatorSetup) -> Estimator:
     if name == "ekf":
         tuning = EkfTuning(setup.gyro_noise_rad_s, setup.accel_noise_m_s2)
         return EkfEstimator(
-            setup.J, setup.mass_kg, setup.imu_rate_hz, tuning, setup.motor_time_constant_s
+            setup.J,
+            setup.mass_kg,
+            setup.imu_rate_hz,
+            tuning,
+            setup.motor_time_constant_s,
+            setup.mixer,
         )
     if name == "px4":
         return Px4Estimator(setup.imu_rate_hz)
