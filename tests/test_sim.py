@@ -61,6 +61,15 @@ def test_landing_mission_ends_on_the_ground_with_motors_off():
     np.testing.assert_allclose(log.v_ned[-1], 0.0, atol=1e-9)
 
 
+def test_same_seed_same_flight_other_seed_other_noise():
+    case = get_case("noise")
+    a, b = (run_case(case, "hover", t_end_s=9.5, seed=5) for _ in range(2))
+    c = run_case(case, "hover", t_end_s=9.5, seed=6)
+    np.testing.assert_array_equal(a.log.p_ned, b.log.p_ned)
+    np.testing.assert_array_equal(a.log.torque_nm, b.log.torque_nm)
+    assert not np.array_equal(a.log.torque_nm, c.log.torque_nm)
+
+
 def test_plots_are_written(tmp_path):
     result = run_case(get_case("slung21"), "hover", t_end_s=10.0)
     paths = plot_case(result, tmp_path / "plots")
@@ -102,6 +111,7 @@ def test_cli_smoke_writes_json(tmp_path):
         (["--case", "noise", "--suite", "paper"], "not allowed with"),
         (["--vehicle", "/no/such/file.toml"], "not found"),
         (["--duration", "5"], "--duration"),
+        (["--rate-hz", "500", "--physics-hz", "200"], "at least the control rate"),
     ],
 )
 def test_cli_rejects_bad_input_with_exit_2(argv, message, capsys):

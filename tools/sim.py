@@ -166,6 +166,11 @@ def simulate(
     """
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+    if not physics_hz >= rate_hz:
+        raise ValueError(
+            f"physics_hz ({physics_hz}) must be at least the control rate rate_hz ({rate_hz}): "
+            "the plant integrates at least one step per control period"
+        )
     truth_vehicle = truth_vehicle or load_vehicle_model()
     quad = Quadrotor(truth_vehicle, perturbations or Perturbations(), physics_hz)
     sensors = SensorModel(noise or SensorNoise.none(), seed)
