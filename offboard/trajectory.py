@@ -108,13 +108,6 @@ class Figure8:
         object.__setattr__(self, "_a", amp)
         object.__setattr__(self, "_w", _TWO_PI / period)
 
-    def position(self, t_s: float) -> np.ndarray:
-        """p_d(t) only (Eq. 65), cheaper than a full :class:`Reference`."""
-        wt = self._w * (t_s - self.t0_s)
-        c, s2 = math.cos(wt), math.sin(2.0 * wt)
-        ax, ay, az = self._a
-        return self._c + np.array([ax * c, ay * s2, az * c])
-
     def __call__(self, t_s: float) -> Reference:
         w = self._w
         wt = w * (float(t_s) - self.t0_s)

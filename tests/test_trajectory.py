@@ -28,11 +28,11 @@ def _central(f, t: float, h: float = H) -> np.ndarray:
     return (np.asarray(f(t + h)) - np.asarray(f(t - h))) / (2 * h)
 
 
-def _check_chain(traj, t: float, rtol: float = 1e-5, atol: float = 1e-7) -> None:
+def _check_chain(traj, t: float, rtol: float = 1e-5, atol: float = 1e-7, h: float = H) -> None:
     """Each derivative equals the finite difference of the one below it."""
     chain = ("p", "v", "a", "jerk", "snap")
     for lower, upper in itertools.pairwise(chain):
-        fd = _central(lambda s, name=lower: getattr(traj(s), name), t)
+        fd = _central(lambda s, name=lower: getattr(traj(s), name), t, h)
         np.testing.assert_allclose(
             getattr(traj(t), upper),
             fd,
@@ -40,10 +40,10 @@ def _check_chain(traj, t: float, rtol: float = 1e-5, atol: float = 1e-7) -> None
             atol=atol,
             err_msg=f"d/dt {lower} != {upper} at t={t}",
         )
-    unwrapped_rate = _central(lambda s: np.unwrap([traj(t - H).yaw, traj(s).yaw])[1], t)
+    unwrapped_rate = _central(lambda s: np.unwrap([traj(t - h).yaw, traj(s).yaw])[1], t, h)
     np.testing.assert_allclose(traj(t).yaw_rate, unwrapped_rate, rtol=rtol, atol=atol)
     np.testing.assert_allclose(
-        traj(t).yaw_acc, _central(lambda s: traj(s).yaw_rate, t), rtol=rtol, atol=atol
+        traj(t).yaw_acc, _central(lambda s: traj(s).yaw_rate, t, h), rtol=rtol, atol=atol
     )
 
 
@@ -86,12 +86,11 @@ def test_figure8_altitude_offset_raises_curve():
         np.testing.assert_allclose(raised(t).v, base(t).v)
 
 
-def test_figure8_parameters_and_position_shortcut():
+def test_figure8_parameters():
     f = Figure8(t0_s=3.0, centre_ned=(1.0, 2.0, -3.0), amplitude_m=(0.5, 0.7, 0.2), period_s=8.0)
     _check_chain(f, 4.1)
-    for t in (3.0, 5.2, 9.9):
-        np.testing.assert_allclose(f.position(t), f(t).p, atol=1e-12)
     np.testing.assert_allclose(f(3.0).p, [1.5, 2.0, -2.8], atol=1e-12)
+    np.testing.assert_allclose(f(5.0).p, [1.0, 2.0, -3.0], atol=1e-12)
 
 
 @pytest.mark.parametrize(
@@ -153,6 +152,20 @@ def test_smooth_move_derivatives_and_rest_ends():
     np.testing.assert_allclose(m(1.0).p, [0, 0, 0])
     np.testing.assert_allclose(m(11.0).p, [1.0, -0.5, -0.8])
     assert m(11.0).yaw == pytest.approx(math.pi / 2)
+
+
+@given(
+    st.lists(st.floats(-3.0, 3.0), min_size=6, max_size=6),
+    st.floats(-3.1, 3.1),
+    st.floats(-3.1, 3.1),
+    st.floats(2.0, 10.0),
+    st.floats(0.02, 0.98),
+)
+@settings(max_examples=40, deadline=None)
+def test_smooth_move_derivatives_property(ends, yaw0, yaw1, duration, x):
+    m = SmoothMove(1.0, 1.0 + duration, ends[:3], ends[3:], yaw0, yaw1)
+    _check_chain(m, 1.0 + x * duration, rtol=1e-4, atol=1e-6, h=1e-5)
+    assert abs(m(1.0 + duration).yaw - wrap_angle(yaw1)) < 1e-9
 
 
 def test_smooth_move_yaw_takes_shortest_way_across_pi():
