@@ -5,9 +5,12 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import json
 import signal
 import sys
+import time
 from collections.abc import Sequence
+from pathlib import Path
 
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.sensors import SensorModel, SensorNoise
@@ -95,6 +98,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--truth-log", metavar="FILE", help="CSV of the true state at every HIGHRES_IMU sample"
     )
+    p.add_argument(
+        "--stats",
+        metavar="FILE",
+        help="JSON of timing figures at exit (latency, jitter, lockstep speed, CPU time)",
+    )
     return p
 
 
@@ -163,8 +171,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
             flush=True,
         )
+        wall0, cpu0 = time.perf_counter(), time.process_time()
         server.run()
         print(f"plant-sitl: stopped: {server.summary()}", file=sys.stderr, flush=True)
+        if args.stats:
+            stats = server.timing.to_dict()
+            stats.update(
+                sim_s=server.now_us * 1e-6,
+                wall_s=time.perf_counter() - wall0,
+                cpu_s=time.process_time() - cpu0,
+            )
+            Path(args.stats).write_text(json.dumps(stats, indent=2) + "\n")
     return 0
 
 

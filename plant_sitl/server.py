@@ -85,8 +85,10 @@ DEFAULT_RATES_HZ: dict[str, float] = {
 
 TRUTH_LOG_COLUMNS = (
     "t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,qx,qy,qz,qw,wx_rad_s,wy_rad_s,wz_rad_s,"
-    "thrust_n,tau_x_nm,tau_y_nm,tau_z_nm,armed,on_ground"
+    "thrust_n,tau_x_nm,tau_y_nm,tau_z_nm,m1_n,m2_n,m3_n,m4_n,armed,on_ground"
 )
+"""Truth log header: true state (NED, FRD, simulated time), the applied command, the clipped
+motor set-points (N) and the flags."""
 
 
 def thrust_torque_from_controls(
@@ -183,6 +185,32 @@ class LinkStats:
     targets_refused: int = 0
 
 
+class DatagramBuffer:
+    """Collects the packets pymavlink writes during one tick and sends them as one datagram
+    (as PX4 does): one wake-up of the receiver per sample instead of one per message."""
+
+    MAX_BYTES = 1200  # stay under a typical MTU
+
+    def __init__(self, conn) -> None:
+        self._conn = conn
+        self._chunks: list[bytes] = []
+        self._size = 0
+
+    def write(self, buf: bytes) -> None:
+        """Queue one packet; flushes first when the datagram would grow past MAX_BYTES."""
+        if self._size + len(buf) > self.MAX_BYTES:
+            self.flush()
+        self._chunks.append(bytes(buf))
+        self._size += len(buf)
+
+    def flush(self) -> None:
+        """Send what is queued, if anything."""
+        if self._chunks:
+            self._conn.write(b"".join(self._chunks))
+            self._chunks.clear()
+            self._size = 0
+
+
 class Link:
     """One MAVLink endpoint of the vehicle, with its own stream intervals (as PX4 instances)."""
 
@@ -204,6 +232,9 @@ class Link:
             else:
                 port.last_address = push
         self.url = url
+        self.buffer = DatagramBuffer(self.conn)
+        if isinstance(self.conn, mavutil.mavudp):
+            self.conn.mav.file = self.buffer
         self.tick_us = tick_us
         self.interval_us: dict[int, int] = {}
         self.next_due_us: dict[int, int] = {}
@@ -213,6 +244,7 @@ class Link:
         self.lockstep_partner = False
         self.awaiting_stamp_us: int | None = None
         self.last_imu_stamp_us: int | None = None
+        self.last_imu_wall_s = 0.0
 
     @property
     def fd(self) -> int | None:
@@ -251,6 +283,50 @@ def interval_us_from_hz(rate_hz: float) -> int:
     if not math.isfinite(rate_hz):
         raise ValueError(f"stream rate must be finite, got {rate_hz}")
     return 0 if rate_hz <= 0 else round(1e6 / rate_hz)
+
+
+@dataclass
+class TimingStats:
+    """Wall-clock figures measured by the vehicle: sample-to-target latency (from sending a
+    HIGHRES_IMU to receiving the actuator target stamped with it), intervals between
+    successive answered targets, and the simulated / wall time spent in lockstep."""
+
+    latencies_s: list[float] = field(default_factory=list)
+    target_intervals_s: list[float] = field(default_factory=list)
+    lockstep_sim_s: float = 0.0
+    lockstep_wall_s: float = 0.0
+    _last_arrival_s: float | None = None
+
+    def target_arrived(self, now_s: float, sample_sent_s: float) -> None:
+        """Record one actuator target answering the latest sample."""
+        self.latencies_s.append(now_s - sample_sent_s)
+        if self._last_arrival_s is not None:
+            self.target_intervals_s.append(now_s - self._last_arrival_s)
+        self._last_arrival_s = now_s
+
+    def to_dict(self) -> dict[str, float | int | None]:
+        """Percentiles (ms) and the lockstep speed, for ``--stats``."""
+
+        def pct(values: list[float], q: float) -> float | None:
+            return float(np.percentile(values, q) * 1e3) if values else None
+
+        iv = self.target_intervals_s
+        period = float(np.median(iv)) if iv else None
+        dev = [abs(x - period) for x in iv] if period is not None else []
+        return {
+            "targets": len(self.latencies_s),
+            "latency_median_ms": pct(self.latencies_s, 50),
+            "latency_p99_ms": pct(self.latencies_s, 99),
+            "period_median_ms": None if period is None else period * 1e3,
+            "jitter_p99_ms": pct(dev, 99),
+            "period_max_ms": pct(iv, 100),
+            "period_mean_ms": float(np.mean(iv) * 1e3) if iv else None,
+            "lockstep_sim_s": self.lockstep_sim_s,
+            "lockstep_wall_s": self.lockstep_wall_s,
+            "lockstep_speed": (
+                self.lockstep_sim_s / self.lockstep_wall_s if self.lockstep_wall_s > 0 else None
+            ),
+        }
 
 
 @dataclass(frozen=True)
@@ -334,13 +410,15 @@ class VehicleServer:
         self.thrust_n = 0.0
         self.torque_nm = np.zeros(3)
         self._ground_since_us: int | None = None
-        self._truth = quad.truth()
+        self._truth_cache = quad.truth()
+        self._truth_tick_us = 0
         self._sample = None
         self._sample_tick_us = -1
         self._stop = False
         self._refusal_reported_us = -(10**12)
         self.overruns = 0
         self.lockstep_dropouts = 0
+        self.timing = TimingStats()
         self._apply_motors()
 
     # --- state -------------------------------------------------------------------------------
@@ -357,7 +435,7 @@ class VehicleServer:
     @property
     def on_ground(self) -> bool:
         """Whether the vehicle rests on the ground (truth)."""
-        return bool(self._truth.on_ground)
+        return bool(self._truth().on_ground)
 
     def offboard_signal_ok(self) -> bool:
         """A valid actuator target arrived within the offboard timeout (simulated time)."""
@@ -508,6 +586,8 @@ class VehicleServer:
     def _actuator_target(self, link: Link, msg) -> None:
         if msg.target_system not in (0, self.config.system_id):
             return
+        if msg.time_usec == link.last_imu_stamp_us:
+            self.timing.target_arrived(time.perf_counter(), link.last_imu_wall_s)
         if link.awaiting_stamp_us is not None and msg.time_usec >= link.awaiting_stamp_us:
             link.awaiting_stamp_us = None
         if (
@@ -554,9 +634,16 @@ class VehicleServer:
             link.conn.mav.mission_count_send(msg.get_srcSystem(), msg.get_srcComponent(), 0)
 
     # --- telemetry ----------------------------------------------------------------------------
+    def _truth(self):
+        """The true state at the current tick (computed at most once per tick)."""
+        if self._truth_tick_us != self.now_us:
+            self._truth_cache = self.quad.truth()
+            self._truth_tick_us = self.now_us
+        return self._truth_cache
+
     def _sensor_sample(self):
         if self._sample_tick_us != self.now_us:
-            self._sample = self.sensors.sample(self._truth)
+            self._sample = self.sensors.sample(self._truth())
             self._sample_tick_us = self.now_us
         return self._sample
 
@@ -610,6 +697,7 @@ class VehicleServer:
                 0b111111,
             )
             link.last_imu_stamp_us = self.now_us
+            link.last_imu_wall_s = time.perf_counter()
             if link.lockstep_partner:
                 link.awaiting_stamp_us = self.now_us
         elif msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
@@ -704,10 +792,11 @@ class VehicleServer:
             self._write_truth()
 
     def _write_truth(self) -> None:
-        s = self._truth
+        s = self._truth()
         thrust = self.thrust_n if self.armed else 0.0
         tau = self.torque_nm if self.armed else np.zeros(3)
-        values = [self.now_us * 1e-6, *s.p_ned, *s.v_ned, *s.q, *s.w_body, thrust, *tau]
+        motors = self.quad.motor_targets_n
+        values = [self.now_us * 1e-6, *s.p_ned, *s.v_ned, *s.q, *s.w_body, thrust, *tau, *motors]
         row = ",".join(f"{v:.9g}" for v in values)
         self.truth_log.write(f"{row},{int(self.armed)},{int(self.on_ground)}\n")
 
@@ -752,9 +841,14 @@ class VehicleServer:
         """Advance the physics one tick, then supervise and send what is due."""
         self.quad.advance(self.tick_us * 1e-6)
         self.now_us += self.tick_us
-        self._truth = self.quad.truth()
         self._supervise()
         self._emit_streams()
+        self.flush()
+
+    def flush(self) -> None:
+        """Send every link's queued packets."""
+        for link in self.links:
+            link.buffer.flush()
 
     def poll(self, timeout_s: float) -> bool:
         """Wait up to ``timeout_s`` (wall) for traffic and handle all of it; True if any came."""
@@ -774,6 +868,7 @@ class VehicleServer:
                 if msg.get_type() != "BAD_DATA":
                     got = True
                     self.handle(link, msg)
+        self.flush()
         return got
 
     def _awaiting(self) -> list[Link]:
@@ -785,13 +880,18 @@ class VehicleServer:
         tick_wall_s = self.tick_us * 1e-6 / cfg.speed
         end_us = None if cfg.duration_s is None else round(cfg.duration_s * 1e6)
         self._emit_streams()
+        self.flush()
         t0 = time.perf_counter()
         k = 0  # ticks since the wall-clock anchor t0
         while not self._stop and (end_us is None or self.now_us < end_us):
             if cfg.lockstep and any(lk.lockstep_partner for lk in self.links):
-                self._lockstep_wait()
+                t_start = time.perf_counter()
+                answered = self._lockstep_wait() if self._awaiting() else True
                 self.tick()
                 t0, k = time.perf_counter(), 0
+                if answered:
+                    self.timing.lockstep_sim_s += self.tick_us * 1e-6
+                    self.timing.lockstep_wall_s += t0 - t_start
                 continue
             deadline = t0 + (k + 1) * tick_wall_s
             while not self._stop:
@@ -805,9 +905,10 @@ class VehicleServer:
                 self.overruns += 1
                 t0, k = time.perf_counter(), 0
 
-    def _lockstep_wait(self) -> None:
-        """Handle traffic until every partner answered its last sample; a partner silent for
-        ``lockstep_wait_s`` (wall) is dropped and the clock falls back to the wall clock."""
+    def _lockstep_wait(self) -> bool:
+        """Handle traffic until every partner answered its last sample (True); a partner silent
+        for ``lockstep_wait_s`` (wall) is dropped and the clock falls back to the wall clock
+        (False)."""
         self.poll(0.0)
         deadline = time.perf_counter() + self.config.lockstep_wait_s
         while self._awaiting() and not self._stop:
@@ -821,8 +922,9 @@ class VehicleServer:
                         f"lockstep partner on {link.url} silent for "
                         f"{self.config.lockstep_wait_s:g} s: running on the wall clock"
                     )
-                return
+                return False
             self.poll(remaining)
+        return True
 
     def summary(self) -> str:
         """One line of counters for the end of a run."""

@@ -1,0 +1,255 @@
+"""``quad-demo``: the paper's scenario over real MAVLink on loopback.
+
+Starts ``plant-sitl`` and ``offboard`` as two processes on free UDP ports, flies the mission,
+stops both, then scores the flight from the plant's TRUTH log against the reference the
+offboard flew (its ``--log``), with the metrics and plots of the in-process ``quad-sim``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from offboard.missions import MISSIONS, Mission, get_mission
+from plant_sitl.vehicle import load_vehicle_model
+from tools.metrics import TRANSIENT_S
+from tools.netutil import free_udp_ports, python_module_command, stop_process
+from tools.sim import Case, CaseResult, FlightLog, format_table, metrics_of
+
+
+@dataclass(frozen=True)
+class LoopbackRun:
+    """The outcome of one two-process flight: exit codes, file paths, wall time."""
+
+    plant_rc: int
+    offboard_rc: int
+    truth_log: Path
+    flight_log: Path
+    tlog: Path
+    plant_out: Path
+    offboard_out: Path
+    wall_s: float
+    gcs_url: str | None
+
+    def output(self) -> str:
+        """Both processes' console output, for error messages."""
+        return (
+            f"--- plant-sitl ---\n{self.plant_out.read_text()}"
+            f"--- offboard ---\n{self.offboard_out.read_text()}"
+        )
+
+
+def plant_links(ports: Sequence[int]) -> list[str]:
+    """``--mavlink`` URLs: offboard link (bind ports[0], push ports[1]) and ground-station link
+    (bind ports[2], push ports[3]), PX4 SITL's layout on other ports."""
+    return [
+        f"udpin:127.0.0.1:{ports[0]}@127.0.0.1:{ports[1]}",
+        f"udpin:127.0.0.1:{ports[2]}@127.0.0.1:{ports[3]}",
+    ]
+
+
+def start_plant(workdir: Path, ports: Sequence[int], args: Sequence[str]) -> subprocess.Popen:
+    """``plant-sitl`` on the loopback ports, truth log and console output in ``workdir``."""
+    cmd = ["--truth-log", str(workdir / "truth.csv"), "--stats", str(workdir / "plant_stats.json"),
+           *args]  # fmt: skip
+    for url in plant_links(ports):
+        cmd += ["--mavlink", url]
+    out = open(workdir / "plant.out", "w")  # noqa: SIM115 (the child keeps it)
+    return subprocess.Popen(
+        python_module_command("plant_sitl", cmd), stdout=out, stderr=subprocess.STDOUT,
+        stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+
+
+def fly_loopback(
+    workdir: str | Path,
+    mission: str = "paper",
+    mission_params: dict[str, float] | None = None,
+    plant_args: Sequence[str] = ("--lockstep",),
+    offboard_args: Sequence[str] = (),
+    timeout_s: float = 300.0,
+) -> LoopbackRun:
+    """Fly ``mission`` with ``plant-sitl`` and ``offboard`` as separate processes on free
+    loopback ports; both are stopped (and reaped) whatever happens."""
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    ports = free_udp_ports(4)
+    params = [f"--param={k}={v}" for k, v in (mission_params or {}).items()]
+    off_cmd = python_module_command(
+        "offboard",
+        [f"--connect=udpin:127.0.0.1:{ports[1]}", f"--mission={mission}", *params,
+         "--log", str(workdir / "flown.csv"), "--tlog", str(workdir / "flight.tlog"),
+         *offboard_args],
+    )  # fmt: skip
+    t0 = time.perf_counter()
+    plant = start_plant(workdir, ports, plant_args)
+    try:
+        with open(workdir / "offboard.out", "w") as out:
+            offboard = subprocess.Popen(
+                off_cmd, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL
+            )
+            try:
+                offboard_rc = offboard.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                offboard_rc = stop_process(offboard)
+            finally:
+                stop_process(offboard)
+    finally:
+        plant_rc = stop_process(plant)
+    wall = time.perf_counter() - t0
+    return LoopbackRun(
+        plant_rc, offboard_rc, workdir / "truth.csv", workdir / "flown.csv",
+        workdir / "flight.tlog", workdir / "plant.out", workdir / "offboard.out", wall,
+        plant_links(ports)[1],
+    )  # fmt: skip
+
+
+def read_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """A CSV log with a header as float columns by name."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"log {path} not found: did the flight start?")
+    with open(path, newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header is None:
+            raise ValueError(f"log {path} is empty")
+        rows = [r for r in reader if len(r) == len(header)]
+    data = np.array(rows, dtype=float).reshape(-1, len(header))
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def _cols(d: dict[str, np.ndarray], names: Sequence[str], idx: np.ndarray) -> np.ndarray:
+    return np.column_stack([d[n][idx] for n in names])
+
+
+def flight_log_from_logs(
+    truth: dict[str, np.ndarray],
+    flown: dict[str, np.ndarray],
+    t_end_s: float,
+    motor_thrust_max_n: float,
+) -> FlightLog:
+    """Join the plant's truth log and the offboard's log on the sample stamp into a FlightLog
+    in mission time, up to mission time ``t_end_s`` (the scored flight, landing excluded)."""
+    truth_us = np.round(truth["t_s"] * 1e6).astype(np.int64)
+    flown_us = np.round(flown["t_s"] * 1e6).astype(np.int64)
+    keep = flown["t_mission_s"] <= t_end_s + 1e-9
+    common, i_truth, i_flown = np.intersect1d(truth_us, flown_us[keep], return_indices=True)
+    if common.size < 2:
+        raise ValueError("the truth log and the flight log share fewer than 2 samples")
+    i_flown = np.flatnonzero(keep)[i_flown]
+    motors = _cols(truth, ["m1_n", "m2_n", "m3_n", "m4_n"], i_truth)
+    return FlightLog(
+        t_s=flown["t_mission_s"][i_flown],
+        p_ned=_cols(truth, ["x_m", "y_m", "z_m"], i_truth),
+        v_ned=_cols(truth, ["vx_m_s", "vy_m_s", "vz_m_s"], i_truth),
+        q=_cols(truth, ["qx", "qy", "qz", "qw"], i_truth),
+        w_body=_cols(truth, ["wx_rad_s", "wy_rad_s", "wz_rad_s"], i_truth),
+        p_ref_ned=_cols(flown, ["ref_x_m", "ref_y_m", "ref_z_m"], i_flown),
+        v_ref_ned=_cols(flown, ["ref_vx_m_s", "ref_vy_m_s", "ref_vz_m_s"], i_flown),
+        yaw_ref_rad=flown["ref_yaw_rad"][i_flown],
+        q_d=_cols(flown, ["qd_x", "qd_y", "qd_z", "qd_w"], i_flown),
+        thrust_n=flown["thrust_n"][i_flown],
+        torque_nm=_cols(flown, ["tau_x_nm", "tau_y_nm", "tau_z_nm"], i_flown),
+        motor_target_n=motors,
+        motor_saturated=np.any((motors <= 0.0) | (motors >= motor_thrust_max_n), axis=1),
+        ctrl_saturated=flown["saturated"][i_flown] > 0.5,
+        active=flown["active"][i_flown] > 0.5,
+        load_p_ned=None,
+    )
+
+
+def score_run(run: LoopbackRun, mission: Mission, case: Case, motor_thrust_max_n: float,
+              transient_s: float = TRANSIENT_S) -> CaseResult:  # fmt: skip
+    """Metrics of a loopback flight, from the truth log against the flown reference."""
+    log = flight_log_from_logs(
+        read_csv(run.truth_log), read_csv(run.flight_log), mission.t_end_s, motor_thrust_max_n
+    )
+    return CaseResult(case, mission, log, metrics_of(log, mission, transient_s), run.wall_s)
+
+
+def _param(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    try:
+        if not sep:
+            raise ValueError
+        return name, float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--param wants NAME=NUMBER, got {text!r}") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line options."""
+    p = argparse.ArgumentParser(
+        prog="quad-demo",
+        description="Fly the paper's scenario with plant-sitl and offboard as two processes "
+        "talking MAVLink over loopback UDP, then print the tracking table from the truth log.",
+    )
+    p.add_argument("--mission", choices=sorted(MISSIONS), default="paper")
+    p.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
+                   help="mission parameter (repeatable), e.g. t_end_s=20")  # fmt: skip
+    timing = p.add_mutually_exclusive_group()
+    timing.add_argument("--realtime", action="store_true", help="real time instead of lockstep")
+    timing.add_argument("--speed", type=float, metavar="X", help="X times real time")
+    p.add_argument("--noise", action="store_true", help="sensor noise and biases")
+    p.add_argument("--mass-scale", type=float, default=1.0)
+    p.add_argument("--inertia-scale", type=float, default=1.0)
+    p.add_argument("--slung-load", type=float, default=0.0, metavar="KG")
+    p.add_argument("--out", type=Path, default=Path("out/demo"), metavar="DIR",
+                   help="logs, tlog and plots (default out/demo)")  # fmt: skip
+    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--timeout", type=float, default=600.0, help="wall seconds (default 600)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Fly, score, plot; 0 when both processes ended cleanly."""
+    args = build_parser().parse_args(argv)
+    params = dict(args.param)
+    try:
+        mission = get_mission(args.mission, **params)
+    except (ValueError, TypeError) as exc:
+        print(f"quad-demo: {exc}", file=sys.stderr)
+        return 2
+    if args.realtime:
+        plant_args = ["--speed", "1"]
+    elif args.speed is not None:
+        plant_args = ["--speed", str(args.speed)]
+    else:
+        plant_args = ["--lockstep"]
+    if args.noise:
+        plant_args += ["--noise", "--bias"]
+    plant_args += ["--mass-scale", str(args.mass_scale), "--inertia-scale",
+                   str(args.inertia_scale), "--slung-load", str(args.slung_load)]  # fmt: skip
+    timing = "lockstep" if plant_args[0] == "--lockstep" else f"{plant_args[1]}x real time"
+    print(f"quad-demo: flying {mission.name} over MAVLink ({timing}); logs in {args.out}")
+    run = fly_loopback(args.out, args.mission, params, plant_args, timeout_s=args.timeout)
+    if run.offboard_rc != 0:
+        print(run.output(), file=sys.stderr)
+        print(f"quad-demo: the offboard failed (exit {run.offboard_rc})", file=sys.stderr)
+        return 1
+    perturb = {"mass_scale": args.mass_scale, "inertia_scale": args.inertia_scale,
+               "slung_load_kg": args.slung_load}  # fmt: skip
+    case = Case("loopback", "plant-sitl + offboard over UDP", perturb, noise=args.noise)
+    result = score_run(run, mission, case, load_vehicle_model().motor_thrust_max_n)
+    print(format_table([result]))
+    print(f"wall {run.wall_s:.1f} s for {mission.t_end_s:.1f} s of flight (landing excluded); "
+          f"truth log {run.truth_log}, flight log {run.flight_log}, tlog {run.tlog}")  # fmt: skip
+    if not args.no_plots:
+        from tools.plots import plot_case
+
+        for path in plot_case(result, args.out):
+            print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
