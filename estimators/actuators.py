@@ -52,7 +52,8 @@ class Mixer:
         if self.geometry is None:
             return u_cmd
         motors = self._M_inv @ u_cmd
-        if motors.min() >= 0.0 and motors.max() <= self._t_max:
+        m = motors.tolist()
+        if min(m) >= 0.0 and max(m) <= self._t_max:
             return u_cmd
         return self._M @ np.clip(motors, 0.0, self._t_max)
 

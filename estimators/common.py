@@ -73,13 +73,13 @@ def finite_vector(x: np.ndarray, n: int) -> np.ndarray | None:
     a = np.asarray(x, dtype=float).reshape(-1)
     if a.shape != (n,):
         raise ValueError(f"expected {n} elements, got shape {np.shape(x)}")
-    return a if np.isfinite(a).all() else None
+    return a if all(map(math.isfinite, a.tolist())) else None
 
 
 def command_vector(torque_nm: np.ndarray, thrust_n: float) -> tuple[np.ndarray, float]:
     """Validate the command: it comes from our own controller, so non-finite is a bug."""
     tau = np.asarray(torque_nm, dtype=float).reshape(-1)
-    if tau.shape != (3,) or not np.isfinite(tau).all() or not math.isfinite(thrust_n):
+    if tau.shape != (3,) or not all(map(math.isfinite, [*tau.tolist(), thrust_n])):
         raise ValueError(
             f"command must be a finite 3-vector torque and a finite thrust, got torque_nm={tau!r}"
             f" thrust_n={thrust_n!r}: check the controller output before feeding the estimator"
@@ -128,7 +128,7 @@ class AttitudeHold:
     def get(self, q: np.ndarray, v_body: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         qq = finite_vector(q, 4)
         vv = finite_vector(v_body, 3)
-        if qq is None or vv is None or not np.any(qq):
+        if qq is None or vv is None or not any(qq.tolist()):
             self.bad += 1
         else:
             self.q, self.v_body = qq, vv

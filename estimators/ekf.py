@@ -141,6 +141,12 @@ def angular_acceleration_jacobian(
     return J_inv @ (skew(J @ w_body) - skew(w_body) @ J)
 
 
+def jacobian_basis(J: np.ndarray, J_inv: np.ndarray) -> np.ndarray:
+    """The Jacobian of Eq. 4 is linear in w: ``angular_acceleration_jacobian(w) = B @ w`` with
+    ``B[:, :, i]`` its value at the unit vector e_i (one product instead of five per step)."""
+    return np.stack([angular_acceleration_jacobian(e, J, J_inv) for e in np.eye(3)], axis=-1)
+
+
 class _RigidBodyEkf(ExtendedKalmanFilter):
     """filterpy EKF whose prior is the rigid-body model (Eq. 4) over a step of length ``h_s``."""
 
@@ -192,6 +198,7 @@ class EkfEstimator:
         mixer: MixerGeometry | None = None,
     ) -> None:
         self._J, self._J_inv = _inertia(J)
+        self._jacobian_basis = jacobian_basis(self._J, self._J_inv)
         if not (math.isfinite(mass_kg) and mass_kg > 0):
             raise ValueError(f"mass_kg must be finite and > 0, got {mass_kg!r}")
         self._mass_kg = float(mass_kg)
@@ -206,10 +213,11 @@ class EkfEstimator:
         self._ekf = _RigidBodyEkf()
         self._ekf.R = np.eye(3) * self._r_gyro
         self._F = np.eye(9)
+        self._F_wk_diag = self._F.reshape(-1)[6:27:10]  # view of the diagonal of F[:3, 6:]
         self._Q = np.zeros((9, 9))
         self._Q_h = -1.0
         self._b = np.zeros(3)
-        self._P_b = np.zeros(3)
+        self._P_b = 0.0  # the same on every axis: same noise, same start
         self._gyro_ok = False
         self._accel_ok = False
         self._gyro_gated = 0
@@ -255,8 +263,10 @@ class EkfEstimator:
         self._gyro_gated = 0
 
     def _process_noise(self, h: float) -> np.ndarray:
-        """Q of the random walks over a step ``h`` (d integrated into w)."""
+        """Q of the random walks over a step ``h`` (d integrated into w); sets F's constant
+        block d(w)/d(d) = h I for that step too."""
         if h != self._Q_h:
+            self._F[:3, 3:6] = h * _I3
             q, Q = self._tuning.q_d, self._Q
             Q[:3, :3] = q * h**3 / 3.0 * _I3
             Q[:3, 3:6] = Q[3:6, :3] = q * h**2 / 2.0 * _I3
@@ -274,12 +284,12 @@ class EkfEstimator:
         for _ in range(n):
             u_mean, self._u_act = self._lag.step(self._u_act, u_cmd, h)
             w, k = ekf.x[:3], ekf.x[6:]
-            F[:3, :3] = _I3 + h * (
-                (1.0 + k)[:, None] * angular_acceleration_jacobian(w, self._J, self._J_inv)
-            )
-            F[:3, 3:6] = h * _I3
+            A = self._jacobian_basis @ w  # == angular_acceleration_jacobian(w, J, J_inv)
+            A *= (h * (1.0 + k))[:, None]
+            A += _I3
+            F[:3, :3] = A
             a_m = angular_acceleration_model(w, u_mean[1:], self._J, self._J_inv)
-            F[:3, 6:] = h * np.diag(a_m)
+            self._F_wk_diag[:] = h * a_m
             ekf.F = F
             ekf.predict(u=a_m)
 
@@ -306,7 +316,7 @@ class EkfEstimator:
 
     def _init_accel(self, accel: np.ndarray) -> None:
         self._b = accel - self._f_model()
-        self._P_b = np.full(3, self._r_accel)
+        self._P_b = self._r_accel
         self._accel_ok = True
         self._accel_gated = 0
 
@@ -317,7 +327,7 @@ class EkfEstimator:
             return
         y = accel - self._f_model() - self._b
         S = self._P_b + self._r_accel
-        if float(np.sum(y * y / S)) > self._gate_nis:
+        if float(y @ y) / S > self._gate_nis:
             self._rejected_accel += 1
             self._accel_gated += 1
             if self._accel_gated >= self._tuning.reset_after_samples:
@@ -350,7 +360,10 @@ class EkfEstimator:
         if dt is None:
             return self._last
         self._samples += 1
-        u_cmd = self._mixer.applied(np.array([thrust_cmd, *tau_cmd]))
+        u_cmd = np.empty(4)
+        u_cmd[0] = thrust_cmd
+        u_cmd[1:] = tau_cmd
+        u_cmd = self._mixer.applied(u_cmd)
         if self._gyro_ok:
             self._predict_gyro(dt, u_cmd)
             self._update_gyro(gyro)

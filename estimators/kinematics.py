@@ -31,12 +31,15 @@ def v_dot_body_from_imu(
 ) -> np.ndarray:
     """Body acceleration from the accelerometer, Eq. 2 rearranged:
     ``v_dot = f - w x v + R^T g e3`` where ``f`` is the specific force in body FRD."""
-    R = rotation_matrix(q)
-    return (
-        np.asarray(specific_force_body, dtype=float)
-        - cross3(w_body, v_body)
-        + GRAVITY_M_S2 * R[2, :]
-    )
+    return np.asarray(specific_force_body, dtype=float) - cross3(w_body, v_body) + gravity_body(q)
+
+
+def gravity_body(q: np.ndarray) -> np.ndarray:
+    """Gravity in body FRD, ``R(q)^T g e3`` (the third row of R(q), times g)."""
+    x, y, z, w = (float(c) for c in q)
+    n = x * x + y * y + z * z + w * w
+    s = 2.0 * GRAVITY_M_S2 / n if n > 0.0 else 0.0
+    return np.array([s * (x * z - y * w), s * (y * z + x * w), GRAVITY_M_S2 - s * (x * x + y * y)])
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
