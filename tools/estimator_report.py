@@ -192,9 +192,11 @@ def estimator_report(
     seed: int = 0,
     rate_hz: float = 100.0,
     names: Sequence[str] = ESTIMATOR_NAMES,
+    mission_name: str = "paper",
 ) -> EstimatorReport:
-    """Fly ``case_name`` of the paper suite with ``primary`` in the loop and every estimator of
-    ``names`` on the same data; score them after the figure-8 starts."""
+    """Fly ``mission_name`` in ``case_name`` of the paper suite with ``primary`` in the loop and
+    every estimator of ``names`` on the same data; score them from the start of tracking (the
+    figure-8's start for the paper mission)."""
     from offboard.vehicle import load_vehicle
     from plant_sitl.vehicle import load_vehicle_model
 
@@ -204,7 +206,7 @@ def estimator_report(
     names = list(dict.fromkeys([primary, *names]))
     recorder = ShadowRecorder(primary, {n: make_estimator(n, setup) for n in names})
     case = get_case(case_name, PAPER_SUITE)
-    result = run_case(case, "paper", t_end_s, truth_vehicle, nominal_vehicle, seed, rate_hz,
+    result = run_case(case, mission_name, t_end_s, truth_vehicle, nominal_vehicle, seed, rate_hz,
                       estimator=recorder)  # fmt: skip
     log = result.log
     t = np.array(recorder.t_s)

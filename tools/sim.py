@@ -373,6 +373,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="directory for the PNG plots (default out/)",
     )
     ap.add_argument("--no-plots", action="store_true", help="do not draw plots")
+    from tools.estimator_report import SIM_ESTIMATORS
+
+    ap.add_argument(
+        "--estimator",
+        choices=SIM_ESTIMATORS,
+        default="ekf",
+        help="what gives the controller w, w_dot and v_dot: ekf (default), px4 (PX4-style "
+        "filtered gyro derivative), fd (finite difference), truth (the plant's, diagnosis only)",
+    )
+    ap.add_argument(
+        "--estimator-report",
+        action="store_true",
+        help="after the flights, fly the (first) case again with every estimator shadowing the "
+        "one in the loop and print their angular-acceleration error against truth (RMSE, lag)",
+    )
     return ap  # fmt: skip
 
 
@@ -394,11 +409,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         get_mission(args.mission, t_end_s=args.duration)
     except ValueError as exc:
         ap.error(f"--duration: {exc}")
+    from tools.estimator_report import build_estimator
+
+    if args.estimator_report and args.estimator == TRUTH_ESTIMATOR:
+        ap.error("--estimator-report needs a real estimator in the loop, not truth")
     results = []
     for case in cases:
         try:
+            estimator = build_estimator(args.estimator, truth, nominal, args.rate_hz)
             result = run_case(case, args.mission, args.duration, truth, nominal, args.seed,
-                              args.rate_hz, args.physics_hz)  # fmt: skip
+                              args.rate_hz, args.physics_hz, estimator)  # fmt: skip
         except ValueError as exc:
             ap.error(f"case {case.name}: {exc}")
         results.append(result)
@@ -407,7 +427,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         doc = {
             "settings": {"mission": args.mission, "rate_hz": args.rate_hz,
                          "physics_hz": args.physics_hz, "seed": args.seed,
-                         "transient_s": TRANSIENT_S},
+                         "transient_s": TRANSIENT_S, "estimator": args.estimator},
             "cases": [r.to_dict() for r in results],
         }  # fmt: skip
         args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -418,6 +438,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         for r in results:
             for path in plot_case(r, args.out):
                 print(f"wrote {path}")
+    if args.estimator_report:
+        from tools.estimator_report import estimator_report, format_report, plot_report
+
+        report = estimator_report(args.estimator, cases[0].name, args.duration, truth, nominal,
+                                  args.seed, args.rate_hz, mission_name=args.mission)  # fmt: skip
+        print(format_report(report))
+        if not args.no_plots:
+            print(f"wrote {plot_report(report, args.out)}")
     return 0
 
 
