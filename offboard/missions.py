@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from offboard.control.types import Reference
-from offboard.trajectory import Figure8, Hover, Piecewise, SmoothMove
+from offboard.trajectory import Figure8, Hover, Piecewise, SmoothMove, SmoothStop
 
 FIGURE8_PERIOD_S = 64.0 / 3.0
 """Period of Eq. 65's x (and z) component, 2π/(3π/32): one full lap of the figure-8."""
@@ -181,6 +181,13 @@ def landing_segment(
     return SmoothMove(t0_s, t0_s + duration, p0, [p0[0], p0[1], z_end], yaw, yaw)
 
 
+def _at_rest(ref: Reference) -> bool:
+    moving = (ref.v, ref.a, ref.jerk, ref.snap)
+    return all(float(np.max(np.abs(x))) < 1e-9 for x in moving) and (
+        abs(ref.yaw_rate) < 1e-9 and abs(ref.yaw_acc) < 1e-9
+    )
+
+
 def with_landing(
     mission: Mission,
     t_land_s: float | None = None,
@@ -188,25 +195,44 @@ def with_landing(
     yaw: float | None = None,
     mean_speed_m_s: float = 0.2,
     settle_s: float = 1.0,
+    stop_s: float = 3.0,
 ) -> Mission:
     """The mission cut at ``t_land_s`` (default its end), then a landing and motors off.
 
-    The descent starts at rest from ``p_from_ned`` (default: the reference position at
-    ``t_land_s``; an offboard process passes the measured position) with heading ``yaw``
-    (default the reference yaw) and ends ``TOUCHDOWN_DEPTH_M`` below the ground (see
-    :func:`landing_segment`); the reference stays there ``settle_s`` more, then the motors stop:
-    ``t_end_s = t_motors_off_s`` = end of descent + ``settle_s``.
+    With ``p_from_ned`` (an offboard process passes the measured position) the descent starts
+    there at once, heading ``yaw`` (default the reference yaw). Without it the landing follows
+    on from the reference: if that is still moving at ``t_land_s`` (a figure-8) a
+    :class:`SmoothStop` first brings it to rest in ``stop_s`` with no jump in any derivative,
+    then the descent starts where it stopped. The descent ends ``TOUCHDOWN_DEPTH_M`` below the
+    ground (see :func:`landing_segment`); the reference stays there ``settle_s`` more, then the
+    motors stop: ``t_end_s = t_motors_off_s``.
     """
     t_land = mission.t_end_s if t_land_s is None else float(t_land_s)
     if not mission.t_takeoff_s < t_land:
         raise ValueError(f"t_land_s ({t_land}) must be after take-off ({mission.t_takeoff_s})")
     ref = mission.reference(t_land)
-    p0 = ref.p if p_from_ned is None else np.asarray(p_from_ned, dtype=float)
-    heading = ref.yaw if yaw is None else float(yaw)
-    descent = landing_segment(t_land, p0, heading, mean_speed_m_s)
+    traj = mission.trajectory.until(t_land)
+    t_descent = t_land
+    if p_from_ned is not None:
+        p0 = np.asarray(p_from_ned, dtype=float)
+        heading = ref.yaw if yaw is None else float(yaw)
+    elif _at_rest(ref):
+        p0, heading = ref.p, ref.yaw if yaw is None else float(yaw)
+    else:
+        if yaw is not None:
+            raise ValueError("yaw can only be given with p_from_ned (a stop ends at its own yaw)")
+        stop = SmoothStop(t_land, stop_s, ref)
+        if stop.end_ned[2] >= 0.0:
+            raise ValueError(
+                f"stopping the reference in {stop_s} s from t = {t_land} s would reach the "
+                "ground: land from a measured position (p_from_ned) or use a shorter stop_s"
+            )
+        traj = traj.then(t_land, stop)
+        t_descent = stop.t1_s
+        p0, heading = stop.end_ned, stop.yaw_end
+    descent = landing_segment(t_descent, p0, heading, mean_speed_m_s)
     t_off = descent.t1_s + settle_s
-    traj = mission.trajectory.until(t_land).then(t_land, descent)
-    traj = traj.then(descent.t1_s, Hover(descent.p1_ned, heading))
+    traj = traj.then(t_descent, descent).then(descent.t1_s, Hover(descent.p1_ned, heading))
     return Mission(
         f"{mission.name}+land",
         traj,

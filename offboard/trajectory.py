@@ -230,6 +230,77 @@ class SmoothMove:
         )
 
 
+def _deriv_rows(c: np.ndarray, order: int) -> np.ndarray:
+    """Coefficients (low to high, one column per axis) of the ``order``-th derivative."""
+    return np.polynomial.polynomial.polyder(c, order, axis=0) if order else c
+
+
+@dataclass(frozen=True)
+class SmoothStop:
+    """Brings a moving reference to rest in ``duration_s``, continuously up to snap.
+
+    Per axis a polynomial of degree 8 in τ = t − t0 matches the position, velocity,
+    acceleration, jerk and snap of ``start`` at τ = 0 and has zero velocity, acceleration, jerk
+    and snap at τ = duration; where it stops follows from those conditions (``end_ned``). Yaw
+    is a quartic matching yaw, rate and acceleration at the start, with zero rate and
+    acceleration at the end. After the stop it holds the end point.
+    """
+
+    t0_s: float
+    duration_s: float
+    start: Reference
+    _c: tuple[np.ndarray, ...] = field(init=False, repr=False, compare=False)
+    _cy: tuple[np.ndarray, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        _finite(self.t0_s, "t0_s")
+        T = _finite(self.duration_s, "duration_s")
+        if T <= 0.0:
+            raise ValueError(f"duration_s must be > 0, got {self.duration_s}")
+        r = self.start
+        given = np.array([r.p, r.v, r.a / 2.0, r.jerk / 6.0, r.snap / 24.0])  # c0..c4, (5, 3)
+        if not np.all(np.isfinite(given)):
+            raise ValueError("the start reference of a SmoothStop must be finite")
+        # Rows r = 1..4: d^r/dτ^r of sum c_k τ^k at τ = T vanishes; unknowns c5..c8.
+        fall = [
+            [math.perm(k, order) * T ** (k - order) for k in range(9)] for order in (1, 2, 3, 4)
+        ]
+        A = np.array(fall)
+        rhs = -A[:, :5] @ given
+        coef = np.vstack([given, np.linalg.solve(A[:, 5:], rhs)])
+        yaw_given = np.array([r.yaw, r.yaw_rate, r.yaw_acc / 2.0])
+        Ay = np.array([[3 * T**2, 4 * T**3], [6 * T, 12 * T**2]])
+        rhs_y = -np.array([yaw_given[1] + 2 * yaw_given[2] * T, 2 * yaw_given[2]])
+        yaw_coef = np.concatenate([yaw_given, np.linalg.solve(Ay, rhs_y)])
+        object.__setattr__(self, "_c", tuple(_deriv_rows(coef, k) for k in range(5)))
+        object.__setattr__(self, "_cy", tuple(_deriv_rows(yaw_coef, k) for k in range(3)))
+
+    @property
+    def t1_s(self) -> float:
+        return self.t0_s + self.duration_s
+
+    @property
+    def end_ned(self) -> np.ndarray:
+        """Where the reference comes to rest (m, NED)."""
+        return np.polynomial.polynomial.polyval(self.duration_s, self._c[0])
+
+    @property
+    def yaw_end(self) -> float:
+        """Heading at rest (rad), wrapped."""
+        return wrap_angle(np.polynomial.polynomial.polyval(self.duration_s, self._cy[0]))
+
+    def __call__(self, t_s: float) -> Reference:
+        tau = min(max(float(t_s) - self.t0_s, 0.0), self.duration_s)
+        pv = np.polynomial.polynomial.polyval
+        p, v, a, j, s = (pv(tau, c) for c in self._c)
+        yaw, yaw_rate, yaw_acc = (float(pv(tau, c)) for c in self._cy)
+        if float(t_s) - self.t0_s >= self.duration_s:
+            v, a, j, s = (np.zeros(3) for _ in range(4))
+            yaw_rate = yaw_acc = 0.0
+        return Reference(p=p, v=v, a=a, jerk=j, snap=s, yaw=wrap_angle(yaw), yaw_rate=yaw_rate,
+                         yaw_acc=yaw_acc)  # fmt: skip
+
+
 @dataclass(frozen=True)
 class Piecewise:
     """Trajectory made of segments ``[(t_start_s, trajectory), ...]``, start times increasing.

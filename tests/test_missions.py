@@ -120,3 +120,18 @@ def test_get_mission_by_name_and_errors():
         get_mission("circle")
     with pytest.raises(ValueError, match=r"no parameter.*altitude_m"):
         get_mission("paper", altitude_m=2.0)
+
+
+def test_with_landing_stops_a_moving_reference_smoothly():
+    base = paper_mission()
+    m = with_landing(base, stop_s=3.0)
+    t_end = base.t_end_s
+    before, after = base.reference(t_end - 1e-9), m.reference(t_end)
+    for name in ("p", "v", "a", "jerk", "snap"):
+        np.testing.assert_allclose(getattr(after, name), getattr(before, name), atol=1e-6)
+    stopped = m.reference(t_end + 3.0)
+    np.testing.assert_allclose(stopped.v, 0.0, atol=1e-9)
+    assert m.reference(m.t_end_s).p[2] == pytest.approx(TOUCHDOWN_DEPTH_M)
+    np.testing.assert_allclose(m.reference(m.t_end_s).p[:2], stopped.p[:2])
+    with pytest.raises(ValueError, match="only be given with p_from_ned"):
+        with_landing(base, yaw=0.0)

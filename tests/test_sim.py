@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from offboard.missions import hover_mission, with_landing
+from offboard.missions import figure8_mission, hover_mission, with_landing
 from plant_sitl.dynamics import Perturbations
 from tools.plots import plot_case
 from tools.sim import PAPER_SUITE, get_case, main, run_case, simulate
@@ -59,6 +59,17 @@ def test_landing_mission_ends_on_the_ground_with_motors_off():
     assert log.active[log.t_s.searchsorted(mission.t_motors_off_s) - 1]
     assert abs(log.p_ned[-1, 2]) < 1e-9
     np.testing.assert_allclose(log.v_ned[-1], 0.0, atol=1e-9)
+
+
+def test_figure8_then_landing_flies_down_smoothly():
+    base = figure8_mission(t_end_s=14.0)
+    mission = with_landing(base, mean_speed_m_s=0.4)
+    log = simulate(mission)
+    landing = (log.t_s >= base.t_end_s) & log.active
+    err = np.linalg.norm(log.p_ned - log.p_ref_ned, axis=1)
+    assert np.max(err[landing & (log.p_ned[:, 2] < -0.05)]) < 0.05
+    assert not np.any(log.motor_saturated[landing & (log.p_ned[:, 2] < -0.05)])
+    assert log.p_ned[-1, 2] == 0.0 and not log.active[-1]
 
 
 def test_same_seed_same_flight_other_seed_other_noise():

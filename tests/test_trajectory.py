@@ -16,6 +16,7 @@ from offboard.trajectory import (
     Hover,
     Piecewise,
     SmoothMove,
+    SmoothStop,
     heading_and_rates,
     smootherstep,
     wrap_angle,
@@ -222,3 +223,29 @@ def test_piecewise_selects_segments_and_joins_continuously():
 def test_piecewise_rejects_bad_segments(segments, match):
     with pytest.raises((ValueError, TypeError), match=match):
         Piecewise(segments)
+
+
+def test_smooth_stop_continues_figure8_and_comes_to_rest():
+    f = Figure8()
+    t0 = 35.0
+    stop = SmoothStop(t0, 3.0, f(t0))
+    start = stop(t0)
+    for name in ("p", "v", "a", "jerk", "snap"):
+        np.testing.assert_allclose(getattr(start, name), getattr(f(t0), name), atol=1e-12)
+    assert start.yaw == pytest.approx(f(t0).yaw)
+    assert start.yaw_rate == pytest.approx(f(t0).yaw_rate)
+    assert start.yaw_acc == pytest.approx(f(t0).yaw_acc)
+    for t in (35.3, 36.0, 36.9, 37.7):
+        _check_chain(stop, t)
+    for t in (38.0 - 1e-9, 38.0, 40.0):
+        end = stop(t)
+        np.testing.assert_allclose(end.p, stop.end_ned, atol=1e-9)
+        for name in ("v", "a", "jerk", "snap"):
+            np.testing.assert_allclose(getattr(end, name), 0.0, atol=1e-6)
+        assert end.yaw == pytest.approx(stop.yaw_end)
+        assert abs(end.yaw_rate) < 1e-6
+
+
+def test_smooth_stop_rejects_bad_duration():
+    with pytest.raises(ValueError, match="duration_s"):
+        SmoothStop(0.0, 0.0, Figure8()(10.0))

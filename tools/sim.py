@@ -176,7 +176,7 @@ def simulate(
     sensors = SensorModel(noise or SensorNoise.none(), seed)
     ctrl = controller or LyapunovController(nominal_vehicle, rate_hz=rate_hz)
     dt = 1.0 / rate_hz
-    n = round(mission.t_end_s * rate_hz) + 1
+    n = math.ceil(mission.t_end_s * rate_hz - 1e-9) + 1  # last sample at or after t_end_s
     t_log = np.empty(n)
     p, v, w = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
     q, q_d = np.empty((n, 4)), np.empty((n, 4))
