@@ -130,3 +130,14 @@ def test_cli_rejects_bad_input_with_exit_2(argv, message, capsys):
         main([*argv, "--no-plots"])
     assert exc.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_bench_prints_and_writes_json(tmp_path, capsys):
+    from tools.bench import main as bench_main
+
+    out = tmp_path / "bench.json"
+    assert bench_main(["--only", "plant", "--json", str(out)]) == 0
+    figures = json.loads(out.read_text())["benchmarks"]["plant"]
+    assert set(figures) == {"nominal_us_per_step", "slung50_us_per_step"}
+    assert all(v > 0 for v in figures.values())
+    assert "nominal_us_per_step" in capsys.readouterr().out

@@ -17,9 +17,11 @@ import numpy as np
 
 from offboard.control import LyapunovController, Reference, State
 from offboard.missions import paper_mission
+from offboard.vehicle import PAPER_VEHICLE
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.sensors import SensorNoise
 from plant_sitl.vehicle import GRAVITY_M_S2, load_vehicle_model
+from tools.estimator_report import build_estimator
 from tools.sim import get_case, run_case, simulate
 
 Figures = dict[str, float]
@@ -92,13 +94,19 @@ def bench_plant() -> Figures:
 
 
 def bench_flight() -> Figures:
-    """A whole in-process paper flight (35.3 s simulated, 100 Hz control, 1 kHz plant)."""
+    """A whole in-process paper flight (35.3 s simulated, 100 Hz control, 1 kHz plant):
+    accelerometer v_dot and model w_dot (the API default), then with the EKF in the loop
+    (the ``quad-sim`` default)."""
     out: Figures = {}
-    for name in ("nominal", "slung50"):
-        result = run_case(get_case(name))
-        steps = result.log.t_s.size
-        out[f"{name}_sim_s_per_wall_s"] = result.speedup
-        out[f"{name}_us_per_control_step"] = result.wall_s / steps * 1e6
+    truth = load_vehicle_model()
+    runs = (("nominal", None), ("slung50", None), ("nominal", "ekf"), ("noise", "ekf"))
+    for name, estimator_name in runs:
+        estimator = (None if estimator_name is None
+                     else build_estimator(estimator_name, truth, PAPER_VEHICLE, 100.0))  # fmt: skip
+        result = run_case(get_case(name), truth_vehicle=truth, estimator=estimator)
+        label = name if estimator_name is None else f"{name}_{estimator_name}"
+        out[f"{label}_sim_s_per_wall_s"] = result.speedup
+        out[f"{label}_us_per_control_step"] = result.wall_s / result.log.t_s.size * 1e6
     return out
 
 
