@@ -87,6 +87,17 @@ def test_flight_metrics_known_log():
     assert d["rmse_m"] == m.rmse_m and "settle_s" in d
 
 
+def test_attitude_error_counts_only_while_flying():
+    t, p, p_ref, q, q_d, thrust, torque, active, motor_sat, ctrl_sat = _log()
+    q_d = q_d.copy()
+    q_d[t >= 9.0] = [0.0, 0.0, 1.0, 0.0]  # 180 deg off, but the motors are off from 9 s
+    active = active & (t < 9.0)
+    m = flight_metrics(t, p, p_ref, q, q_d, thrust, torque, active, motor_sat, ctrl_sat, 2.0)
+    assert m.att_err_rmse_deg == pytest.approx(0.0)
+    m_on = flight_metrics(t, p, p_ref, q, q_d, thrust, torque, t >= 1.0, motor_sat, ctrl_sat, 2.0)
+    assert m_on.att_err_rmse_deg > 10.0
+
+
 def test_flight_metrics_window_after_end_is_an_error():
     with pytest.raises(ValueError, match="fly longer"):
         flight_metrics(*_log(), t_track_s=9.0, transient_s=3.0)

@@ -10,8 +10,8 @@ Definitions (every time in s of simulated time, every error the Euclidean norm o
 - ``settle_s``: time after ``t_track_s`` from which the error stays within ``settle_tol_m``
   (10 cm) until the end; None when it is outside at the last sample.
 - ``steady_err_m``: mean error over the last ``steady_window_s`` (5 s) of the flight.
-- ``att_err_rmse_deg``: RMS in the window of the angle between the true attitude and the
-  controller's desired attitude q_d (2 acos |q_d* ⊗ q|_w).
+- ``att_err_rmse_deg``: RMS, over the window while the motors run, of the angle between the
+  true attitude and the controller's desired attitude q_d (2 acos |q_d* ⊗ q|_w).
 - ``max_tilt_deg``: largest angle between body z and NED z while the motors run.
 - ``peak_thrust_n``, ``peak_torque_{x,y,z}_nm``: largest commanded thrust and |torque| per axis
   while the motors run (take-off included).
@@ -137,7 +137,8 @@ def flight_metrics(
         )
     track = t_s >= t_track_s
     steady = t_s >= t_s[-1] - steady_window_s
-    att = np.degrees(attitude_error_rad(q[window], q_d[window]))
+    flying = window & active
+    att = np.degrees(attitude_error_rad(q[flying], q_d[flying]))
     tilt = np.degrees(tilt_rad(q[active])) if np.any(active) else np.zeros(1)
     thrust = np.asarray(thrust_n)[active] if np.any(active) else np.zeros(1)
     torque = np.abs(np.asarray(torque_nm)[active]) if np.any(active) else np.zeros((1, 3))
