@@ -47,6 +47,10 @@ MODE_NAMES: dict[tuple[int, int], str] = {
 }
 """The PX4 modes this vehicle flies; a request for any other is refused."""
 
+CAPABILITY_SET_ACTUATOR_TARGET = 1024
+"""AUTOPILOT_VERSION capability bit 10, MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET until the
+message was deprecated (RESERVED3 in today's common.xml): this vehicle does take the message."""
+
 FORCE_DISARM_MAGIC = 21196.0
 """MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in the air (as PX4)."""
 
@@ -753,7 +757,7 @@ class VehicleServer:
         elif msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             caps = (
                 mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET
+                | CAPABILITY_SET_ACTUATOR_TARGET
                 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
             )
             version = (0 << 24) | (1 << 16) | (0 << 8) | mavlink.FIRMWARE_VERSION_TYPE_DEV
@@ -867,7 +871,12 @@ class VehicleServer:
                     break
                 if msg.get_type() != "BAD_DATA":
                     got = True
-                    self.handle(link, msg)
+                    try:
+                        self.handle(link, msg)
+                    except (ValueError, TypeError, OverflowError) as exc:
+                        self.statustext(
+                            mavlink.MAV_SEVERITY_ERROR, f"{msg.get_type()} ignored: {exc}"
+                        )
         self.flush()
         return got
 

@@ -1,0 +1,131 @@
+"""The MAVLink edge conversions, on both sides, with the real pymavlink codec."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from offboard import link as off
+from offboard.vehicle import load_vehicle
+from plant_sitl import server as plant
+from plant_sitl.vehicle import load_vehicle_model
+
+finite = st.floats(-1e3, 1e3, allow_nan=False)
+
+
+@given(st.lists(finite, min_size=4, max_size=4))
+def test_quaternion_order_round_trips_both_ways(q):
+    q_xyzw = np.array(q)
+    wxyz = off.q_mavlink_from_xyzw(q_xyzw)
+    assert wxyz[0] == q_xyzw[3] and wxyz[1:] == list(q_xyzw[:3])
+    np.testing.assert_array_equal(off.q_xyzw_from_mavlink(wxyz), q_xyzw)
+    assert plant.q_wxyz_from_xyzw(q_xyzw) == wxyz
+
+
+def test_quaternion_reaches_the_other_side_through_the_codec():
+    rot = Rotation.from_euler("ZYX", [0.7, -0.2, 0.3])
+    q_xyzw = rot.as_quat()
+    mav = off.mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    w, x, y, z = plant.q_wxyz_from_xyzw(q_xyzw)
+    buf = mav.attitude_quaternion_encode(10, w, x, y, z, 0.0, 0.0, 0.0).pack(mav)
+    msg = off.mavlink.MAVLink(None).decode(bytearray(buf))
+    q_back = off.q_xyzw_from_mavlink((msg.q1, msg.q2, msg.q3, msg.q4))
+    np.testing.assert_allclose(q_back, q_xyzw, atol=1e-7)
+
+
+def test_euler_of_attitude_message_matches_scipy():
+    rot = Rotation.from_euler("ZYX", [2.5, 0.4, -0.6])
+    roll, pitch, yaw = plant.euler_from_q(rot.as_quat())
+    np.testing.assert_allclose([yaw, pitch, roll], [2.5, 0.4, -0.6], atol=1e-12)
+
+
+@given(st.floats(0.0, 12.0), st.lists(st.floats(-0.76, 0.76), min_size=3, max_size=3))
+def test_actuator_normalisation_offboard_to_plant_round_trip(thrust_n, torque):
+    nominal, truth = load_vehicle(), load_vehicle_model()
+    controls = off.actuator_controls_from_command(
+        thrust_n, torque, nominal.thrust_max_n, nominal.torque_max_nm
+    )
+    assert len(controls) == 8 and controls[4:] == [0.0] * 4
+    t_back, tau_back = plant.thrust_torque_from_controls(
+        controls, truth.thrust_max_n, truth.torque_max_nm
+    )
+    tau_expected = np.clip(torque, -nominal.torque_max_nm, nominal.torque_max_nm)
+    assert t_back == pytest.approx(min(thrust_n, nominal.thrust_max_n), rel=1e-12)
+    np.testing.assert_allclose(tau_back, tau_expected, rtol=1e-12, atol=1e-15)
+    t_off, tau_off = off.command_from_actuator_controls(
+        controls, nominal.thrust_max_n, nominal.torque_max_nm
+    )
+    assert t_off == pytest.approx(t_back) and np.allclose(tau_off, tau_back)
+
+
+def test_actuator_scaling_uses_design_maxima():
+    v = load_vehicle()
+    assert v.thrust_max_n == pytest.approx(4 * v.motor_thrust_max_n)
+    c = off.actuator_controls_from_command(v.thrust_max_n / 2, [0.0, 0.0, 0.0], v.thrust_max_n,
+                                           v.torque_max_nm)  # fmt: skip
+    assert c[3] == pytest.approx(0.5)
+    tau_x_max = 2 * v.arm_length_m * v.motor_thrust_max_n
+    c = off.actuator_controls_from_command(0.0, [tau_x_max, 0.0, 0.0], v.thrust_max_n,
+                                           v.torque_max_nm)  # fmt: skip
+    assert c[0] == pytest.approx(1.0)
+
+
+def test_offboard_refuses_nan_and_plant_refuses_out_of_range():
+    v = load_vehicle()
+    with pytest.raises(ValueError, match="not finite"):
+        off.actuator_controls_from_command(math.nan, [0, 0, 0], v.thrust_max_n, v.torque_max_nm)
+    for bad in ([0, 0, 0, 1.5], [1.2, 0, 0, 0.5], [0, 0, math.nan, 0.5], [0, 0, 0, -0.1]):
+        with pytest.raises(ValueError, match="controls"):
+            plant.thrust_torque_from_controls(bad, v.thrust_max_n, v.torque_max_nm)
+
+
+def test_px4_custom_mode_encoding_agrees_on_both_sides():
+    assert off.px4_custom_mode(6) == plant.px4_custom_mode(6) == 6 << 16
+    cm = off.px4_custom_mode(4, 6)
+    assert plant.px4_modes_from_custom_mode(cm) == off.px4_modes_from_custom_mode(cm) == (4, 6)
+    assert off.px4_mode_name(cm) == "AUTO.LAND" == plant.MODE_NAMES[(4, 6)]
+    assert off.px4_mode_name(6 << 16) == "OFFBOARD"
+
+
+def test_telemetry_assembler_joins_messages_in_project_frames():
+    mav = off.mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    dec = off.mavlink.MAVLink(None)
+    asm = off.TelemetryAssembler()
+
+    def feed(msg):
+        return asm.add(dec.decode(bytearray(msg.pack(mav))))
+
+    imu = mav.highres_imu_encode(20000, 0.1, 0.2, -9.81, 0.01, 0.02, 0.03, 0, 0, 0, 0, 0, 0, 0, 63)
+    assert feed(imu) is None  # nothing to join yet
+    assert feed(mav.local_position_ned_encode(20, 1.0, 2.0, -3.0, 0.5, 0.0, -0.1)) is None
+    assert feed(mav.attitude_quaternion_encode(20, 1.0, 0.0, 0.0, 0.0, 0, 0, 0)) is None
+    tel = feed(imu)
+    assert tel.stamp_us == 20000 and tel.t_s == pytest.approx(0.02)
+    np.testing.assert_allclose(tel.p_ned, [1.0, 2.0, -3.0])
+    np.testing.assert_allclose(tel.v_ned, [0.5, 0.0, -0.1], atol=1e-7)
+    np.testing.assert_allclose(tel.q, [0.0, 0.0, 0.0, 1.0])
+    np.testing.assert_allclose(tel.accel_m_s2, [0.1, 0.2, -9.81], atol=1e-6)
+
+
+def test_link_url_with_push_address():
+    assert plant.parse_link_url("udpin:0.0.0.0:14580@127.0.0.1:14540") == (
+        "udpin:0.0.0.0:14580",
+        ("127.0.0.1", 14540),
+    )
+    assert plant.parse_link_url("udpout:127.0.0.1:14550") == ("udpout:127.0.0.1:14550", None)
+    with pytest.raises(ValueError, match="HOST:PORT"):
+        plant.parse_link_url("udpin:0.0.0.0:14580@nowhere")
+    with pytest.raises(ValueError, match="udpin"):
+        plant.parse_link_url("udpout:1.2.3.4:5@127.0.0.1:6")
+
+
+def test_stream_interval_rounds_to_physics_ticks():
+    assert plant.interval_us_from_hz(100.0) == 10_000
+    assert plant.interval_us_from_hz(0.0) == 0
+    with pytest.raises(ValueError, match="finite"):
+        plant.interval_us_from_hz(math.inf)

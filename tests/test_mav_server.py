@@ -1,0 +1,157 @@
+"""plant-sitl as a MAVLink vehicle, seen by a plain pymavlink client over real UDP."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+from pymavlink import mavutil
+
+from tools.netutil import free_udp_ports, python_module_command, stop_process
+
+mavlink = mavutil.mavlink
+POSCTL = 3 << 16
+OFFBOARD = 6 << 16
+
+
+@pytest.fixture(scope="module")
+def vehicle(tmp_path_factory):
+    """One plant process for the module: an offboard-style link pushing to ``api_port`` and a
+    ground-station link that answers whoever talks to it on ``gcs_port``."""
+    import subprocess
+
+    bind_api, api_port, gcs_port = free_udp_ports(3)
+    out = open(tmp_path_factory.mktemp("plant") / "plant.out", "w")  # noqa: SIM115
+    proc = subprocess.Popen(
+        python_module_command("plant_sitl", [
+            "--mavlink", f"udpin:127.0.0.1:{bind_api}@127.0.0.1:{api_port}",
+            "--mavlink", f"udpin:127.0.0.1:{gcs_port}", "--offboard-timeout", "0.3"]),
+        stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    api = mavutil.mavlink_connection(f"udpin:127.0.0.1:{api_port}", source_system=255)
+    gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{gcs_port}", source_system=255)
+    try:
+        api.wait_heartbeat(timeout=10)  # a udpin socket learns where to send from what it gets
+        yield proc, api, gcs
+    finally:
+        api.close()
+        gcs.close()
+        stop_process(proc, timeout_s=3.0)
+        out.close()
+
+
+def recv(conn, kind, timeout_s=3.0, cond=lambda m: True):
+    """The next message of type ``kind`` satisfying ``cond``, or fail."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        msg = conn.recv_match(type=kind, blocking=True, timeout=0.1)
+        if msg is not None and cond(msg):
+            return msg
+    pytest.fail(f"no {kind} within {timeout_s} s")
+
+
+def command(conn, cmd, *params, timeout_s=3.0, texts=None, seen=None):
+    """Send a COMMAND_LONG to vehicle 1/1 and return the ACK's result; STATUSTEXTs seen on the
+    way are appended to ``texts``, other messages by type to ``seen``."""
+    p = list(params) + [0.0] * (7 - len(params))
+    conn.mav.command_long_send(1, 1, cmd, 0, *p)
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        msg = conn.recv_match(blocking=True, timeout=0.1)
+        if msg is None:
+            continue
+        kind = msg.get_type()
+        if kind == "STATUSTEXT" and texts is not None:
+            texts.append(msg.text)
+        elif kind == "COMMAND_ACK" and msg.command == cmd:
+            return msg.result
+        elif seen is not None:
+            seen[kind] = msg
+    pytest.fail(f"no COMMAND_ACK for {cmd} within {timeout_s} s")
+
+
+def stream_targets(conn, n, thrust=0.0, group=0):
+    for _ in range(n):
+        conn.mav.set_actuator_control_target_send(0, group, 1, 1, [0, 0, 0, thrust, 0, 0, 0, 0])
+        time.sleep(0.01)
+
+
+def test_discovered_as_px4_quadrotor_on_both_links(vehicle):
+    _, api, gcs = vehicle
+    hb = recv(api, "HEARTBEAT")
+    assert hb.type == mavlink.MAV_TYPE_QUADROTOR and hb.autopilot == mavlink.MAV_AUTOPILOT_PX4
+    assert hb.get_srcSystem() == 1 and hb.get_srcComponent() == 1
+    assert hb.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    assert hb.custom_mode == POSCTL
+    gcs.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    assert recv(gcs, "HEARTBEAT").type == mavlink.MAV_TYPE_QUADROTOR
+
+
+def test_streams_position_attitude_imu_at_rest(vehicle):
+    _, api, _ = vehicle
+    pos = recv(api, "LOCAL_POSITION_NED")
+    assert abs(pos.z) < 1e-6 and abs(pos.vz) < 1e-6
+    att = recv(api, "ATTITUDE_QUATERNION")
+    assert att.q1 == pytest.approx(1.0)
+    imu1 = recv(api, "HIGHRES_IMU")
+    imu2 = recv(api, "HIGHRES_IMU")
+    assert imu2.time_usec > imu1.time_usec  # simulated time moves on
+    assert imu2.zacc == pytest.approx(-9.81, abs=1e-3)  # specific force at rest, body FRD
+    assert recv(api, "EXTENDED_SYS_STATE").landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+
+
+def test_message_interval_and_requests(vehicle):
+    _, api, _ = vehicle
+    imu = mavlink.MAVLINK_MSG_ID_HIGHRES_IMU
+    assert command(api, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, imu, 20000) == 0
+    seen = {}
+    assert command(api, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, imu, seen=seen) == 0
+    assert seen["MESSAGE_INTERVAL"].message_id == imu
+    assert seen["MESSAGE_INTERVAL"].interval_us == 20000
+    assert command(api, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, imu, 10000) == 0
+    unsupported = mavlink.MAV_RESULT_UNSUPPORTED
+    assert command(api, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 10000) == unsupported
+    avid = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+    ok = mavlink.MAV_RESULT_ACCEPTED
+    assert command(api, mavlink.MAV_CMD_REQUEST_MESSAGE, avid, seen=seen) == ok
+    caps = seen["AUTOPILOT_VERSION"].capabilities
+    assert caps & mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 and caps & 1024  # actuator target
+    home = mavlink.MAVLINK_MSG_ID_HOME_POSITION
+    assert command(api, mavlink.MAV_CMD_REQUEST_MESSAGE, home, seen=seen) == ok
+    assert seen["HOME_POSITION"].latitude != 0
+    assert command(api, mavlink.MAV_CMD_DO_REPOSITION) == unsupported
+
+
+def test_offboard_and_arming_refused_without_signal_then_ground_station_arms(vehicle):
+    _, api, _ = vehicle
+    custom = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    denied = mavlink.MAV_RESULT_DENIED
+    texts = []
+    assert command(api, mavlink.MAV_CMD_DO_SET_MODE, custom, 6, 0, texts=texts) == denied
+    assert any("Offboard denied" in t for t in texts)
+    stream_targets(api, 10)
+    assert command(api, mavlink.MAV_CMD_DO_SET_MODE, custom, 6, 0) == mavlink.MAV_RESULT_ACCEPTED
+    assert recv(api, "HEARTBEAT").custom_mode == OFFBOARD
+    time.sleep(0.5)  # longer than --offboard-timeout without a target
+    assert command(api, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, texts=texts) == denied
+    assert any("Arming denied: no offboard" in t for t in texts)
+    assert command(api, mavlink.MAV_CMD_DO_SET_MODE, custom, 3, 0) == mavlink.MAV_RESULT_ACCEPTED
+    assert command(api, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    armed = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    recv(api, "HEARTBEAT", cond=lambda m: m.base_mode & armed)
+    pos = recv(api, "LOCAL_POSITION_NED")
+    assert abs(pos.z) < 1e-3  # armed in POSCTL without sticks: stays on the ground
+    assert command(api, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0) == mavlink.MAV_RESULT_ACCEPTED
+    recv(api, "HEARTBEAT", cond=lambda m: not m.base_mode & armed)
+
+
+def test_bad_actuator_targets_are_refused_and_counted(vehicle):
+    _, api, _ = vehicle
+    before = recv(api, "SYS_STATUS").errors_count1
+    stream_targets(api, 3, group=2)
+    api.mav.set_actuator_control_target_send(0, 0, 1, 1, [0, 0, 0, math.nan, 0, 0, 0, 0])
+    recv(api, "STATUSTEXT", cond=lambda m: "refused" in m.text)
+    after = recv(api, "SYS_STATUS", timeout_s=3.0, cond=lambda m: m.errors_count1 > before)
+    assert after.errors_count1 == before + 4
