@@ -123,6 +123,8 @@ def test_cli_smoke_writes_json(tmp_path):
         (["--vehicle", "/no/such/file.toml"], "not found"),
         (["--duration", "5"], "--duration"),
         (["--rate-hz", "500", "--physics-hz", "200"], "at least the control rate"),
+        (["--json", "/proc/quad-sim/m.json"], "--json: cannot create directory"),
+        (["--json", "/"], "is a directory"),
     ],
 )
 def test_cli_rejects_bad_input_with_exit_2(argv, message, capsys):

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -399,11 +400,27 @@ def _load_vehicles(ap, args) -> tuple[VehicleModel, NominalVehicle]:
         raise  # unreachable: ap.error exits
 
 
+def _check_output_dir(ap, option: str, directory: Path) -> None:
+    """Fail before flying when an output directory cannot be created or written."""
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        ap.error(f"{option}: cannot create directory {directory}: {exc.strerror}")
+    if not os.access(directory, os.W_OK):
+        ap.error(f"{option}: directory {directory} is not writable; choose another path")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``quad-sim``."""
     ap = build_parser()
     args = ap.parse_args(argv)
     truth, nominal = _load_vehicles(ap, args)
+    if args.json:
+        if args.json.is_dir():
+            ap.error(f"--json {args.json} is a directory; give a file name")
+        _check_output_dir(ap, "--json", args.json.parent)
+    if not args.no_plots:
+        _check_output_dir(ap, "--out", args.out)
     cases = SUITES[args.suite] if args.suite else (get_case(args.case),)
     try:
         get_mission(args.mission, t_end_s=args.duration)
@@ -430,7 +447,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                          "transient_s": TRANSIENT_S, "estimator": args.estimator},
             "cases": [r.to_dict() for r in results],
         }  # fmt: skip
-        args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(doc, indent=2) + "\n")
     if not args.no_plots:
         from tools.plots import plot_case
