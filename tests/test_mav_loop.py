@@ -1,0 +1,146 @@
+"""The MAVLink loop with real processes on free loopback UDP ports."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from offboard.missions import get_mission
+from plant_sitl.vehicle import load_vehicle_model
+from tools.demo import fly_loopback, plant_links, read_csv, score_run
+from tools.sim import get_case, run_case
+
+mavlink = mavutil.mavlink
+ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+HOVER = {"altitude_m": 0.6, "hold_s": 3.0, "t_takeoff_s": 0.5, "climb_s": 2.0}
+
+
+def test_offboard_exits_with_clear_error_when_no_vehicle_answers(ports):
+    proc = subprocess.run(
+        [sys.executable, "-m", "offboard", f"--connect=udpin:127.0.0.1:{ports[0]}",
+         "--heartbeat-timeout", "1"],
+        capture_output=True, text=True, timeout=30,
+    )  # fmt: skip
+    assert proc.returncode == 1
+    assert "no vehicle heartbeat" in proc.stderr and "within 1 s" in proc.stderr
+
+
+def test_offboard_rejects_unknown_mission_parameter():
+    proc = subprocess.run(
+        [sys.executable, "-m", "offboard", "--mission", "hover", "--param", "altitude=3"],
+        capture_output=True, text=True, timeout=30,
+    )  # fmt: skip
+    assert proc.returncode == 2 and "no parameter(s) altitude" in proc.stderr
+
+
+@pytest.mark.slow
+def test_paper_scenario_in_lockstep_tracks_like_in_process(tmp_path):
+    run = fly_loopback(tmp_path, "paper", plant_args=["--lockstep"], timeout_s=240)
+    assert run.offboard_rc == 0, run.output()
+    assert run.plant_rc == 0, run.output()
+    mission = get_mission("paper")
+    case = get_case("nominal")
+    loop = score_run(run, mission, case, load_vehicle_model().motor_thrust_max_n)
+    ref = run_case(case)
+    assert loop.metrics.rmse_m <= 1.5 * ref.metrics.rmse_m, (loop.metrics, ref.metrics)
+    truth = read_csv(run.truth_log)
+    assert truth["armed"][-1] == 0 and abs(truth["z_m"][-1]) < 0.01  # landed and disarmed
+    kinds = {"in": set(), "out": set()}
+    tlog = mavutil.mavlink_connection(str(run.tlog))
+    while (msg := tlog.recv_match()) is not None:
+        kinds["out" if msg.get_srcComponent() == 191 else "in"].add(msg.get_type())
+    assert {"HIGHRES_IMU", "HEARTBEAT", "COMMAND_ACK"} <= kinds["in"]
+    assert {"SET_ACTUATOR_CONTROL_TARGET", "COMMAND_LONG"} <= kinds["out"]
+
+
+def test_short_real_time_hover_holds_within_5_cm(tmp_path):
+    run = fly_loopback(tmp_path, "hover", HOVER, plant_args=["--speed", "1"], timeout_s=60)
+    assert run.offboard_rc == 0, run.output()
+    truth, flown = read_csv(run.truth_log), read_csv(run.flight_log)
+    mission = get_mission("hover", **HOVER)
+    hold = (flown["t_mission_s"] >= mission.t_track_s) & (flown["t_mission_s"] <= mission.t_end_s)
+    stamps = np.round(flown["t_s"][hold] * 1e6)
+    idx = np.searchsorted(np.round(truth["t_s"] * 1e6), stamps)
+    p_true = np.column_stack([truth[c][idx] for c in ("x_m", "y_m", "z_m")])
+    p_ref = np.column_stack([flown[c][hold] for c in ("ref_x_m", "ref_y_m", "ref_z_m")])
+    assert hold.sum() > 200
+    assert np.max(np.linalg.norm(p_true - p_ref, axis=1)) < 0.05
+
+
+def _watch(gcs, until, timeout_s):
+    """Read the ground-station link until ``until(msg)`` is true; returns that message."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        msg = gcs.recv_match(blocking=True, timeout=0.2)
+        if msg is not None and until(msg):
+            return msg
+    pytest.fail("the vehicle did not get there in time")
+
+
+def _start_pair(spawn, ports, tmp_path, mission_args, plant_extra=()):
+    links = [arg for url in plant_links(ports) for arg in ("--mavlink", url)]
+    plant_args = [*links, "--truth-log", str(tmp_path / "truth.csv"), *plant_extra]
+    plant = spawn("plant_sitl", plant_args, "plant")
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports[3]}", source_system=255)
+    offboard = spawn(
+        "offboard", [f"--connect=udpin:127.0.0.1:{ports[1]}", *mission_args], "offboard"
+    )
+    return plant, offboard, gcs
+
+
+def test_killing_the_offboard_mid_flight_makes_the_plant_land_and_disarm(spawn, ports, tmp_path):
+    hover = ["--mission=hover", "--param=altitude_m=1.0", "--param=t_takeoff_s=0.5",
+             "--param=climb_s=1.5"]  # fmt: skip
+    plant, offboard, gcs = _start_pair(
+        spawn, ports, tmp_path, hover, ["--lockstep", "--lockstep-wait", "0.2"]
+    )
+    try:
+        _watch(gcs, lambda m: m.get_type() == "LOCAL_POSITION_NED" and m.z < -0.8, 60)
+        offboard.send_signal(signal.SIGKILL)
+        offboard.wait(timeout=5)
+        text = _watch(gcs, lambda m: m.get_type() == "STATUSTEXT" and "Failsafe" in m.text, 10)
+        assert "land" in text.text
+        _watch(gcs, lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == (4 << 16 | 6 << 24),
+               5)  # fmt: skip
+        _watch(gcs, lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & ARMED, 20)
+        pos = _watch(gcs, lambda m: m.get_type() == "LOCAL_POSITION_NED", 5)
+        assert abs(pos.z) < 0.02
+    finally:
+        gcs.close()
+    assert plant.poll() is None  # the vehicle keeps running
+
+
+def test_ctrl_c_before_take_off_disarms_and_exits_cleanly(spawn, ports, tmp_path):
+    _, offboard, gcs = _start_pair(
+        spawn, ports, tmp_path, ["--mission=hover", "--param=t_takeoff_s=30"], ["--speed", "1"]
+    )
+    try:
+        _watch(gcs, lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & ARMED, 30)
+        offboard.send_signal(signal.SIGINT)
+        assert offboard.wait(timeout=10) == 0, offboard.out_path.read_text()
+        _watch(gcs, lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & ARMED, 5)
+    finally:
+        gcs.close()
+    assert "interrupted: disarming" in offboard.out_path.read_text()
+
+
+def test_ctrl_c_in_flight_lands_then_disarms(tmp_path, spawn, ports):
+    _, offboard, gcs = _start_pair(
+        spawn, ports, tmp_path, ["--mission=hover", "--param=t_takeoff_s=0.5",
+                                 "--param=climb_s=1.5", "--param=altitude_m=0.5"],
+        ["--lockstep"],
+    )  # fmt: skip
+    try:
+        _watch(gcs, lambda m: m.get_type() == "LOCAL_POSITION_NED" and m.z < -0.45, 60)
+        offboard.send_signal(signal.SIGINT)
+        assert offboard.wait(timeout=60) == 0, offboard.out_path.read_text()
+    finally:
+        gcs.close()
+    out = offboard.out_path.read_text()
+    assert "interrupted: landing" in out and "landed and disarmed" in out
