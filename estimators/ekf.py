@@ -65,11 +65,11 @@ class EkfTuning:
     gyro_noise_rad_s: float
     accel_noise_m_s2: float
     model_error_rad_s2: float = 0.5
-    model_error_time_s: float = 0.5
+    model_error_time_s: float = 2.0
     inertia_error: float = 0.3
     inertia_error_time_s: float = 10.0
-    force_error_m_s2: float = 0.5
-    force_error_time_s: float = 0.5
+    force_error_m_s2: float = 0.2
+    force_error_time_s: float = 5.0
     gate_false_alarm: float = 1e-6
     reset_after_samples: int = 2
 
@@ -262,6 +262,19 @@ class EkfEstimator:
         self._gyro_ok = True
         self._gyro_gated = 0
 
+    def _reanchor(self, gyro: np.ndarray) -> None:
+        """After a gap: take the rates from the gyro and keep d and k as they were. A rate error
+        grown over a gap says little about d or k; left to the update it would shift them."""
+        ekf = self._ekf
+        x = ekf.x.copy()
+        x[:3] = gyro
+        P = ekf.P.copy()
+        P[:3, :] = 0.0
+        P[:, :3] = 0.0
+        P[:3, :3] = ekf.R
+        ekf.x, ekf.P = x, P
+        self._gyro_gated = 0
+
     def _process_noise(self, h: float) -> np.ndarray:
         """Q of the random walks over a step ``h`` (d integrated into w); sets F's constant
         block d(w)/d(d) = h I for that step too."""
@@ -366,7 +379,10 @@ class EkfEstimator:
         u_cmd = self._mixer.applied(u_cmd)
         if self._gyro_ok:
             self._predict_gyro(dt, u_cmd)
-            self._update_gyro(gyro)
+            if self._clock.last_was_gap and gyro is not None:
+                self._reanchor(gyro)
+            else:
+                self._update_gyro(gyro)
         else:
             self._u_act = self._lag.step(self._u_act, u_cmd, dt)[1]
             if gyro is not None:
