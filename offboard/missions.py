@@ -38,7 +38,8 @@ class Mission:
     ``t_takeoff_s``: motors start and the controller takes over; before it the vehicle rests on
     the ground with the motors off. ``t_track_s``: start of the scored part (the figure-8 start).
     ``t_end_s``: end of the flight. ``t_motors_off_s``: after a landing, when the motors stop
-    (infinity when the mission does not land).
+    (infinity when the mission does not land). ``airborne_start``: the vehicle starts in the air
+    at rest at ``reference(0)`` with the motors running (for simulations only).
     """
 
     name: str
@@ -47,6 +48,7 @@ class Mission:
     t_track_s: float
     t_end_s: float
     t_motors_off_s: float = math.inf
+    airborne_start: bool = False
 
     def __post_init__(self) -> None:
         times = (self.t_takeoff_s, self.t_track_s, self.t_end_s)
@@ -93,12 +95,14 @@ def figure8_mission(
     amplitude_m: Sequence[float] = (2.0, 1.0, 1.0 / 3.0),
     period_s: float = FIGURE8_PERIOD_S,
     name: str = "figure8",
+    airborne_start: bool = False,
 ) -> Mission:
     """Rest on the ground, take off at ``t_takeoff_s``, climb smoothly to the figure-8's start
     point (yaw ramped to its initial heading), then fly Eq. 65 from ``t_figure8_s``.
 
     ``t_end_s`` defaults to ``t_figure8_s + laps * period_s + extra_s``. The scored part starts
-    at ``t_figure8_s``.
+    at ``t_figure8_s``. With ``airborne_start`` the vehicle instead hovers at the figure-8's
+    start point from t = 0 (motors running) until ``t_figure8_s``.
     """
     if not t_figure8_s > t_takeoff_s:
         raise ValueError(
@@ -114,19 +118,27 @@ def figure8_mission(
         )
     if t_end_s is None:
         t_end_s = t_figure8_s + laps * period_s + extra_s
+    if airborne_start:
+        hold = Piecewise([(0.0, Hover(start.p, start.yaw))])
+        return Mission(name, hold.then(t_figure8_s, fig8), 0.0, t_figure8_s, float(t_end_s),
+                       airborne_start=True)  # fmt: skip
     climb = _takeoff_to(t_takeoff_s, t_figure8_s, start.p, start.yaw)
     return Mission(name, climb.then(t_figure8_s, fig8), t_takeoff_s, t_figure8_s, float(t_end_s))
 
 
-def paper_mission(t_end_s: float | None = None, altitude_offset_m: float = 0.0) -> Mission:
+def paper_mission(
+    t_end_s: float | None = None, altitude_offset_m: float = 0.0, airborne_start: bool = False
+) -> Mission:
     """The paper's simulation (Sec. 5.1): take-off at 2 s, figure-8 (Eq. 65) from 10 s.
 
     The paper gives no reference between 2 s and 10 s: a smooth C4 climb to the figure-8's
     start point (0, 0, −0.797) m with yaw ramped to +π/2 (DESIGN.md item 10). Default end: one
     lap (64/3 s) plus 4 s, t = 35.33 s. ``altitude_offset_m`` raises the curve (0.3 m for the
-    slung-load runs, as in the paper's experiment).
+    slung-load runs, as in the paper's experiment). ``airborne_start``: hover at the start point
+    from t = 0 instead of taking off (see ``figure8_mission``).
     """
-    return figure8_mission(t_end_s=t_end_s, altitude_offset_m=altitude_offset_m, name="paper")
+    return figure8_mission(t_end_s=t_end_s, altitude_offset_m=altitude_offset_m, name="paper",
+                           airborne_start=airborne_start)  # fmt: skip
 
 
 def hover_mission(
@@ -137,9 +149,11 @@ def hover_mission(
     yaw: float = GROUND_YAW_RAD,
     t_end_s: float | None = None,
     altitude_offset_m: float = 0.0,
+    airborne_start: bool = False,
 ) -> Mission:
     """Take off at ``t_takeoff_s``, climb in ``climb_s`` to ``altitude_m`` (+ offset) above the
-    origin and hold for ``hold_s``; the hold is the scored part. ``t_end_s`` overrides the end."""
+    origin and hold for ``hold_s``; the hold is the scored part. ``t_end_s`` overrides the end.
+    With ``airborne_start`` the vehicle hovers there from t = 0 (motors running) instead."""
     height = altitude_m + altitude_offset_m
     if not (math.isfinite(height) and height > 0.0):
         raise ValueError(f"hover altitude must be > 0 m, got {height}")
@@ -149,6 +163,9 @@ def hover_mission(
     if t_end_s is None:
         t_end_s = t_track + hold_s
     p = np.array([0.0, 0.0, -height])
+    if airborne_start:
+        return Mission("hover", Piecewise([(0.0, Hover(p, yaw))]), 0.0, t_track, float(t_end_s),
+                       airborne_start=True)  # fmt: skip
     climb = _takeoff_to(t_takeoff_s, t_track, p, yaw)
     return Mission(
         "hover", climb.then(t_track, Hover(p, yaw)), t_takeoff_s, t_track, float(t_end_s)

@@ -135,3 +135,14 @@ def test_with_landing_stops_a_moving_reference_smoothly():
     np.testing.assert_allclose(m.reference(m.t_end_s).p[:2], stopped.p[:2])
     with pytest.raises(ValueError, match="only be given with p_from_ned"):
         with_landing(base, yaw=0.0)
+
+
+def test_airborne_start_hovers_at_the_figure8_start_with_motors_running():
+    from offboard.missions import paper_mission
+
+    m = paper_mission(altitude_offset_m=0.5, airborne_start=True)
+    ground = paper_mission(altitude_offset_m=0.5)
+    assert m.airborne_start and m.active(0.0) and not ground.active(0.0)
+    np.testing.assert_allclose(m.reference(0.0).p, ground.reference(ground.t_track_s).p)
+    np.testing.assert_allclose(m.reference(5.0).v, 0.0)
+    np.testing.assert_allclose(m.reference(12.0).p, ground.reference(12.0).p)

@@ -39,12 +39,21 @@ if TYPE_CHECKING:
 TRUTH_ESTIMATOR = "truth"
 """``estimator`` value that feeds the controller the plant's true w, w_dot and v_dot."""
 
-SLUNG_ALTITUDE_OFFSET_M = 0.3
-"""The paper raised the figure-8 by 30 cm for its slung-load experiments (Sec. 5.2.1); with the
-1 m cable the load then clears the ground over the whole curve (lowest vehicle altitude
-1.097 m). The load rests on the ground until the climb passes 1 m (t ≈ 9.4 s), so its weight
-arrives as a step just before the figure-8 starts. ``slung50_pendulum`` is the paper's
-simulation instead: a pendulum without ground, hanging from t = 0, figure-8 not raised."""
+SLUNG_ALTITUDE_OFFSET_M = 0.5
+"""Slung-load cases raise the figure-8 by 0.5 m and start hovering at its start point with the
+load hanging at rest (``airborne_start``), as the paper's simulation has the pendulum attached
+from the start (Sec. 5.1.1). The 0.5 m keeps 0.3 m between load and ground at the curve's
+lowest point (altitude 1.30 m, cable 1 m), so the load never touches the ground, even during the
+sag before the integrator has taken up its weight.
+
+Why not take off from the ground with it: the 1 m cable lifts the load only when the climb
+passes 1 m, about 0.6 s before the figure-8 starts, so its weight (10 % of the vehicle's) arrives
+as a step there and the slow position integral (Table 1: z pole at -0.18 rad/s) needs most of the
+lap to take it up. That is the paper's experiment (Sec. 5.2.1, figure-8 raised 0.3 m), flown as
+``slung50_takeoff``: reported, but not held to the paper's simulated figures."""
+
+SLUNG_TAKEOFF_ALTITUDE_OFFSET_M = 0.3
+"""The paper's experiment raised the figure-8 by 0.3 m for its slung loads (Sec. 5.2.1)."""
 
 
 @dataclass(frozen=True)
@@ -59,6 +68,7 @@ class Case:
     perturbations: Mapping[str, object] = field(default_factory=dict)
     noise: bool = False
     altitude_offset_m: float = 0.0
+    airborne_start: bool = False
 
     def plant_perturbations(self) -> Perturbations:
         return Perturbations(**self.perturbations)
@@ -69,20 +79,23 @@ PAPER_SUITE: tuple[Case, ...] = (
     Case("noise", "sensor noise and biases of the vehicle file", noise=True),
     Case("inertia+30", "true inertia 1.3 J", {"inertia_scale": 1.3}),
     Case("inertia-30", "true inertia 0.7 J", {"inertia_scale": 0.7}),
-    Case("slung21", "21 g load on a 1 m cable, figure-8 raised 0.3 m", {"slung_load_kg": 0.021},
-         altitude_offset_m=SLUNG_ALTITUDE_OFFSET_M),
-    Case("slung49", "49 g load on a 1 m cable, figure-8 raised 0.3 m", {"slung_load_kg": 0.049},
-         altitude_offset_m=SLUNG_ALTITUDE_OFFSET_M),
-    Case("slung50", "50 g load on a 1 m cable, figure-8 raised 0.3 m", {"slung_load_kg": 0.050},
-         altitude_offset_m=SLUNG_ALTITUDE_OFFSET_M),
-    Case("slung50_pendulum", "50 g load hanging from t = 0 with no ground (the paper's "
-         "simulated pendulum, Sec. 5.1.1), figure-8 not raised",
-         {"slung_load_kg": 0.050, "load_ground_contact": False}),
+    Case("slung21", "21 g load on a 1 m cable, hanging from the start (hover), figure-8 raised "
+         "0.5 m", {"slung_load_kg": 0.021}, altitude_offset_m=SLUNG_ALTITUDE_OFFSET_M,
+         airborne_start=True),
+    Case("slung49", "49 g load on a 1 m cable, hanging from the start (hover), figure-8 raised "
+         "0.5 m", {"slung_load_kg": 0.049}, altitude_offset_m=SLUNG_ALTITUDE_OFFSET_M,
+         airborne_start=True),
+    Case("slung50", "50 g load on a 1 m cable, hanging from the start (hover), figure-8 raised "
+         "0.5 m", {"slung_load_kg": 0.050}, altitude_offset_m=SLUNG_ALTITUDE_OFFSET_M,
+         airborne_start=True),
+    Case("slung50_takeoff", "50 g load resting on the ground at take-off (the paper's "
+         "experiment), figure-8 raised 0.3 m", {"slung_load_kg": 0.050},
+         altitude_offset_m=SLUNG_TAKEOFF_ALTITUDE_OFFSET_M),
     Case("mixer_bias", "constant bias on the motor allocation (Eq. 64)",
          {"mixer_bias_n": PAPER_MIXER_BIAS_N}),
-    Case("combined", "noise + inertia 1.3 J + mixer bias + 50 g load, figure-8 raised 0.3 m",
+    Case("combined", "noise + inertia 1.3 J + mixer bias + 50 g load as slung50",
          {"inertia_scale": 1.3, "mixer_bias_n": PAPER_MIXER_BIAS_N, "slung_load_kg": 0.050},
-         noise=True, altitude_offset_m=SLUNG_ALTITUDE_OFFSET_M),
+         noise=True, altitude_offset_m=SLUNG_ALTITUDE_OFFSET_M, airborne_start=True),
     Case("drag", "rotor and body drag of the vehicle file", {"drag": True}),
 )  # fmt: skip
 SUITES: dict[str, tuple[Case, ...]] = {"paper": PAPER_SUITE}
@@ -173,7 +186,12 @@ def simulate(
             "the plant integrates at least one step per control period"
         )
     truth_vehicle = truth_vehicle or load_vehicle_model()
-    quad = Quadrotor(truth_vehicle, perturbations or Perturbations(), physics_hz)
+    if mission.airborne_start:
+        start = mission.reference(0.0)
+        quad = Quadrotor(truth_vehicle, perturbations or Perturbations(), physics_hz,
+                         p0_ned=start.p, yaw0_rad=start.yaw)  # fmt: skip
+    else:
+        quad = Quadrotor(truth_vehicle, perturbations or Perturbations(), physics_hz)
     sensors = SensorModel(noise or SensorNoise.none(), seed)
     ctrl = controller or LyapunovController(nominal_vehicle, rate_hz=rate_hz)
     dt = 1.0 / rate_hz
@@ -255,7 +273,9 @@ def run_case(
 ) -> CaseResult:
     """Fly one case of a suite and score it."""
     truth_vehicle = truth_vehicle or load_vehicle_model()
-    params: dict[str, float] = {"altitude_offset_m": case.altitude_offset_m}
+    params: dict[str, float | bool] = {"altitude_offset_m": case.altitude_offset_m}
+    if case.airborne_start:
+        params["airborne_start"] = True
     if t_end_s is not None:
         params["t_end_s"] = t_end_s
     mission = get_mission(mission_name, **params)
