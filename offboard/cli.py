@@ -6,6 +6,7 @@ import argparse
 import contextlib
 import signal
 import sys
+import time
 from collections.abc import Sequence
 
 from offboard.link import LinkError, VehicleLink
@@ -92,6 +93,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         stack.callback(link.close)
         runner = OffboardRunner(link, mission, vehicle, config, log_file=log_file)
         signal.signal(signal.SIGINT, lambda *_: runner.request_abort())
+        wall0, cpu0 = time.perf_counter(), time.process_time()
         try:
             report = runner.run()
         except (FlightError, LinkError) as exc:
@@ -99,7 +101,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 1
         print(
             f"offboard: done: {report.samples} samples, {report.targets_sent} actuator targets, "
-            f"vehicle time {report.t_first_s:.2f}-{report.t_last_s:.2f} s; landed and disarmed",
+            f"vehicle time {report.t_first_s:.2f}-{report.t_last_s:.2f} s; landed and disarmed "
+            f"(cpu {time.process_time() - cpu0:.3f} s in {time.perf_counter() - wall0:.3f} s)",
             file=sys.stderr,
         )
     return 0
