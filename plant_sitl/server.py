@@ -740,9 +740,12 @@ class VehicleServer:
                 | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                 | mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION
             )
+            # No geofence, and nothing breached: its health bit says so (ground stations that
+            # read the bit alone would otherwise announce a breach).
+            health = sensors | mavlink.MAV_SYS_STATUS_GEOFENCE
             refused = sum(lk.stats.targets_refused for lk in self.links)
             mav.sys_status_send(
-                sensors, sensors, sensors, 0, 65535, -1, -1, 0, 0, min(refused, 65535), 0, 0, 0
+                sensors, sensors, health, 0, 65535, -1, -1, 0, 0, min(refused, 65535), 0, 0, 0
             )
         elif msg_id == mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
             mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_MC, self._landed_state())
@@ -841,13 +844,27 @@ class VehicleServer:
                 elif (self.now_us - self._ground_since_us) * 1e-6 >= self.config.landed_disarm_s:
                     self._set_armed(False, "landed")
 
-    def tick(self) -> None:
-        """Advance the physics one tick, then supervise and send what is due."""
-        self.quad.advance(self.tick_us * 1e-6)
-        self.now_us += self.tick_us
+    def _ticks_to_next_message(self) -> int:
+        due = [min(lk.next_due_us.values()) for lk in self.links if lk.next_due_us]
+        if not due:
+            return 1
+        return max(1, -(-(min(due) - self.now_us) // self.tick_us))
+
+    def tick(self, max_ticks: int = 1) -> int:
+        """Advance the physics, then supervise and send what is due; returns the ticks run.
+
+        With ``max_ticks`` > 1 (lockstep) the physics runs straight to the next due message when
+        nothing needs supervising at every tick (disarmed, or in OFFBOARD: the command cannot
+        change before the next sample); the built-in modes always run tick by tick."""
+        n = 1
+        if max_ticks > 1 and (not self.armed or self.mode[0] == PX4_MAIN_OFFBOARD):
+            n = min(max_ticks, self._ticks_to_next_message())
+        self.quad.advance(n * self.tick_us * 1e-6)
+        self.now_us += n * self.tick_us
         self._supervise()
         self._emit_streams()
         self.flush()
+        return n
 
     def flush(self) -> None:
         """Send every link's queued packets."""
@@ -896,10 +913,11 @@ class VehicleServer:
             if cfg.lockstep and any(lk.lockstep_partner for lk in self.links):
                 t_start = time.perf_counter()
                 answered = self._lockstep_wait() if self._awaiting() else True
-                self.tick()
+                left = 1 << 30 if end_us is None else (end_us - self.now_us) // self.tick_us
+                n = self.tick(max_ticks=max(1, left))
                 t0, k = time.perf_counter(), 0
                 if answered:
-                    self.timing.lockstep_sim_s += self.tick_us * 1e-6
+                    self.timing.lockstep_sim_s += n * self.tick_us * 1e-6
                     self.timing.lockstep_wall_s += t0 - t_start
                 continue
             deadline = t0 + (k + 1) * tick_wall_s
