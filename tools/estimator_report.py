@@ -89,15 +89,14 @@ class ShadowRecorder:
         torque_nm: np.ndarray,
         thrust_n: float,
     ) -> Estimate:
-        out = None
         self.t_s.append(float(t_s))
-        for name, est in self.estimators.items():
-            e = est.update(t_s, gyro_rad_s, accel_m_s2, q, v_body, torque_nm, thrust_n)
+        out = {
+            name: est.update(t_s, gyro_rad_s, accel_m_s2, q, v_body, torque_nm, thrust_n)
+            for name, est in self.estimators.items()
+        }
+        for name, e in out.items():
             self.w_dot[name].append(e.w_dot_body)
-            if name == self.primary:
-                out = e
-        assert out is not None
-        return out
+        return out[self.primary]
 
 
 @dataclass(frozen=True)
