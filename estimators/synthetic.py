@@ -34,24 +34,32 @@ def spin_rigid_body(
     rate_hz: float,
     substeps: int = 10,
     motor_time_constant_s: float = 0.0,
+    jitter: float = 0.0,
+    rng: np.random.Generator | None = None,
 ) -> SpinRecord:
     """Integrate Eq. 4 with RK4 (``substeps`` per sample); at every sample the torque command for
     the next interval is ``torque_law(t_s, w_body)``, held until the next sample; the torque
     acting follows it with a first-order lag of ``motor_time_constant_s`` (0: at once), solved
-    exactly over each sub-step."""
+    exactly over each sub-step. ``jitter`` > 0 draws each sample interval uniformly within
+    ``(1 ± jitter) / rate_hz`` from ``rng`` (irregular sensor stamps)."""
     J = np.asarray(J, dtype=float)
     J_inv = np.linalg.inv(J)
     n = round(duration_s * rate_hz)
-    h = 1.0 / (rate_hz * substeps)
-    lag = np.exp(-h / motor_time_constant_s) if motor_time_constant_s > 0 else 0.0
-    lag_half = np.sqrt(lag)
+    steps = np.full(n, 1.0 / rate_hz)
+    if jitter > 0.0:
+        if rng is None or not 0.0 < jitter < 1.0:
+            raise ValueError("jitter must be in (0, 1) and needs an rng")
+        steps *= rng.uniform(1.0 - jitter, 1.0 + jitter, n)
+    t = np.concatenate([[0.0], np.cumsum(steps[1:])])
     w = np.zeros(3)
     tau_act = np.zeros(3)
     cmd = np.zeros(3)
-    t = np.arange(n) / rate_hz
     ws, w_dots, taus = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
     for k in range(n):
         if k > 0:
+            h = (t[k] - t[k - 1]) / substeps
+            lag = np.exp(-h / motor_time_constant_s) if motor_time_constant_s > 0 else 0.0
+            lag_half = np.sqrt(lag)
             for _ in range(substeps):
                 tau_half = cmd + (tau_act - cmd) * lag_half
                 tau_end = cmd + (tau_act - cmd) * lag

@@ -187,6 +187,21 @@ def test_ekf_beats_the_baselines_on_a_spinning_body(spin):
     assert scores["px4"] <= scores["fd"], scores
 
 
+def test_irregular_stamps_cost_the_ekf_little():
+    rng = np.random.default_rng(8)
+    rec = spin_rigid_body(1.1 * J, manoeuvre_torque_law(J, rng, 2e-4), 4.0, RATE_HZ,
+                          motor_time_constant_s=TAU_M, jitter=0.4, rng=rng)  # fmt: skip
+    gyro = rec.w_body + rng.normal(0.0, GYRO_SIGMA, rec.w_body.shape)
+    scores = {}
+    for name in ("ekf", "px4"):
+        ks, w_dot, _, counters = _feed(name, rec, gyro)
+        keep = ks >= 100
+        scores[name] = _rmse(w_dot[keep], rec.w_dot_body[ks][keep])
+        assert counters.rejected_gyro == 0 and counters.out_of_order == 0
+    # steps of 6 to 14 ms: the EKF integrates each one; the fixed-rate PX4 filters do not
+    assert scores["ekf"] <= 0.3 * scores["px4"], scores
+
+
 def test_ekf_learns_the_inertia_error(spin):
     rec, gyro = spin
     est = make_estimator("ekf", _setup())
