@@ -96,6 +96,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--slung-load", type=float, default=0.0, metavar="KG", help="slung load mass")
     p.add_argument("--drag", action="store_true", help="aerodynamic drag of the vehicle file")
     p.add_argument(
+        "--mixer-bias",
+        type=float,
+        nargs=4,
+        default=(0.0, 0.0, 0.0, 0.0),
+        metavar="N",
+        help="constant thrust error of motors 1-4 (N) added after the Eq. 64 allocation",
+    )
+    p.add_argument(
         "--truth-log", metavar="FILE", help="CSV of the true state at every HIGHRES_IMU sample"
     )
     p.add_argument(
@@ -132,6 +140,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             mass_scale=args.mass_scale,
             slung_load_kg=args.slung_load,
             drag=args.drag,
+            mixer_bias_n=tuple(args.mixer_bias),
         )
         config = ServerConfig(
             links=tuple(args.mavlink or DEFAULT_LINKS),

@@ -94,21 +94,26 @@ def _start_pair(spawn, ports, tmp_path, mission_args, plant_extra=()):
     return plant, offboard, gcs
 
 
-def test_killing_the_offboard_mid_flight_makes_the_plant_land_and_disarm(spawn, ports, tmp_path):
+@pytest.mark.parametrize("failsafe", ["land", "kill"])
+def test_killing_the_offboard_mid_flight_triggers_the_failsafe(failsafe, spawn, ports, tmp_path):
     hover = ["--mission=hover", "--param=altitude_m=1.0", "--param=t_takeoff_s=0.5",
              "--param=climb_s=1.5"]  # fmt: skip
     plant, offboard, gcs = _start_pair(
-        spawn, ports, tmp_path, hover, ["--lockstep", "--lockstep-wait", "0.2"]
-    )
+        spawn, ports, tmp_path, hover,
+        ["--lockstep", "--lockstep-wait", "0.2", "--failsafe", failsafe],
+    )  # fmt: skip
     try:
         _watch(gcs, lambda m: m.get_type() == "LOCAL_POSITION_NED" and m.z < -0.8, 60)
         offboard.send_signal(signal.SIGKILL)
         offboard.wait(timeout=5)
         text = _watch(gcs, lambda m: m.get_type() == "STATUSTEXT" and "Failsafe" in m.text, 10)
-        assert "land" in text.text
-        _watch(gcs, lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == (4 << 16 | 6 << 24),
-               5)  # fmt: skip
+        assert failsafe in text.text
+        if failsafe == "land":
+            land = 4 << 16 | 6 << 24
+            _watch(gcs, lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == land, 5)
         _watch(gcs, lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & ARMED, 20)
+        if failsafe == "kill":  # motors off in the air: it falls
+            _watch(gcs, lambda m: m.get_type() == "LOCAL_POSITION_NED" and m.z > -0.01, 10)
         pos = _watch(gcs, lambda m: m.get_type() == "LOCAL_POSITION_NED", 5)
         assert abs(pos.z) < 0.02
     finally:

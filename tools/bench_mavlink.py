@@ -57,6 +57,7 @@ def _realtime(rate_hz: float) -> Figures:
         f"rt{tag}_latency_p99_ms": st["latency_p99_ms"],
         f"rt{tag}_period_median_ms": st["period_median_ms"],
         f"rt{tag}_jitter_p99_ms": st["jitter_p99_ms"],
+        f"rt{tag}_sim_s_per_wall_s": st["sim_s"] / st["wall_s"],
         f"rt{tag}_plant_cpu_pct": 100.0 * st["cpu_s"] / st["wall_s"],
         f"rt{tag}_offboard_cpu_pct": 100.0 * off_cpu / off_wall,
     }
