@@ -117,21 +117,20 @@ class AccelerationScore:
 
 def lag_of(estimate: np.ndarray, truth: np.ndarray, dt_s: float, max_lag_s: float) -> float:
     """Delay (s) of ``estimate`` behind ``truth`` (1-D, same uniform sampling ``dt_s``) that
-    maximises their normalised cross-correlation, refined between samples by a parabola through
-    the peak."""
-    x = estimate - estimate.mean()
-    y = truth - truth.mean()
-    n = len(x)
+    maximises their cross-correlation within ``± max_lag_s``, refined between samples by a
+    parabola through the peak. The correlation is circular over the Hann-tapered record, so a
+    signal compared with itself peaks exactly at zero."""
+    n = len(estimate)
     m = max(1, round(max_lag_s / dt_s))
-    if n <= 2 * m + 2:
-        raise ValueError(f"need more than {2 * m + 2} samples to measure a lag, got {n}")
+    if n <= 4 * m:
+        raise ValueError(f"need more than {4 * m} samples to measure a lag, got {n}")
+    taper = np.hanning(n)
+    x = (estimate - estimate.mean()) * taper
+    y = (truth - truth.mean()) * taper
+    size = 2 * n
+    corr_all = np.fft.irfft(np.fft.rfft(x, size) * np.conj(np.fft.rfft(y, size)), size)
     lags = np.arange(-m, m + 1)
-    y_seg = y[m : n - m]
-    corr = np.empty(len(lags))
-    for j, k in enumerate(lags):
-        x_seg = x[m + k : n - m + k]
-        den = float(np.linalg.norm(x_seg) * np.linalg.norm(y_seg))
-        corr[j] = float(x_seg @ y_seg) / den if den > 0.0 else 0.0
+    corr = corr_all[lags % size]
     i = int(np.argmax(corr))
     frac = 0.0
     if 0 < i < len(lags) - 1:
