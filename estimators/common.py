@@ -97,7 +97,6 @@ class SampleClock:
         self.t_last_s: float | None = None
         self.gaps = 0
         self.out_of_order = 0
-        self.last_was_gap = False
 
     def step(self, t_s: float) -> float | None:
         """The step since the previous accepted stamp (0.0 for the first sample), or None when
@@ -112,8 +111,7 @@ class SampleClock:
         if dt <= 0.0:
             self.out_of_order += 1
             return None
-        self.last_was_gap = dt > GAP_PERIODS * self.period_s
-        if self.last_was_gap:
+        if dt > GAP_PERIODS * self.period_s:
             self.gaps += 1
         self.t_last_s = t_s
         return dt

@@ -59,7 +59,10 @@ class EkfTuning:
     innovation gate (chi-square, 3 degrees of freedom). ``reset_after_s``: after this long with
     ``reset_after_samples``: after this many samples in a row outside the gate the model, not
     the sensor, is taken to be wrong and the filter re-initialises from the measurement (a
-    single spike is rejected, a real jump is followed one sample late).
+    single spike is rejected, a real jump is followed one sample late). ``reanchor_after_s``: a
+    step longer than this (lost samples) re-takes the rates from the gyro and leaves d and k as
+    they were: the rate error grown over a long gap says little about them. Long against the
+    IMU period and the motor lag, short against the 0.2 s a filter may take to recover.
     """
 
     gyro_noise_rad_s: float
@@ -72,6 +75,7 @@ class EkfTuning:
     force_error_time_s: float = 5.0
     gate_false_alarm: float = 1e-6
     reset_after_samples: int = 2
+    reanchor_after_s: float = 0.05
 
     def __post_init__(self) -> None:
         for name in (
@@ -83,6 +87,7 @@ class EkfTuning:
             "inertia_error_time_s",
             "force_error_m_s2",
             "force_error_time_s",
+            "reanchor_after_s",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -379,7 +384,7 @@ class EkfEstimator:
         u_cmd = self._mixer.applied(u_cmd)
         if self._gyro_ok:
             self._predict_gyro(dt, u_cmd)
-            if self._clock.last_was_gap and gyro is not None:
+            if dt > self._tuning.reanchor_after_s and gyro is not None:
                 self._reanchor(gyro)
             else:
                 self._update_gyro(gyro)

@@ -202,6 +202,19 @@ def test_irregular_stamps_cost_the_ekf_little():
     assert scores["ekf"] <= 0.3 * scores["px4"], scores
 
 
+def test_a_stream_slower_than_configured_is_counted_but_still_filtered():
+    rng = np.random.default_rng(9)
+    rec = spin_rigid_body(1.1 * J, manoeuvre_torque_law(J, rng, 2e-4), 4.0, RATE_HZ / 2,
+                          motor_time_constant_s=TAU_M)  # fmt: skip
+    gyro = rec.w_body + rng.normal(0.0, GYRO_SIGMA, rec.w_body.shape)
+    ks, w_dot, _, counters = _feed("ekf", rec, gyro)  # configured for RATE_HZ
+    assert counters.gaps == len(rec.t_s) - 1
+    keep = ks >= 50
+    _, px4, _, _ = _feed("px4", rec, gyro)
+    truth = rec.w_dot_body[ks][keep]
+    assert _rmse(w_dot[keep], truth) <= 0.5 * _rmse(px4[keep], truth)
+
+
 def test_ekf_learns_the_inertia_error(spin):
     rec, gyro = spin
     est = make_estimator("ekf", _setup())
