@@ -183,8 +183,11 @@ class VehicleLink:
             self.conn = mavutil.mavlink_connection(
                 url, source_system=source_system, source_component=source_component
             )
-        except (OSError, ValueError) as exc:
-            raise LinkError(f"cannot open MAVLink endpoint {url!r}: {exc}") from exc
+        except (OSError, ValueError, OverflowError) as exc:
+            raise LinkError(
+                f"cannot open MAVLink endpoint {url!r}: {exc} (give a pymavlink URL such as "
+                "udpin:0.0.0.0:14540, udpout:HOST:PORT or tcp:HOST:PORT)"
+            ) from exc
         self.url = url
         self.target_system = 0
         self.target_component = 0
@@ -224,9 +227,16 @@ class VehicleLink:
     def wait_heartbeat(
         self, timeout_s: float, on_message: Callable[[object], None] | None = None
     ) -> object:
-        """Wait for a vehicle's HEARTBEAT and lock onto its system and component ids."""
+        """Wait for a vehicle's HEARTBEAT and lock onto its system and component ids.
+
+        Sends this component's heartbeat once a second meanwhile, so that an endpoint which
+        only answers whoever talks to it (``udpout:`` to the vehicle's port) starts sending."""
         deadline = time.monotonic() + timeout_s
+        next_beat = time.monotonic()
         while time.monotonic() < deadline:
+            if time.monotonic() >= next_beat:
+                self.send_heartbeat()
+                next_beat += 1.0
             for msg in self.receive(min(0.1, deadline - time.monotonic())):
                 if on_message is not None:
                     on_message(msg)

@@ -226,8 +226,11 @@ class Link:
             self.conn = mavutil.mavlink_connection(
                 base, source_system=system_id, source_component=component_id, input=True
             )
-        except OSError as exc:
-            raise OSError(f"cannot open MAVLink link {url!r}: {exc}") from exc
+        except (OSError, OverflowError) as exc:
+            raise OSError(
+                f"cannot open MAVLink link {url!r}: {exc} (give udpin:HOST:PORT[@HOST:PORT], "
+                "udpout:HOST:PORT, tcpin:HOST:PORT or a serial device)"
+            ) from exc
         if push is not None:
             port = self.conn
             if hasattr(port, "clients"):

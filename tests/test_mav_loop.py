@@ -149,3 +149,23 @@ def test_ctrl_c_in_flight_lands_then_disarms(tmp_path, spawn, ports):
         gcs.close()
     out = offboard.out_path.read_text()
     assert "interrupted: landing" in out and "landed and disarmed" in out
+
+
+def test_bad_link_url_is_a_clear_error():
+    proc = subprocess.run(
+        [sys.executable, "-m", "plant_sitl", "--mavlink", "udpin:127.0.0.1:99999"],
+        capture_output=True, text=True, timeout=30,
+    )  # fmt: skip
+    assert proc.returncode == 2 and "cannot open MAVLink link" in proc.stderr
+
+
+def test_offboard_reaches_a_vehicle_that_only_answers(spawn, ports, tmp_path):
+    spawn("plant_sitl", ["--lockstep", "--mavlink", f"udpin:127.0.0.1:{ports[0]}"], "plant")
+    proc = subprocess.run(
+        [sys.executable, "-m", "offboard", f"--connect=udpout:127.0.0.1:{ports[0]}",
+         "--mission=hover", "--param=hold_s=0.5", "--param=climb_s=1", "--param=altitude_m=0.3",
+         "--param=t_takeoff_s=0.2"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "landed and disarmed" in proc.stderr

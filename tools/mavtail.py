@@ -253,7 +253,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         tail = TelemetryTail(args.window, args.filter)
         conn = mavutil.mavlink_connection(args.url, source_system=255, source_component=190)
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, OverflowError) as exc:
         print(f"mavtail: cannot open {args.url!r}: {exc}", file=sys.stderr)
         return 2
     start = time.monotonic()
