@@ -4,7 +4,8 @@ Angular part (filterpy ``ExtendedKalmanFilter``), state ``x = [w, d, k]``:
 
     w_dot = (1 + k) ⊙ J^-1 (tau - w × J w) + d      (paper Eq. 4 with two corrections)
     d_dot = white noise      unmodelled angular acceleration, rad/s² (mixer bias, loads)
-    k_dot = white noise      per-axis error of the nominal inverse inertia (1 + k = J/J_true)
+    k_dot = white noise      per-axis error of the nominal inverse inertia (1 + k = J / J_true
+                             for a diagonal J)
     gyro  = w + noise
 
 ``J`` is the nominal inertia and ``tau`` the torque acting, both known: the caller passes the
@@ -56,12 +57,12 @@ class EkfTuning:
     relative error of the nominal inverse inertia (the paper tests ±30 %).
     ``force_error_m_s2`` / ``force_error_time_s``: the same for the specific force the thrust
     model misses. ``gate_false_alarm``: probability that a good sample falls outside the
-    innovation gate (chi-square, 3 degrees of freedom). ``reset_after_s``: after this long with
-    ``reset_after_samples``: after this many samples in a row outside the gate the model, not
-    the sensor, is taken to be wrong and the filter re-initialises from the measurement (a
-    single spike is rejected, a real jump is followed one sample late). ``reanchor_after_s``: a
-    step longer than this (lost samples) re-takes the rates from the gyro and leaves d and k as
-    they were: the rate error grown over a long gap says little about them. Long against the
+    innovation gate (chi-square, 3 degrees of freedom). ``reset_after_samples``: after this
+    many samples in a row outside the gate the model, not the sensor, is taken to be wrong and
+    the filter re-initialises from the measurement (a single spike is rejected, a real jump is
+    followed one sample late). ``reanchor_after_s``: a step longer than this (lost samples)
+    re-takes the rates from the gyro and leaves d and k as they were: the rate error grown over
+    a long gap says little about them. Long against the
     IMU period and the motor lag, short against the 0.2 s a filter may take to recover.
     """
 
@@ -217,6 +218,7 @@ class EkfEstimator:
         self._r_accel = tuning.accel_noise_m_s2**2
         self._ekf = _RigidBodyEkf()
         self._ekf.R = np.eye(3) * self._r_gyro
+        self._ekf.x = np.zeros(9)
         self._F = np.eye(9)
         self._F_wk_diag = self._F.reshape(-1)[6:27:10]  # view of the diagonal of F[:3, 6:]
         self._Q = np.zeros((9, 9))
