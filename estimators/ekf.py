@@ -62,8 +62,8 @@ class EkfTuning:
     the filter re-initialises from the measurement (a single spike is rejected, a real jump is
     followed one sample late). ``reanchor_after_s``: a step longer than this (lost samples)
     re-takes the rates from the gyro and leaves d and k as they were: the rate error grown over
-    a long gap says little about them. Long against the
-    IMU period and the motor lag, short against the 0.2 s a filter may take to recover.
+    a long gap says little about them (long against the IMU period and the motor lag, short
+    against the 0.2 s a filter may take to recover).
     """
 
     gyro_noise_rad_s: float
