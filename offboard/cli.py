@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import signal
 import sys
 import time
@@ -93,6 +94,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         stack.callback(link.close)
         runner = OffboardRunner(link, mission, vehicle, config, log_file=log_file)
         signal.signal(signal.SIGINT, lambda *_: runner.request_abort())
+        gc.freeze()  # start-up objects out of the collector's way: shorter pauses
         wall0, cpu0 = time.perf_counter(), time.process_time()
         try:
             report = runner.run()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import gc
 import json
 import signal
 import sys
@@ -181,6 +182,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             flush=True,
         )
         wall0, cpu0 = time.perf_counter(), time.process_time()
+        gc.freeze()  # start-up objects out of the collector's way: shorter pauses
         server.run()
         print(f"plant-sitl: stopped: {server.summary()}", file=sys.stderr, flush=True)
         if args.stats:

@@ -299,6 +299,7 @@ class TimingStats:
     successive answered targets, and the simulated / wall time spent in lockstep."""
 
     latencies_s: list[float] = field(default_factory=list)
+    tick_late_s: list[float] = field(default_factory=list)
     target_intervals_s: list[float] = field(default_factory=list)
     lockstep_sim_s: float = 0.0
     lockstep_wall_s: float = 0.0
@@ -328,6 +329,7 @@ class TimingStats:
             "jitter_p99_ms": pct(dev, 99),
             "period_max_ms": pct(iv, 100),
             "period_mean_ms": float(np.mean(iv) * 1e3) if iv else None,
+            "tick_late_p99_ms": pct(self.tick_late_s, 99),
             "lockstep_sim_s": self.lockstep_sim_s,
             "lockstep_wall_s": self.lockstep_wall_s,
             "lockstep_speed": (
@@ -426,6 +428,7 @@ class VehicleServer:
         self.overruns = 0
         self.lockstep_dropouts = 0
         self.timing = TimingStats()
+        self._imu_just_sent = False
         self._apply_motors()
 
     # --- state -------------------------------------------------------------------------------
@@ -798,6 +801,7 @@ class VehicleServer:
                 if link.due(msg_id, self.now_us):
                     self._send(link, msg_id)
                     imu_sent |= msg_id == mavlink.MAVLINK_MSG_ID_HIGHRES_IMU
+        self._imu_just_sent = imu_sent
         if imu_sent and self.truth_log is not None:
             self._write_truth()
 
@@ -929,7 +933,9 @@ class VehicleServer:
                 if remaining <= 0:
                     break
                 self.poll(remaining)
-            self.tick()
+            late = time.perf_counter() - deadline
+            if self.tick() and self._imu_just_sent:
+                self.timing.tick_late_s.append(late)
             k += 1
             if time.perf_counter() - (t0 + k * tick_wall_s) > 0.25:
                 self.overruns += 1
