@@ -227,7 +227,8 @@ def format_report(report: EstimatorReport) -> str:
     )
     cols = (
         f"{'estimator':<9} {'rmse_x':>8} {'rmse_y':>8} {'rmse_z':>8} {'rmse':>8}"
-        f" {'lag_x_ms':>8} {'lag_y_ms':>8} {'lag_z_ms':>8} {'rejected':>8} {'gaps':>5}"
+        f" {'lag_x_ms':>8} {'lag_y_ms':>8} {'lag_z_ms':>8} {'rej_gyro':>8} {'rej_acc':>7}"
+        f" {'resets':>6} {'gaps':>5}"
     )
     rows = []
     for s in report.scores:
@@ -235,7 +236,8 @@ def format_report(report: EstimatorReport) -> str:
         rows.append(
             f"{s.name:<9} {s.rmse_rad_s2[0]:8.3f} {s.rmse_rad_s2[1]:8.3f} {s.rmse_rad_s2[2]:8.3f}"
             f" {s.rmse_norm_rad_s2:8.3f} {1e3 * s.lag_s[0]:8.1f} {1e3 * s.lag_s[1]:8.1f}"
-            f" {1e3 * s.lag_s[2]:8.1f} {c.rejected_gyro:8d} {c.gaps:5d}"
+            f" {1e3 * s.lag_s[2]:8.1f} {c.rejected_gyro:8d} {c.rejected_accel:7d}"
+            f" {c.resets:6d} {c.gaps:5d}"
         )
     return "\n".join([head, "(rad/s²; lag > 0: estimate late)", cols, *rows])
 
