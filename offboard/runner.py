@@ -178,7 +178,6 @@ class OffboardRunner:
         self._last_cmd: Command | None = None
         self._t0_s: float | None = None  # vehicle time of the mission's t = 0 (armed)
         self._armed = False
-        self._mode = 0
         self._stream_since_s: float | None = None
         self._offboard_requested = False
         self._disarm_requested = False
@@ -187,6 +186,7 @@ class OffboardRunner:
         self._last_text = ""
         self._heartbeat_wall_s = -math.inf
         self._landed = False
+        self._landing_from_abort = False
         self._motors_off_since_s: float | None = None
 
     # --- commands -----------------------------------------------------------------------------
@@ -251,7 +251,6 @@ class OffboardRunner:
         if flying and self._offboard_requested and main != PX4_MAIN_MODE_OFFBOARD:
             now = px4_mode_name(msg.custom_mode)
             raise FlightError(f"the vehicle left OFFBOARD during the flight (now {now})")
-        self._mode = msg.custom_mode
         if self._disarm_requested and not armed:
             self._done = True
 
@@ -302,7 +301,7 @@ class OffboardRunner:
             self._say("interrupted: disarming")
             self._request_disarm()
         elif self._abort_requested == 1 and self.mission.t_motors_off_s > t_m:
-            if not getattr(self, "_landing_from_abort", False):
+            if not self._landing_from_abort:
                 self._landing_from_abort = True
                 yaw = self.mission.reference(t_m).yaw
                 self.mission = with_landing(

@@ -554,7 +554,7 @@ class VehicleServer:
             link.conn.mav.message_interval_send(msg_id, link.interval_us.get(msg_id, -1))
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            ok = self._send_once(link, int(msg.param1))
+            ok = self._send(link, int(msg.param1))
             self._ack(
                 link,
                 msg,
@@ -562,7 +562,7 @@ class VehicleServer:
                 mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_UNSUPPORTED,
             )
         elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            self._send_once(link, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+            self._send(link, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
         else:
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_UNSUPPORTED)
@@ -790,9 +790,6 @@ class VehicleServer:
         else:
             return False
         return True
-
-    def _send_once(self, link: Link, msg_id: int) -> bool:
-        return self._send(link, msg_id)
 
     def _emit_streams(self) -> None:
         imu_sent = False
