@@ -21,6 +21,8 @@ from offboard.vehicle import PAPER_VEHICLE
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.sensors import SensorNoise
 from plant_sitl.vehicle import GRAVITY_M_S2, load_vehicle_model
+from tools.bench_estimators import BENCHMARKS as ESTIMATOR_BENCHMARKS
+from tools.bench_mavlink import BENCHMARKS as MAVLINK_BENCHMARKS
 from tools.estimator_report import build_estimator
 from tools.sim import get_case, run_case, simulate
 
@@ -114,6 +116,8 @@ BENCHMARKS: list[tuple[str, Callable[[], Figures]]] = [
     ("controller", bench_controller),
     ("plant", bench_plant),
     ("flight", bench_flight),
+    *ESTIMATOR_BENCHMARKS,
+    *MAVLINK_BENCHMARKS,
 ]
 
 

@@ -27,7 +27,7 @@ import numpy as np
 from estimators.kinematics import v_body_from_ned, v_dot_body_from_imu
 from offboard.control import LyapunovController, State
 from offboard.missions import MISSIONS, Mission, get_mission
-from offboard.vehicle import NominalVehicle, load_vehicle
+from offboard.vehicle import PAPER_VEHICLE, NominalVehicle, load_vehicle
 from plant_sitl.dynamics import PAPER_MIXER_BIAS_N, Perturbations, Quadrotor
 from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.vehicle import VehicleModel, load_vehicle_model
@@ -35,6 +35,9 @@ from tools.metrics import TRANSIENT_S, FlightMetrics, flight_metrics
 
 if TYPE_CHECKING:
     from estimators.common import Estimator
+
+DEFAULT_ESTIMATOR = "ekf"
+"""The estimator ``quad-sim`` and ``run_case`` put in the loop unless told otherwise."""
 
 TRUTH_ESTIMATOR = "truth"
 """``estimator`` value that feeds the controller the plant's true w, w_dot and v_dot."""
@@ -269,10 +272,17 @@ def run_case(
     seed: int = 0,
     rate_hz: float = 100.0,
     physics_hz: float = 1000.0,
-    estimator: Estimator | str | None = None,
+    estimator: Estimator | str | None = DEFAULT_ESTIMATOR,
 ) -> CaseResult:
-    """Fly one case of a suite and score it."""
+    """Fly one case of a suite and score it. ``estimator``: a name (``ekf``, the default, ``px4``,
+    ``fd``, ``truth``; a fresh one is built for the flight), an Estimator, or None for the raw
+    sensors (v_dot from the accelerometer, w_dot from the controller's model)."""
     truth_vehicle = truth_vehicle or load_vehicle_model()
+    if isinstance(estimator, str):
+        from tools.estimator_report import build_estimator
+
+        estimator = build_estimator(estimator, truth_vehicle, nominal_vehicle or PAPER_VEHICLE,
+                                    rate_hz)  # fmt: skip
     params: dict[str, float | bool] = {"altitude_offset_m": case.altitude_offset_m}
     if case.airborne_start:
         params["airborne_start"] = True
@@ -399,7 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--estimator",
         choices=SIM_ESTIMATORS,
-        default="ekf",
+        default=DEFAULT_ESTIMATOR,
         help="what gives the controller w, w_dot and v_dot: ekf (default), px4 (PX4-style "
         "filtered gyro derivative), fd (finite difference), truth (the plant's, diagnosis only)",
     )
