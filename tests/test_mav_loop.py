@@ -169,3 +169,14 @@ def test_offboard_reaches_a_vehicle_that_only_answers(spawn, ports, tmp_path):
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert "landed and disarmed" in proc.stderr
+
+
+def test_lockstep_flights_repeat_exactly_in_mission_time(tmp_path):
+    params = {"altitude_m": 0.5, "hold_s": 1.0, "t_takeoff_s": 0.2, "climb_s": 1.0}
+    flown = []
+    for k in range(2):
+        run = fly_loopback(tmp_path / str(k), "hover", params, ["--lockstep"], timeout_s=60)
+        assert run.offboard_rc == 0, run.output()
+        flown.append(read_csv(run.flight_log))
+    for name in ("t_mission_s", "thrust_n", "tau_x_nm", "tau_y_nm", "tau_z_nm", "est_z_m"):
+        np.testing.assert_array_equal(flown[0][name], flown[1][name], err_msg=name)
