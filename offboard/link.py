@@ -12,7 +12,7 @@ import os
 import select
 import struct
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -205,24 +205,23 @@ class VehicleLink:
             self._tlog.close()
             self._tlog = None
 
-    def receive(self, timeout_s: float) -> list:
-        """All messages available within ``timeout_s`` (wall time) of waiting for the first."""
+    def receive(self, timeout_s: float) -> Iterator:
+        """The messages available within ``timeout_s`` (wall time) of waiting for the first,
+        yielded as they are decoded (so a sample can be answered before the socket is drained)."""
         fd = self.conn.fd
         if fd is not None:
             ready, _, _ = select.select([fd], [], [], max(timeout_s, 0.0))
             if not ready:
-                return []
-        out = []
+                return
         while True:
             msg = self.conn.recv_msg()
             if msg is None:
-                break
+                return
             if msg.get_type() == "BAD_DATA":
                 continue
             if self._tlog is not None:
                 self._tlog.write(msg.get_msgbuf())
-            out.append(msg)
-        return out
+            yield msg
 
     def wait_heartbeat(
         self, timeout_s: float, on_message: Callable[[object], None] | None = None

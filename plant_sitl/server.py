@@ -800,6 +800,7 @@ class VehicleServer:
                     imu_sent |= msg_id == mavlink.MAVLINK_MSG_ID_HIGHRES_IMU
         self._imu_just_sent = imu_sent
         if imu_sent and self.truth_log is not None:
+            self.flush()  # the sample first: the log is written while the offboard computes
             self._write_truth()
 
     def _write_truth(self) -> None:

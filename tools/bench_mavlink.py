@@ -22,7 +22,7 @@ REALTIME_HOVER = {"altitude_m": 1.0, "hold_s": 8.0, "t_takeoff_s": 0.5, "climb_s
 def _stats(run: LoopbackRun) -> dict:
     if run.offboard_rc != 0:
         raise RuntimeError(f"benchmark flight failed:\n{run.output()}")
-    return json.loads((run.plant_out.parent / "plant_stats.json").read_text())
+    return json.loads(run.stats.read_text())
 
 
 def _offboard_cpu(run: LoopbackRun) -> tuple[float, float]:

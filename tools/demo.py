@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import subprocess
 import sys
 import time
@@ -36,6 +37,7 @@ class LoopbackRun:
     tlog: Path
     plant_out: Path
     offboard_out: Path
+    stats: Path
     wall_s: float
     gcs_url: str | None
 
@@ -107,9 +109,23 @@ def fly_loopback(
     wall = time.perf_counter() - t0
     return LoopbackRun(
         plant_rc, offboard_rc, workdir / "truth.csv", workdir / "flown.csv",
-        workdir / "flight.tlog", workdir / "plant.out", workdir / "offboard.out", wall,
+        workdir / "flight.tlog", workdir / "plant.out", workdir / "offboard.out",
+        workdir / "plant_stats.json", wall,
         plant_links(ports)[1],
     )  # fmt: skip
+
+
+def link_summary(stats: dict) -> str:
+    """One line of the plant's own timing figures (``plant-sitl --stats``)."""
+    parts = [f"MAVLink loop: {stats['targets']} samples answered"]
+    if stats.get("latency_median_ms") is not None:
+        parts.append(
+            f"sample-to-target latency median {stats['latency_median_ms']:.2f} ms, "
+            f"p99 {stats['latency_p99_ms']:.2f} ms"
+        )
+    if stats.get("lockstep_speed"):
+        parts.append(f"lockstep {stats['lockstep_speed']:.1f} simulated s per wall s")
+    return "; ".join(parts)
 
 
 def read_csv(path: str | Path) -> dict[str, np.ndarray]:
@@ -241,8 +257,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     case = Case("loopback", "plant-sitl + offboard over UDP", perturb, noise=args.noise)
     result = score_run(run, mission, case, load_vehicle_model().motor_thrust_max_n)
     print(format_table([result]))
-    print(f"wall {run.wall_s:.1f} s for {mission.t_end_s:.1f} s of flight (landing excluded); "
-          f"truth log {run.truth_log}, flight log {run.flight_log}, tlog {run.tlog}")  # fmt: skip
+    print(f"wall {run.wall_s:.1f} s for {mission.t_end_s:.1f} s of flight (landing excluded, "
+          "x_realtime counts the start-up of both processes)")  # fmt: skip
+    print(link_summary(json.loads(run.stats.read_text())))
+    print(f"truth log {run.truth_log}, flight log {run.flight_log}, tlog {run.tlog}")
     if not args.no_plots:
         from tools.plots import plot_case
 
