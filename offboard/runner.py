@@ -80,6 +80,11 @@ LOG_COLUMNS = [
 ]
 
 
+COMMAND_WITHOUT_SAMPLES_S = 0.1
+"""Wall time without samples after which commands (and their retries) are sent from the loop
+rather than with the next sample's actuator target."""
+
+
 class FlightError(RuntimeError):
     """The flight could not go on; the message says why."""
 
@@ -326,6 +331,9 @@ class OffboardRunner:
         rep.t_last_s = tel.t_s
         if rep.t_first_s is None:
             rep.t_first_s = tel.t_s
+        # Commands leave just before the target answering this sample: in lockstep the vehicle
+        # handles them before its clock moves on, so a flight repeats sample for sample.
+        self._service_commands()
         t_m = None if self._t0_s is None else tel.t_s - self._t0_s
         self._handle_abort(tel, t_m)
         active = t_m is not None and self.mission.active(t_m) and not self._disarm_requested
@@ -387,7 +395,8 @@ class OffboardRunner:
             if now - self._heartbeat_wall_s >= 1.0:
                 self.link.send_heartbeat()
                 self._heartbeat_wall_s = now
-            self._service_commands()
+            if now - last_sample_wall > COMMAND_WITHOUT_SAMPLES_S:
+                self._service_commands()
             got_sample = False
             for msg in self.link.receive(0.05):
                 tel = self._on_message(msg)
