@@ -1,0 +1,155 @@
+"""MAVLink 2 signing: key files, the guard's verdicts, and the far-future forgery that locks out
+a genuine sender under pymavlink's own check but not under the guard."""
+
+from __future__ import annotations
+
+import os
+import stat
+
+import pytest
+
+os.environ["MAVLINK20"] = "1"
+
+from pymavlink import mavutil
+
+import offboard.signing
+import plant_sitl.signing
+from tools.keygen import main as keygen_main
+from tools.keygen import write_key
+
+mavlink = mavutil.mavlink
+GUARDS = [plant_sitl.signing, offboard.signing]
+FAR_FUTURE = 2**47  # 10 µs units: centuries ahead of any sender's clock
+
+
+class _Frames:
+    """A file-like sink for pymavlink: keeps every packed frame."""
+
+    def __init__(self) -> None:
+        self.frames: list[bytes] = []
+
+    def write(self, buf: bytes) -> None:
+        self.frames.append(bytes(buf))
+
+
+class _Endpoint:
+    """The part of a mavutil connection that setup_signing needs, over a frame sink."""
+
+    def __init__(self, system: int, component: int) -> None:
+        self.sink = _Frames()
+        self.mav = mavlink.MAVLink(self.sink, srcSystem=system, srcComponent=component)
+        self.mav.robust_parsing = True
+
+    setup_signing = mavutil.mavfile.setup_signing
+
+    def heartbeat(self) -> bytes:
+        self.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, 8, 0, 0, 4)
+        return self.sink.frames[-1]
+
+    def receive(self, frame: bytes) -> str:
+        msg = self.mav.parse_char(frame)
+        return "none" if msg is None else msg.get_type()
+
+
+def _pair(module, key: bytes):
+    sender = _Endpoint(1, 191)
+    sender.setup_signing(key, sign_outgoing=True, link_id=3)
+    receiver = _Endpoint(1, 1)
+    guard = module.SignatureGuard(receiver, key, link_id=0)
+    return sender, receiver, guard
+
+
+def _forged_far_future(system: int, component: int, link_id: int) -> bytes:
+    attacker = _Endpoint(system, component)
+    attacker.setup_signing(os.urandom(32), sign_outgoing=True, link_id=link_id)
+    attacker.mav.signing.timestamp = FAR_FUTURE
+    return attacker.heartbeat()
+
+
+@pytest.mark.parametrize("module", GUARDS, ids=lambda m: m.__name__)
+def test_guard_accepts_genuine_and_rejects_forged_replayed_unsigned(module):
+    key = os.urandom(32)
+    sender, receiver, guard = _pair(module, key)
+    first = sender.heartbeat()
+    assert receiver.receive(first) == "HEARTBEAT"
+    assert receiver.receive(first) == "BAD_DATA"  # the same frame again: a replay
+    unsigned = _Endpoint(1, 191).heartbeat()
+    assert receiver.receive(unsigned) == "BAD_DATA"
+    wrong_key = _Endpoint(1, 191)
+    wrong_key.setup_signing(os.urandom(32), link_id=3)
+    assert receiver.receive(wrong_key.heartbeat()) == "BAD_DATA"
+    tampered = bytearray(sender.heartbeat())
+    tampered[-7] ^= 0x01  # a timestamp byte: signature no longer matches
+    assert receiver.receive(bytes(tampered)) == "BAD_DATA"
+    assert receiver.receive(sender.heartbeat()) == "HEARTBEAT"
+    assert (guard.forged, guard.replayed, guard.unsigned) == (2, 1, 1)
+    assert guard.rejected == 4
+
+
+@pytest.mark.parametrize("module", GUARDS, ids=lambda m: m.__name__)
+def test_far_future_forgery_does_not_lock_out_the_sender(module):
+    key = os.urandom(32)
+    sender, receiver, guard = _pair(module, key)
+    assert receiver.receive(sender.heartbeat()) == "HEARTBEAT"
+    assert receiver.receive(_forged_far_future(1, 191, 3)) == "BAD_DATA"
+    accepted = [receiver.receive(sender.heartbeat()) for _ in range(20)]
+    assert accepted == ["HEARTBEAT"] * 20
+    assert guard.forged == 1 and guard.replayed == 0
+
+
+def test_plain_pymavlink_is_locked_out_by_the_same_forgery():
+    """The weakness the guard exists for (if pymavlink fixes it, this test says so)."""
+    key = os.urandom(32)
+    sender = _Endpoint(1, 191)
+    sender.setup_signing(key, link_id=3)
+    receiver = _Endpoint(1, 1)
+    receiver.setup_signing(key, link_id=0)
+    assert receiver.receive(sender.heartbeat()) == "HEARTBEAT"
+    assert receiver.receive(_forged_far_future(1, 191, 3)) == "BAD_DATA"
+    assert receiver.receive(sender.heartbeat()) == "BAD_DATA"
+
+
+@pytest.mark.parametrize("module", GUARDS, ids=lambda m: m.__name__)
+def test_signed_frames_sent_through_the_guard_verify(module):
+    key = os.urandom(32)
+    a = _Endpoint(1, 1)
+    module.SignatureGuard(a, key, link_id=1)
+    b = _Endpoint(1, 191)
+    module.SignatureGuard(b, key, link_id=2)
+    frame = a.heartbeat()
+    assert module.signature_valid(key, frame)
+    assert not module.signature_valid(os.urandom(32), frame)
+    assert b.receive(frame) == "HEARTBEAT"
+
+
+def test_keygen_writes_a_private_key_and_refuses_to_overwrite(tmp_path, capsys):
+    path = tmp_path / "key"
+    assert keygen_main([str(path)]) == 0
+    assert stat.S_IMODE(os.stat(path).st_mode) == 0o600
+    key = path.read_bytes()
+    assert len(key) == 32
+    for module in GUARDS:
+        assert module.load_key(path) == key
+    assert keygen_main([str(path)]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert path.read_bytes() == key
+    assert write_key(path, force=True) != key
+    assert stat.S_IMODE(os.stat(path).st_mode) == 0o600
+
+
+@pytest.mark.parametrize("module", GUARDS, ids=lambda m: m.__name__)
+def test_load_key_explains_bad_files(module, tmp_path):
+    with pytest.raises(FileNotFoundError, match="quad-keygen"):
+        module.load_key(tmp_path / "missing")
+    short = tmp_path / "short"
+    short.write_bytes(b"x" * 31)
+    short.chmod(0o600)
+    with pytest.raises(ValueError, match="exactly 32 bytes, got 31"):
+        module.load_key(short)
+    open_key = tmp_path / "open"
+    open_key.write_bytes(b"x" * 32)
+    open_key.chmod(0o644)
+    with pytest.raises(ValueError, match="chmod 600"):
+        module.load_key(open_key)
+    with pytest.raises(ValueError, match="32 bytes"):
+        module.SignatureGuard(_Endpoint(1, 1), b"short")
