@@ -64,11 +64,11 @@ def start_plant(workdir: Path, ports: Sequence[int], args: Sequence[str]) -> sub
            *args]  # fmt: skip
     for url in plant_links(ports):
         cmd += ["--mavlink", url]
-    out = open(workdir / "plant.out", "w")  # noqa: SIM115 (the child keeps it)
-    return subprocess.Popen(
-        python_module_command("plant_sitl", cmd), stdout=out, stderr=subprocess.STDOUT,
-        stdin=subprocess.DEVNULL,
-    )  # fmt: skip
+    with open(workdir / "plant.out", "w") as out:  # the child keeps its own copy
+        return subprocess.Popen(
+            python_module_command("plant_sitl", cmd), stdout=out, stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+        )  # fmt: skip
 
 
 def fly_loopback(

@@ -4,12 +4,11 @@ child processes that are always cleaned up."""
 from __future__ import annotations
 
 import contextlib
-import os
 import signal
 import socket
 import subprocess
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 
 
 def free_udp_ports(count: int, host: str = "127.0.0.1") -> list[int]:
@@ -46,27 +45,3 @@ def stop_process(proc: subprocess.Popen, timeout_s: float = 5.0) -> int:
             continue
     proc.kill()
     return proc.wait()
-
-
-@contextlib.contextmanager
-def child_process(
-    cmd: Sequence[str], log_path: str | os.PathLike | None = None
-) -> Iterator[subprocess.Popen]:
-    """Run ``cmd`` as a child process for the duration of the block, stopping it on exit.
-
-    Its stdout and stderr go to ``log_path`` (or are inherited when None)."""
-    log = open(log_path, "w") if log_path is not None else None  # noqa: SIM115
-    try:
-        proc = subprocess.Popen(
-            list(cmd),
-            stdout=log,
-            stderr=subprocess.STDOUT if log else None,
-            stdin=subprocess.DEVNULL,
-        )
-        try:
-            yield proc
-        finally:
-            stop_process(proc)
-    finally:
-        if log is not None:
-            log.close()
