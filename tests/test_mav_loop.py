@@ -55,6 +55,7 @@ def test_paper_scenario_in_lockstep_tracks_like_in_process(tmp_path):
     tlog = mavutil.mavlink_connection(str(run.tlog))
     while (msg := tlog.recv_match()) is not None:
         kinds["out" if msg.get_srcComponent() == 191 else "in"].add(msg.get_type())
+    tlog.close()
     assert {"HIGHRES_IMU", "HEARTBEAT", "COMMAND_ACK"} <= kinds["in"]
     assert {"SET_ACTUATOR_CONTROL_TARGET", "COMMAND_LONG"} <= kinds["out"]
 
