@@ -51,6 +51,9 @@ CAPABILITY_SET_ACTUATOR_TARGET = 1024
 """AUTOPILOT_VERSION capability bit 10, MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET until the
 message was deprecated (RESERVED3 in today's common.xml): this vehicle does take the message."""
 
+MAX_MESSAGES_PER_POLL = 100
+"""Messages handled per link per wait: a flood of traffic cannot stall the physics."""
+
 FORCE_DISARM_MAGIC = 21196.0
 """MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in the air (as PX4)."""
 
@@ -526,6 +529,9 @@ class VehicleServer:
         cmd = msg.command
         if msg.target_system not in (0, self.config.system_id):
             return
+        if not all(math.isfinite(p) for p in (msg.param1, msg.param2, msg.param3)):
+            self._deny(link, msg, cmd, f"Command {cmd} denied: param1-3 must be finite")
+            return
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             if msg.param1 >= 0.5:
                 refusal = None if self.armed else self._arm_refusal()
@@ -887,7 +893,7 @@ class VehicleServer:
         for link in self.links:
             if link.fd not in ready:
                 continue
-            while True:
+            for _ in range(MAX_MESSAGES_PER_POLL):
                 msg = link.conn.recv_msg()
                 if msg is None:
                     break

@@ -147,6 +147,15 @@ def test_offboard_and_arming_refused_without_signal_then_ground_station_arms(veh
     recv(api, "HEARTBEAT", cond=lambda m: not m.base_mode & armed)
 
 
+def test_nan_command_parameters_are_denied(vehicle):
+    _, api, _ = vehicle
+    texts = []
+    arm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+    assert command(api, arm, math.nan, texts=texts) == mavlink.MAV_RESULT_DENIED
+    assert any("must be finite" in t for t in texts)
+    assert not recv(api, "HEARTBEAT").base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+
+
 def test_bad_actuator_targets_are_refused_and_counted(vehicle):
     _, api, _ = vehicle
     before = recv(api, "SYS_STATUS").errors_count1
