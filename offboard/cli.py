@@ -10,6 +10,7 @@ import sys
 import time
 from collections.abc import Sequence
 
+from offboard.estimation import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, offboard_estimator
 from offboard.link import LinkError, VehicleLink
 from offboard.missions import MISSIONS, get_mission
 from offboard.runner import FlightError, OffboardConfig, OffboardRunner
@@ -64,6 +65,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="stop commanding and exit when samples stop for S wall seconds (default 1)",
     )
+    p.add_argument(
+        "--estimator",
+        choices=ESTIMATOR_NAMES,
+        default=DEFAULT_ESTIMATOR,
+        help="what gives the controller w, w_dot and v_dot from the IMU: ekf (default, filterpy "
+        "EKF on the rigid-body model), px4 (PX4-style filtered gyro derivative), fd (finite "
+        "difference)",
+    )
     p.add_argument("--log", metavar="FILE", help="CSV of what was flown (vehicle time)")
     p.add_argument("--tlog", metavar="FILE", help=".tlog of the raw MAVLink traffic")
     return p
@@ -75,6 +84,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         mission = get_mission(args.mission, **dict(args.param))
         vehicle = load_vehicle(args.vehicle)
+        estimator = offboard_estimator(args.estimator, vehicle, args.rate_hz)
         config = OffboardConfig(
             connect_url=args.connect,
             rate_hz=args.rate_hz,
@@ -92,7 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"offboard: {exc}", file=sys.stderr)
             return 2
         stack.callback(link.close)
-        runner = OffboardRunner(link, mission, vehicle, config, log_file=log_file)
+        runner = OffboardRunner(link, mission, vehicle, config, estimator, log_file=log_file)
         signal.signal(signal.SIGINT, lambda *_: runner.request_abort())
         gc.freeze()  # start-up objects out of the collector's way: shorter pauses
         wall0, cpu0 = time.perf_counter(), time.process_time()

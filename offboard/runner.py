@@ -117,7 +117,7 @@ def state_from_telemetry(
 ) -> State:
     """The controller's State from one sample (as ``tools.sim`` builds it in process): velocity
     rotated to body, rates from the gyro, v_dot from the accelerometer (Eq. 2 rearranged) unless
-    an estimator gives v_dot and w_dot."""
+    an estimator gives w, w_dot and v_dot."""
     v_b = v_body_from_ned(tel.q, tel.v_ned)
     if estimator is None:
         v_dot = v_dot_body_from_imu(tel.accel_m_s2, tel.gyro_rad_s, v_b, tel.q)
@@ -125,7 +125,7 @@ def state_from_telemetry(
     torque = np.zeros(3) if last_cmd is None else last_cmd.torque_nm
     thrust = 0.0 if last_cmd is None else last_cmd.thrust_n
     est = estimator.update(tel.t_s, tel.gyro_rad_s, tel.accel_m_s2, tel.q, v_b, torque, thrust)
-    return State(tel.p_ned, v_b, tel.q, tel.gyro_rad_s, est.v_dot_body, est.w_dot_body)
+    return State(tel.p_ned, v_b, tel.q, est.w_body, est.v_dot_body, est.w_dot_body)
 
 
 @dataclass

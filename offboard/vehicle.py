@@ -15,7 +15,8 @@ GRAVITY_M_S2 = 9.81
 
 @dataclass(frozen=True)
 class NominalVehicle:
-    """Rigid-body and actuator parameters of a quadrotor with the paper's X mixer (Eq. 64)."""
+    """Rigid-body and actuator parameters of a quadrotor with the paper's X mixer (Eq. 64), and
+    the IMU noise (per-sample standard deviations) the estimators are tuned for."""
 
     name: str
     mass_kg: float
@@ -23,6 +24,9 @@ class NominalVehicle:
     arm_length_m: float
     c_d_m: float
     motor_thrust_max_n: float
+    motor_time_constant_s: float = 0.0
+    gyro_noise_rad_s: float = 0.007
+    accel_noise_m_s2: float = 0.04
 
     def __post_init__(self) -> None:
         values = (
@@ -31,9 +35,13 @@ class NominalVehicle:
             self.arm_length_m,
             self.c_d_m,
             self.motor_thrust_max_n,
+            self.gyro_noise_rad_s,
+            self.accel_noise_m_s2,
         )
         if not all(math.isfinite(v) and v > 0 for v in values):
             raise ValueError(f"vehicle {self.name!r}: every parameter must be finite and > 0")
+        if not (math.isfinite(self.motor_time_constant_s) and self.motor_time_constant_s >= 0):
+            raise ValueError(f"vehicle {self.name!r}: motor_time_constant_s must be >= 0")
 
     @property
     def J(self) -> np.ndarray:
@@ -55,6 +63,7 @@ class NominalVehicle:
 def _parse(data: dict, origin: str) -> NominalVehicle:
     try:
         v = data["vehicle"]
+        sensors = data.get("sensors", {})
         inertia = tuple(float(x) for x in v["inertia_kg_m2"])
         if len(inertia) != 3:
             raise ValueError("inertia_kg_m2 must list 3 values (Jxx, Jyy, Jzz)")
@@ -65,6 +74,9 @@ def _parse(data: dict, origin: str) -> NominalVehicle:
             arm_length_m=float(v["arm_length_m"]),
             c_d_m=float(v["c_d_m"]),
             motor_thrust_max_n=float(v["motor_thrust_max_n"]),
+            motor_time_constant_s=float(v.get("motor_time_constant_s", 0.0)),
+            gyro_noise_rad_s=float(sensors.get("gyro_rad_s", 0.007)),
+            accel_noise_m_s2=float(sensors.get("accel_m_s2", 0.04)),
         )
     except KeyError as exc:
         raise ValueError(f"{origin}: missing key {exc} in the [vehicle] table") from exc

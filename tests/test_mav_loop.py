@@ -47,7 +47,7 @@ def test_paper_scenario_in_lockstep_tracks_like_in_process(tmp_path):
     mission = get_mission("paper")
     case = get_case("nominal")
     loop = score_run(run, mission, case, load_vehicle_model().motor_thrust_max_n)
-    ref = run_case(case, estimator=None)  # the offboard's State: raw sensors, v_dot from IMU
+    ref = run_case(case)  # the same estimator as the offboard's default (EKF)
     assert loop.metrics.rmse_m <= 1.5 * ref.metrics.rmse_m, (loop.metrics, ref.metrics)
     truth = read_csv(run.truth_log)
     assert truth["armed"][-1] == 0 and abs(truth["z_m"][-1]) < 0.01  # landed and disarmed

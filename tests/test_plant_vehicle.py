@@ -70,5 +70,5 @@ def test_bad_content_names_file_and_key(tmp_path: Path, old: str, new: str, mess
 
 
 def test_nominal_only_file_is_refused_with_a_hint() -> None:
-    with pytest.raises(ValueError, match=r"missing key\(s\) motor_time_constant_s"):
+    with pytest.raises(ValueError, match=r"missing table \[drag\].*complete file"):
         load_vehicle_model(NOMINAL_FILE)
