@@ -39,6 +39,15 @@ def test_offboard_rejects_unknown_mission_parameter():
     assert proc.returncode == 2 and "no parameter(s) altitude" in proc.stderr
 
 
+def test_offboard_offers_the_estimators_but_not_truth():
+    proc = subprocess.run(
+        [sys.executable, "-m", "offboard", "--estimator", "truth"],
+        capture_output=True, text=True, timeout=30,
+    )  # fmt: skip
+    assert proc.returncode == 2 and "invalid choice: 'truth'" in proc.stderr
+    assert "ekf" in proc.stderr and "px4" in proc.stderr and "fd" in proc.stderr
+
+
 @pytest.mark.slow
 def test_paper_scenario_in_lockstep_tracks_like_in_process(tmp_path):
     run = fly_loopback(tmp_path, "paper", plant_args=["--lockstep"], timeout_s=240)
