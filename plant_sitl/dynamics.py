@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from plant_sitl.mixer import unmix_floats
-from plant_sitl.rotation import quat_from_yaw, quat_normalize, rotation_matrix, yaw_from_quat
+from plant_sitl.rotation import quat_from_yaw, quat_normalize, yaw_from_quat
 from plant_sitl.vehicle import GRAVITY_M_S2, VehicleModel
 
 PAPER_INERTIA_SCALES = (0.7, 1.3)
@@ -431,23 +431,41 @@ class Quadrotor:
         load = self._mL > 0.0
         contact = load and self._load_ground and s[15] >= 0.0
         k = self._deriv(s, self._mix(self._motor), self._on_ground, contact)
-        q = np.array(s[6:10])
-        R = rotation_matrix(q)
-        v_ned = np.array(s[3:6])
-        w_body = np.array(s[10:13])
-        a_ned = np.array(k[3:6])
-        v_body = R.T @ v_ned
-        specific_ned = a_ned - np.array([0.0, 0.0, self._g])
+        vx, vy, vz, qx, qy, qz, qw, wx, wy, wz = s[3:13]
+        ax, ay, az = k[3:6]
+        # R(q)^T, body FRD <- NED, row by row (the columns of R(q))
+        r11 = 1.0 - 2.0 * (qy * qy + qz * qz)
+        r21 = 2.0 * (qx * qy + qz * qw)
+        r31 = 2.0 * (qx * qz - qy * qw)
+        r12 = 2.0 * (qx * qy - qz * qw)
+        r22 = 1.0 - 2.0 * (qx * qx + qz * qz)
+        r32 = 2.0 * (qy * qz + qx * qw)
+        r13 = 2.0 * (qx * qz + qy * qw)
+        r23 = 2.0 * (qy * qz - qx * qw)
+        r33 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        ux = r11 * vx + r21 * vy + r31 * vz  # v_body
+        uy = r12 * vx + r22 * vy + r32 * vz
+        uz = r13 * vx + r23 * vy + r33 * vz
+        fz_ned = az - self._g  # specific force, NED: a_ned - g e3
+        fx = r11 * ax + r21 * ay + r31 * fz_ned
+        fy = r12 * ax + r22 * ay + r32 * fz_ned
+        fz = r13 * ax + r23 * ay + r33 * fz_ned
+        bx = r11 * ax + r21 * ay + r31 * az  # R^T a_ned
+        by = r12 * ax + r22 * ay + r32 * az
+        bz = r13 * ax + r23 * ay + r33 * az
         return TruthState(
             t_s=self.t_s,
             p_ned=np.array(s[0:3]),
-            v_ned=v_ned,
-            v_body=v_body,
-            q=q,
-            w_body=w_body,
-            v_dot_body=R.T @ a_ned - np.cross(w_body, v_body),
+            v_ned=np.array((vx, vy, vz)),
+            v_body=np.array((ux, uy, uz)),
+            q=np.array((qx, qy, qz, qw)),
+            w_body=np.array((wx, wy, wz)),
+            # Eq. 2: v_dot = R^T a_ned - w x v_body
+            v_dot_body=np.array(
+                (bx - (wy * uz - wz * uy), by - (wz * ux - wx * uz), bz - (wx * uy - wy * ux))
+            ),
             w_dot_body=np.array(k[10:13]),
-            specific_force_body=R.T @ specific_ned,
+            specific_force_body=np.array((fx, fy, fz)),
             motor_thrust_n=np.array(self._motor),
             on_ground=self._on_ground,
             load_p_ned=np.array(s[13:16]) if load else None,

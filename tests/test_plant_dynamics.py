@@ -306,3 +306,140 @@ def test_frd_torque_signs(torque_nm, axis: int, direction_ned) -> None:
     assert (angles[2] if axis == 0 else angles[1]) > 0
     horizontal = tr.v_ned[:2] / np.linalg.norm(tr.v_ned[:2])
     np.testing.assert_allclose(horizontal, direction_ned, atol=1e-3)
+
+
+def _truth_reference(quad: Quadrotor):
+    """truth()'s derived fields the slow way: R(q) as a matrix, np.cross (the first version)."""
+    s = quad._state
+    contact = quad._mL > 0.0 and quad._load_ground and s[15] >= 0.0
+    k = quad._deriv(s, quad._mix(quad._motor), quad._on_ground, contact)
+    R = rotation_matrix(np.array(s[6:10]))
+    v_body = R.T @ np.array(s[3:6])
+    a_ned = np.array(k[3:6])
+    v_dot_body = R.T @ a_ned - np.cross(np.array(s[10:13]), v_body)
+    specific = R.T @ (a_ned - np.array([0.0, 0.0, quad._g]))
+    return v_body, v_dot_body, specific, np.array(k[10:13])
+
+
+@pytest.mark.parametrize(
+    "perturbations", [Perturbations(), Perturbations(drag=True, slung_load_kg=0.05)]
+)
+def test_truth_matches_the_matrix_form(perturbations: Perturbations) -> None:
+    quad = Quadrotor(
+        VEH, perturbations, p0_ned=(0.0, 0.0, -3.0), q0=Q_TILTED,
+        v0_ned=(1.0, -2.0, 0.5), w0_body=(0.4, -0.7, 1.1),
+    )  # fmt: skip
+    quad.set_command(1.2 * HOVER_N, (0.002, -0.001, 0.0005))
+    for _ in range(5):
+        quad.advance(0.013)
+        tr = quad.truth()
+        v_body, v_dot_body, specific, w_dot = _truth_reference(quad)
+        np.testing.assert_allclose(tr.v_body, v_body, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(tr.v_dot_body, v_dot_body, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(tr.specific_force_body, specific, rtol=0.0, atol=1e-12)
+        np.testing.assert_array_equal(tr.w_dot_body, w_dot)
+
+
+# Recorded with the first (unoptimised) implementation of the step and truth(): on_ground, p_ned,
+# v_ned, q, w_body, v_dot_body, w_dot_body, specific_force_body (, load_p_ned, load_v_ned) after
+# steps 151, 300 and 400 of _recorded_flight.
+# fmt: off
+_RECORDED_NOMINAL = [
+    [
+      0.0, -1.5152268198164394, 0.4005349004377004, -3.202293003139573,
+      -2.4138758759721024, 0.783772951423644, -1.621087883327682, 0.08879356273126653,
+      0.08306505012196311, 0.18671413748708293, 0.9748608780375685, 0.09846491228783234,
+      -0.3291293017593646, 0.17266968146339814, -1.7607199268635547, 2.0850622058667607,
+      4.074611615551913, 0.7367885265484131, -0.2203363110071389, 0.18934001705851228,
+      -1.2871503851769018e-16, -9.863248052566048e-17, -5.886000000000002,
+    ],
+    [
+      0.0, -6.225480758703345, 3.2632469117023906, -0.9142817546621308,
+      -4.260852178960558, 3.1500846381244854, 4.8028729579479075, 0.18503274305879158,
+      0.13355568270719903, 0.4026763451930485, 0.8864409312721983, 0.20188291527477945,
+      0.21919295146036566, 0.3737743231542052, 1.2636824238076914, 4.947909479265684,
+      1.3591048648236528, 0.4512038352833379, -0.8532317668597706, 0.02790666811958277,
+      6.256145808985596e-17, 1.3948982596835324e-16, -5.886,
+    ],
+    [
+      0.0, -6.941780981647637, 3.986988051243673, -0.6310281109306347,
+      0.8410232683358182, 0.2976630195747418, -1.5174531622044491, -0.02543667531946818,
+      -0.11350559510226388, 0.4442069218572348, 0.8883409626957959, -0.22022103177621644,
+      -0.15808743756753635, -0.06458166602950785, 1.5074229896037548, -1.0330519115474037,
+      -2.355686528935229, 0.6404486285319269, 0.8580420451554941, -0.14213140367062432,
+      5.212809614969182e-17, 3.3568620966481485e-16, -11.772000000000002,
+    ],
+]
+_RECORDED_PERTURBED = [
+    [
+      0.0, 1.063640294027074, 3.481532242394586, -0.01046071048886783,
+      0.29279730326000886, 1.026685321591713, -0.06007657427466071, -0.0024503266480664166,
+      0.0071759943681361255, 0.4886152928388517, -0.8724663870935943, 0.291112476920723,
+      -0.25729487981169397, 0.012437240963875109, 0.26879217385131343, -0.08888149708138408,
+      3.335040274818685, 3.7871565747805738, -3.2097990730151027, 0.1619005816810097,
+      0.17553361222399988, -0.19067147252223687, -6.431228126302759, 1.3375478732570996,
+      4.399433677120512, 0.0, -0.045176298152966116, -0.913148846011183,
+      0.0,
+    ],
+    [
+      1.0, 1.0932679910612668, 3.581790710146334, 0.0,
+      0.0, 0.0, 0.0, 0.0,
+      0.0, 0.4883843149953312, -0.8726286500376556, 0.0,
+      0.0, 0.0, 0.0, 0.0,
+      0.0, 0.0, 0.0, 0.0,
+      0.0, 0.0, -9.81, 1.3333249678837729,
+      4.314076059827197, 0.0, -2.626849305409698e-59, -5.309652428267097e-58,
+      0.0,
+    ],
+    [
+      0.0, 2.8555396397852864, 3.100245151100481, -0.16220727145852948,
+      5.234236446029819, -1.3411626414600433, 2.9628418818043953, -0.18228024663810236,
+      0.8970834703978993, 0.1752977947749976, -0.3623338818982254, 3.1534121802838424,
+      -3.2117406068302436, 0.09879551846914847, -11.665142322171299, -13.032491849137443,
+      -8.077515168126531, 4.038093339601466, -2.1022919324645697, 0.28823386112273874,
+      1.8938562057363664, 1.3431810970675329, -8.008991458455288, 1.882650575568158,
+      3.3097760543669588, -0.019697503804016542, 4.157229605433342, -4.688273442125468,
+      0.5555936576779957,
+    ],
+]
+# fmt: on
+
+
+def _recorded_flight(perturbations: Perturbations) -> list[list[float]]:
+    """Take-off, climb, sink (a landing with the load), take-off again under a varying torque."""
+    quad = Quadrotor(VEH, perturbations, p0_ned=(0.0, 0.0, 0.0), yaw0_rad=0.3)
+    out = []
+    for i in range(400):
+        t = i * 0.01
+        scale = 1.4 if i < 100 else 0.6 if i < 300 else 1.2
+        thrust = HOVER_N * scale + 0.5 * perturbations.slung_load_kg * GRAVITY_M_S2
+        torque = (0.002 * math.sin(5 * t), 0.003 * math.cos(3 * t), 0.001 * math.sin(t))
+        quad.set_command(thrust, torque)
+        quad.advance(0.01)
+        if i in (150, 299, 399):
+            tr = quad.truth()
+            load = [] if tr.load_p_ned is None else [*tr.load_p_ned, *tr.load_v_ned]
+            out.append(
+                [float(tr.on_ground), *tr.p_ned, *tr.v_ned, *tr.q, *tr.w_body, *tr.v_dot_body,
+                 *tr.w_dot_body, *tr.specific_force_body, *load]
+            )  # fmt: skip
+    return out
+
+
+@pytest.mark.parametrize(
+    ("perturbations", "recorded"),
+    [
+        (Perturbations(), _RECORDED_NOMINAL),
+        (
+            Perturbations(
+                drag=True, slung_load_kg=0.05, inertia_scale=1.3, mixer_bias_n=PAPER_MIXER_BIAS_N
+            ),
+            _RECORDED_PERTURBED,
+        ),
+    ],
+)
+def test_flight_matches_the_recorded_one(perturbations: Perturbations, recorded) -> None:
+    """Speed-ups of the integrator must not change the trajectory beyond rounding."""
+    flown = _recorded_flight(perturbations)
+    assert [row[0] for row in flown] == [row[0] for row in recorded]
+    np.testing.assert_allclose(np.array(flown), np.array(recorded), rtol=1e-12, atol=1e-12)
