@@ -13,13 +13,19 @@ def quat_multiply(a: Sequence[float], b: Sequence[float]) -> np.ndarray:
     """Hamilton product ``a ⊗ b`` of scalar-last quaternions."""
     ax, ay, az, aw = (float(c) for c in a)
     bx, by, bz, bw = (float(c) for c in b)
-    return np.array(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by + ay * bw + az * bx - ax * bz,
-            aw * bz + az * bw + ax * by - ay * bx,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ]
+    return np.array(quat_multiply_floats(ax, ay, az, aw, bx, by, bz, bw))
+
+
+def quat_multiply_floats(
+    ax: float, ay: float, az: float, aw: float, bx: float, by: float, bz: float, bw: float
+) -> tuple[float, float, float, float]:
+    """Hamilton product ``a ⊗ b`` on the components, scalar last (the float form of
+    :func:`quat_multiply`)."""
+    return (
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by + ay * bw + az * bx - ax * bz,
+        aw * bz + az * bw + ax * by - ay * bx,
+        aw * bw - ax * bx - ay * by - az * bz,
     )
 
 
@@ -47,10 +53,15 @@ def rotation_matrix(q: Sequence[float]) -> np.ndarray:
 def quat_from_rotvec(rotvec_rad: Sequence[float]) -> np.ndarray:
     """Unit quaternion of the rotation by angle |r| about axis r/|r| (exponential map)."""
     rx, ry, rz = (float(c) for c in rotvec_rad)
+    return np.array(quat_from_rotvec_floats(rx, ry, rz))
+
+
+def quat_from_rotvec_floats(rx: float, ry: float, rz: float) -> tuple[float, float, float, float]:
+    """:func:`quat_from_rotvec` on the components of the rotation vector (rad)."""
     angle = math.sqrt(rx * rx + ry * ry + rz * rz)
     # sin(a/2)/a, with its series near zero to stay exact for tiny noise rotations
     k = 0.5 - angle * angle / 48.0 if angle < 1e-4 else math.sin(0.5 * angle) / angle
-    return np.array([k * rx, k * ry, k * rz, math.cos(0.5 * angle)])
+    return (k * rx, k * ry, k * rz, math.cos(0.5 * angle))
 
 
 def quat_from_yaw(yaw_rad: float) -> np.ndarray:

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from plant_sitl.rotation import quat_from_rotvec, quat_multiply
+from plant_sitl.rotation import quat_from_rotvec_floats, quat_multiply_floats
 
 if TYPE_CHECKING:
     from plant_sitl.dynamics import TruthState
@@ -119,13 +119,15 @@ class SensorModel:
                 accel_m_s2=truth.specific_force_body.copy(),
             )
         e = self._bias + self._sigma * self._rng.standard_normal(15)
-        q = quat_multiply(truth.q, quat_from_rotvec(e[6:9]))
-        q /= math.sqrt(float(q @ q))
+        qx, qy, qz, qw = truth.q.tolist()
+        dq = quat_from_rotvec_floats(*e[6:9].tolist())
+        qx, qy, qz, qw = quat_multiply_floats(qx, qy, qz, qw, *dq)
+        n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
         return SensorSample(
             t_s=truth.t_s,
             p_ned=truth.p_ned + e[0:3],
             v_ned=truth.v_ned + e[3:6],
-            q=q,
+            q=np.array((qx / n, qy / n, qz / n, qw / n)),
             gyro_rad_s=truth.w_body + e[9:12],
             accel_m_s2=truth.specific_force_body + e[12:15],
         )

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from plant_sitl import Quadrotor, SensorModel, SensorNoise, load_vehicle_model
-from plant_sitl.rotation import quat_multiply
+from plant_sitl.rotation import quat_from_rotvec, quat_multiply
 
 VEH = load_vehicle_model()
 N_SAMPLES = 20000
@@ -106,3 +106,23 @@ def test_bias_only_is_constant() -> None:
 def test_bad_noise_is_refused(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         SensorNoise(**kwargs)
+
+
+def test_noisy_sample_is_truth_plus_the_seeded_draw() -> None:
+    """The sample, rebuilt the slow way from the same draws: truth + bias + sigma * N(0, 1) and
+    q ⊗ exp(delta), renormalised."""
+    noise = dataclasses.replace(
+        SensorNoise.from_vehicle(VEH), attitude_rad=0.05, gyro_bias_rad_s=(0.01, -0.02, 0.03)
+    )
+    tr = _flying_truth()
+    model, rng = SensorModel(noise, seed=11), np.random.default_rng(11)
+    bias = np.concatenate([np.zeros(9), noise.gyro_bias_rad_s, noise.accel_bias_m_s2])
+    for _ in range(20):
+        s = model.sample(tr)
+        e = bias + noise.sigmas * rng.standard_normal(15)
+        q = quat_multiply(tr.q, quat_from_rotvec(e[6:9]))
+        np.testing.assert_allclose(s.q, q / np.linalg.norm(q), rtol=0.0, atol=1e-15)
+        np.testing.assert_array_equal(s.p_ned, tr.p_ned + e[0:3])
+        np.testing.assert_array_equal(s.v_ned, tr.v_ned + e[3:6])
+        np.testing.assert_array_equal(s.gyro_rad_s, tr.w_body + e[9:12])
+        np.testing.assert_array_equal(s.accel_m_s2, tr.specific_force_body + e[12:15])
