@@ -24,6 +24,7 @@ and time scale of what the model misses; see :class:`EkfTuning`.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,10 +40,13 @@ from estimators.common import (
     command_vector,
     finite_vector,
 )
-from estimators.kinematics import cross3, skew, v_dot_body_from_imu
+from estimators.kinematics import skew, v_dot_body_from_imu
 
 _H_GYRO = np.hstack([np.eye(3), np.zeros((3, 6))])
 _I3 = np.eye(3)
+
+_Rows3 = list[list[float]]
+"""A 3x3 matrix as a list of its rows (plain floats)."""
 
 
 @dataclass(frozen=True)
@@ -137,7 +141,27 @@ def angular_acceleration_model(
     w_body: np.ndarray, torque_nm: np.ndarray, J: np.ndarray, J_inv: np.ndarray
 ) -> np.ndarray:
     """Eq. 4: ``w_dot = J^-1 (tau - w × J w)``."""
-    return J_inv @ (torque_nm - cross3(w_body, J @ w_body))
+    J_rows, J_inv_rows = (
+        np.asarray(J, dtype=float).tolist(),
+        np.asarray(J_inv, dtype=float).tolist(),
+    )
+    w = np.asarray(w_body, dtype=float).tolist()
+    tau = np.asarray(torque_nm, dtype=float).tolist()
+    return np.array(_eq4_floats(w, tau, J_rows, J_inv_rows))
+
+
+def _eq4_floats(
+    w: list[float], tau: list[float], J: _Rows3, J_inv: _Rows3
+) -> tuple[float, float, float]:
+    """:func:`angular_acceleration_model` on floats (J, J^-1 as lists of rows)."""
+    w0, w1, w2 = w
+    (a, b, c), (d, e, f), (g, h, i) = J
+    jw0, jw1, jw2 = a * w0 + b * w1 + c * w2, d * w0 + e * w1 + f * w2, g * w0 + h * w1 + i * w2
+    v0 = tau[0] - (w1 * jw2 - w2 * jw1)
+    v1 = tau[1] - (w2 * jw0 - w0 * jw2)
+    v2 = tau[2] - (w0 * jw1 - w1 * jw0)
+    (a, b, c), (d, e, f), (g, h, i) = J_inv
+    return a * v0 + b * v1 + c * v2, d * v0 + e * v1 + f * v2, g * v0 + h * v1 + i * v2
 
 
 def angular_acceleration_jacobian(
@@ -160,17 +184,20 @@ class _RigidBodyEkf(ExtendedKalmanFilter):
         super().__init__(dim_x=9, dim_z=3)
         self.h_s = 0.0
 
-    def predict_x(self, u: np.ndarray = 0) -> None:
+    def predict_x(self, u: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         """Euler step of ``w`` with ``u`` the model acceleration ``J^-1 (tau - w × J w)``."""
-        x = self.x.copy()
-        x[:3] += self.h_s * ((1.0 + x[6:]) * u + x[3:6])
-        self.x = x
+        x = self.x.tolist()
+        h = self.h_s
+        x[0] += h * ((1.0 + x[6]) * u[0] + x[3])
+        x[1] += h * ((1.0 + x[7]) * u[1] + x[4])
+        x[2] += h * ((1.0 + x[8]) * u[2] + x[5])
+        self.x = np.array(x)
 
 
-def _nis3(y: np.ndarray, S: np.ndarray) -> float:
+def _nis3(y: Sequence[float], S: _Rows3) -> float:
     """``y^T S^-1 y`` for a symmetric positive definite 3x3 ``S`` (adjugate over determinant)."""
-    a, b, c, d, e, f = (float(v) for v in (S[0, 0], S[0, 1], S[0, 2], S[1, 1], S[1, 2], S[2, 2]))
-    y0, y1, y2 = float(y[0]), float(y[1]), float(y[2])
+    (a, b, c), (_, d, e), (_, _, f) = S
+    y0, y1, y2 = y
     A, B, C = d * f - e * e, c * e - b * f, b * e - c * d
     det = a * A + b * B + c * C
     D, E, F = a * f - c * c, b * c - a * e, a * d - b * b
@@ -204,6 +231,7 @@ class EkfEstimator:
         mixer: MixerGeometry | None = None,
     ) -> None:
         self._J, self._J_inv = _inertia(J)
+        self._J_rows, self._J_inv_rows = self._J.tolist(), self._J_inv.tolist()
         self._jacobian_basis = jacobian_basis(self._J, self._J_inv)
         if not (math.isfinite(mass_kg) and mass_kg > 0):
             raise ValueError(f"mass_kg must be finite and > 0, got {mass_kg!r}")
@@ -220,10 +248,12 @@ class EkfEstimator:
         self._ekf.R = np.eye(3) * self._r_gyro
         self._ekf.x = np.zeros(9)
         self._F = np.eye(9)
-        self._F_wk_diag = self._F.reshape(-1)[6:27:10]  # view of the diagonal of F[:3, 6:]
+        self._F_flat = self._F.reshape(-1)  # a view: F[:3, 3:6] and F[:3, 6:] are diagonal
+        self._F_wk_diag = self._F_flat[6:27:10]  # view of the diagonal of F[:3, 6:]
         self._Q = np.zeros((9, 9))
+        self._Q_flat = self._Q.reshape(-1)  # a view: Q is made of diagonal 3x3 blocks
         self._Q_h = -1.0
-        self._b = np.zeros(3)
+        self._b = (0.0, 0.0, 0.0)
         self._P_b = 0.0  # the same on every axis: same noise, same start
         self._gyro_ok = False
         self._accel_ok = False
@@ -286,12 +316,13 @@ class EkfEstimator:
         """Q of the random walks over a step ``h`` (d integrated into w); sets F's constant
         block d(w)/d(d) = h I for that step too."""
         if h != self._Q_h:
-            self._F[:3, 3:6] = h * _I3
-            q, Q = self._tuning.q_d, self._Q
-            Q[:3, :3] = q * h**3 / 3.0 * _I3
-            Q[:3, 3:6] = Q[3:6, :3] = q * h**2 / 2.0 * _I3
-            Q[3:6, 3:6] = q * h * _I3
-            Q[6:, 6:] = self._tuning.q_k * h * _I3
+            # diagonals of the 3x3 blocks, on the flattened 9x9 (row i, column j at 9 i + j)
+            self._F_flat[3:24:10] = h  # F[:3, 3:6] = h I
+            q, Q = self._tuning.q_d, self._Q_flat
+            Q[0:21:10] = q * h**3 / 3.0  # Q[:3, :3]
+            Q[3:24:10] = Q[27:48:10] = q * h**2 / 2.0  # Q[:3, 3:6], Q[3:6, :3]
+            Q[30:51:10] = q * h  # Q[3:6, 3:6]
+            Q[60:81:10] = self._tuning.q_k * h  # Q[6:, 6:]
             self._Q_h = h
         return self._Q
 
@@ -303,13 +334,13 @@ class EkfEstimator:
         ekf.Q = self._process_noise(h)
         for _ in range(n):
             u_mean, self._u_act = self._lag.step(self._u_act, u_cmd, h)
-            w, k = ekf.x[:3], ekf.x[6:]
-            A = self._jacobian_basis @ w  # == angular_acceleration_jacobian(w, J, J_inv)
-            A *= (h * (1.0 + k))[:, None]
+            x = ekf.x.tolist()
+            A = self._jacobian_basis @ ekf.x[:3]  # == angular_acceleration_jacobian(w, J, J_inv)
+            A *= np.array(((h * (1.0 + x[6]),), (h * (1.0 + x[7]),), (h * (1.0 + x[8]),)))
             A += _I3
             F[:3, :3] = A
-            a_m = angular_acceleration_model(w, u_mean[1:], self._J, self._J_inv)
-            self._F_wk_diag[:] = h * a_m
+            a_m = _eq4_floats(x[:3], u_mean[1:].tolist(), self._J_rows, self._J_inv_rows)
+            self._F_wk_diag[:] = (h * a_m[0], h * a_m[1], h * a_m[2])
             ekf.F = F
             ekf.predict(u=a_m)
 
@@ -318,8 +349,9 @@ class EkfEstimator:
             self._rejected_gyro += 1
             return
         ekf = self._ekf
-        y = gyro - ekf.x[:3]
-        if _nis3(y, ekf.P[:3, :3] + ekf.R) > self._gate_nis:
+        x0, x1, x2 = ekf.x[:3].tolist()
+        g0, g1, g2 = gyro.tolist()
+        if _nis3((g0 - x0, g1 - x1, g2 - x2), (ekf.P[:3, :3] + ekf.R).tolist()) > self._gate_nis:
             self._rejected_gyro += 1
             self._gyro_gated += 1
             if self._gyro_gated >= self._tuning.reset_after_samples:
@@ -331,11 +363,13 @@ class EkfEstimator:
 
     # --- specific-force part ------------------------------------------------------------------
 
-    def _f_model(self) -> np.ndarray:
-        return np.array([0.0, 0.0, -float(self._u_act[0]) / self._mass_kg])
+    def _f_model_z(self) -> float:
+        """The modelled specific force ``-T/m`` along body z (zero along x and y)."""
+        return -float(self._u_act[0]) / self._mass_kg
 
     def _init_accel(self, accel: np.ndarray) -> None:
-        self._b = accel - self._f_model()
+        a0, a1, a2 = accel.tolist()
+        self._b = (a0, a1, a2 - self._f_model_z())  # accel - f_model
         self._P_b = self._r_accel
         self._accel_ok = True
         self._accel_gated = 0
@@ -345,9 +379,11 @@ class EkfEstimator:
         if accel is None:
             self._rejected_accel += 1
             return
-        y = accel - self._f_model() - self._b
+        a0, a1, a2 = accel.tolist()
+        b0, b1, b2 = self._b
+        y0, y1, y2 = a0 - b0, a1 - b1, a2 - self._f_model_z() - b2  # accel - f_model - b
         S = self._P_b + self._r_accel
-        if float(y @ y) / S > self._gate_nis:
+        if (y0 * y0 + y1 * y1 + y2 * y2) / S > self._gate_nis:
             self._rejected_accel += 1
             self._accel_gated += 1
             if self._accel_gated >= self._tuning.reset_after_samples:
@@ -356,7 +392,7 @@ class EkfEstimator:
             return
         self._accel_gated = 0
         K = self._P_b / S
-        self._b = self._b + K * y
+        self._b = (b0 + K * y0, b1 + K * y1, b2 + K * y2)
         self._P_b = (1.0 - K) * self._P_b
 
     # --- interface ----------------------------------------------------------------------------
@@ -403,10 +439,14 @@ class EkfEstimator:
         else:
             self._rejected_accel += 1
         q_ok, v_ok = self._attitude.get(q, v_body)
-        x = self._ekf.x
-        w = x[:3].copy()
-        a_m = angular_acceleration_model(w, self._u_act[1:], self._J, self._J_inv)
-        w_dot = (1.0 + x[6:]) * a_m + x[3:6]
-        f = self._f_model() + self._b
-        self._last = Estimate(float(t_s), w, w_dot, v_dot_body_from_imu(f, w, v_ok, q_ok))
+        x = self._ekf.x.tolist()
+        w = x[:3]
+        a0, a1, a2 = _eq4_floats(w, self._u_act[1:].tolist(), self._J_rows, self._J_inv_rows)
+        w_dot = np.array(
+            ((1.0 + x[6]) * a0 + x[3], (1.0 + x[7]) * a1 + x[4], (1.0 + x[8]) * a2 + x[5])
+        )
+        b0, b1, b2 = self._b
+        f = (b0, b1, self._f_model_z() + b2)  # f_model + b
+        v_dot = v_dot_body_from_imu(f, w, v_ok, q_ok)
+        self._last = Estimate(float(t_s), np.array(w), w_dot, v_dot)
         return self._last

@@ -31,15 +31,29 @@ def v_dot_body_from_imu(
 ) -> np.ndarray:
     """Body acceleration from the accelerometer, Eq. 2 rearranged:
     ``v_dot = f - w x v + R^T g e3`` where ``f`` is the specific force in body FRD."""
-    return np.asarray(specific_force_body, dtype=float) - cross3(w_body, v_body) + gravity_body(q)
+    f0, f1, f2 = np.asarray(specific_force_body, dtype=float).tolist()
+    w0, w1, w2 = np.asarray(w_body, dtype=float).tolist()
+    v0, v1, v2 = np.asarray(v_body, dtype=float).tolist()
+    g0, g1, g2 = _gravity_body_floats(*np.asarray(q, dtype=float).tolist())
+    return np.array(
+        (
+            f0 - (w1 * v2 - w2 * v1) + g0,
+            f1 - (w2 * v0 - w0 * v2) + g1,
+            f2 - (w0 * v1 - w1 * v0) + g2,
+        )
+    )
 
 
 def gravity_body(q: np.ndarray) -> np.ndarray:
     """Gravity in body FRD, ``R(q)^T g e3`` (the third row of R(q), times g)."""
     x, y, z, w = (float(c) for c in q)
+    return np.array(_gravity_body_floats(x, y, z, w))
+
+
+def _gravity_body_floats(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
     n = x * x + y * y + z * z + w * w
     s = 2.0 * GRAVITY_M_S2 / n if n > 0.0 else 0.0
-    return np.array([s * (x * z - y * w), s * (y * z + x * w), GRAVITY_M_S2 - s * (x * x + y * y)])
+    return s * (x * z - y * w), s * (y * z + x * w), GRAVITY_M_S2 - s * (x * x + y * y)
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -340,3 +341,78 @@ def test_bad_input_is_refused_with_a_clear_message():
         est.update(0.0, np.zeros(3), AT_REST_F, LEVEL, np.zeros(3), [np.nan, 0, 0], 0.0)
     with pytest.raises(ValueError, match="expected 3 elements"):
         est.update(0.0, np.zeros(4), AT_REST_F, LEVEL, np.zeros(3), np.zeros(3), 0.0)
+
+
+# --- regression against the first implementation -------------------------------------------
+
+J_TILTED = np.array(
+    [[0.0027, 0.0001, -0.00005], [0.0001, 0.0029, 0.00002], [-0.00005, 0.00002, 0.0053]]
+)
+
+# Recorded with the first (unoptimised) EkfEstimator: w_body, w_dot_body, v_dot_body after
+# samples 100, 161 and 300 of _recorded_sequence_run, then the final state and diag(P).
+# fmt: off
+_RECORDED_EKF = [
+    [
+        0.9597575052698684, -0.24371806130017148, 0.12933207775339567,
+        0.3712447429354437, -0.9504090764983638, 0.13025067190925557,
+        -0.888186363934302, 1.5380191443759847, 1.5258660369237909,
+    ],
+    [
+        0.8349791176565319, -0.4718167465780576, 0.18493736729447172,
+        -0.6348130742114124, 0.33943013155921475, 0.07536913947172387,
+        -0.8084703719512847, 1.786565103925409, -0.20664910657350077,
+    ],
+    [
+        -0.7346097519016285, 0.49939790592482863, 0.16770364748601047,
+        -0.9363889829376777, -0.010563405424989906, -0.10618288643748931,
+        -1.3583120963634643, -0.5218380558980364, 1.870476548739818,
+    ],
+    [
+        -0.7346097519016285, 0.49939790592482863, 0.16770364748601047,
+        -0.9367704553329033, 0.007826501406435874, -0.11349141614332349,
+        -1.004608073366089, -0.8491250069322509, -0.05344217228350549,
+    ],
+    [
+        1.546680741802825e-05, 1.546930686158335e-05, 1.5463994253675116e-05,
+        0.012277501945771103, 0.012495867664957026, 0.012076475108034208,
+        0.029998536560952634, 0.032579327359886355, 0.13700887524317637,
+    ],
+]
+# fmt: on
+_RECORDED_EKF_COUNTERS = (300, 2, 0, 1, 0)  # samples, rejected gyro / accel, gaps, resets
+
+
+def _recorded_sequence_run():
+    """A non-diagonal inertia, clipped thrust, irregular stamps, a gap, an outlier, a NaN."""
+    est = EkfEstimator(
+        J_TILTED, 0.5, 100.0, EkfTuning(0.007, 0.04), 0.01, MixerGeometry(0.08, 0.016, 2.0)
+    )
+    out = []
+    for k in range(300):
+        t = 0.01 * k + (0.06 if k >= 150 else 0.0) + 1e-4 * math.sin(7.0 * k)
+        w = np.array([math.sin(1.3 * t), 0.5 * math.cos(2.1 * t), 0.2 * math.sin(0.7 * t)])
+        gyro = w + 0.004 * np.array([math.sin(91.0 * k), math.cos(53.0 * k), math.sin(37.0 * k)])
+        if k == 200:
+            gyro = gyro + 5.0  # one outlier, gated
+        if k == 220:
+            gyro = np.array([math.nan, 0.0, 0.0])
+        accel = np.array([0.1 * math.sin(t), -0.05, -9.0 - math.cos(3.0 * t)])
+        q = np.array([0.1 * math.sin(t), 0.05, 0.02 * math.cos(t), 1.0])
+        v_body = np.array([1.0 + math.sin(t), -0.5, 0.2 * t])
+        torque = np.array([0.01 * math.sin(4.0 * t), 0.008 * math.cos(3.0 * t), 0.001])
+        thrust = 5.0 + 4.0 * math.sin(0.5 * t)  # clipped by the motor limits near its peak
+        e = est.update(t, gyro, accel, q, v_body, torque, thrust)
+        if k in (99, 160, 299):
+            out.append([*e.w_body, *e.w_dot_body, *e.v_dot_body])
+    out.append(list(est.state))
+    out.append(list(np.diag(est.covariance)))
+    c = est.counters
+    return out, (c.samples, c.rejected_gyro, c.rejected_accel, c.gaps, c.resets)
+
+
+def test_ekf_matches_the_recorded_run():
+    """Speed-ups of the filter must not change its output beyond rounding."""
+    rows, counters = _recorded_sequence_run()
+    assert counters == _RECORDED_EKF_COUNTERS
+    np.testing.assert_allclose(np.array(rows), np.array(_RECORDED_EKF), rtol=1e-12, atol=1e-12)
