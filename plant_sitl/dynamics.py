@@ -174,6 +174,8 @@ class Quadrotor:
         self._m = vehicle.mass_kg * perturbations.mass_scale
         jx, jy, jz = (perturbations.inertia_scale * j for j in vehicle.inertia_kg_m2)
         self._J = (jx, jy, jz)
+        self._J_diff = (jy - jz, jz - jx, jx - jy)  # Eq. 4's gyroscopic coefficients
+        self._inv_m = 1.0 / self._m
         self._l = vehicle.arm_length_m
         self._cd = vehicle.c_d_m
         self._tmax = vehicle.motor_thrust_max_n
@@ -298,21 +300,34 @@ class Quadrotor:
         s = self._state
         tgt = self._target
         a_half, a_full = self._lag_half, self._lag_full
-        m0 = tgt if self._lag_half == 0.0 else self._motor  # no lag: thrust jumps at the step
-        m_half = [t + (m - t) * a_half for m, t in zip(m0, tgt, strict=True)]
-        m_end = [t + (m - t) * a_full for m, t in zip(m0, tgt, strict=True)]
-        u0, u_half, u_end = self._mix(m0), self._mix(m_half), self._mix(m_end)
+        m0 = tgt if a_half == 0.0 else self._motor  # no lag: thrust jumps at the step
+        t1, t2, t3, t4 = tgt
+        n1, n2, n3, n4 = m0
+        m_half = [
+            t1 + (n1 - t1) * a_half,
+            t2 + (n2 - t2) * a_half,
+            t3 + (n3 - t3) * a_half,
+            t4 + (n4 - t4) * a_half,
+        ]
+        m_end = [
+            t1 + (n1 - t1) * a_full,
+            t2 + (n2 - t2) * a_full,
+            t3 + (n3 - t3) * a_full,
+            t4 + (n4 - t4) * a_full,
+        ]
+        mix = self._mix
+        u0, u_half, u_end = mix(m0), mix(m_half), mix(m_end)
         load = self._mL > 0.0
         load_contact = load and self._load_ground and s[15] >= 0.0
         fixed = self._on_ground
-        if fixed and self._deriv(s, u_end, False, load_contact)[5] < 0.0:
-            fixed = self._on_ground = False
         d = self._deriv
+        if fixed and d(s, u_end, False, load_contact)[5] < 0.0:
+            fixed = self._on_ground = False
         hh = 0.5 * h
         k1 = d(s, u0, fixed, load_contact)
-        k2 = d([x + hh * k for x, k in zip(s, k1, strict=True)], u_half, fixed, load_contact)
-        k3 = d([x + hh * k for x, k in zip(s, k2, strict=True)], u_half, fixed, load_contact)
-        k4 = d([x + h * k for x, k in zip(s, k3, strict=True)], u_end, fixed, load_contact)
+        k2 = d(s, u_half, fixed, load_contact, k1, hh)
+        k3 = d(s, u_half, fixed, load_contact, k2, hh)
+        k4 = d(s, u_end, fixed, load_contact, k3, h)
         h6 = h / 6.0
         s = [
             x + h6 * (a + 2.0 * (b + c) + e)
@@ -348,10 +363,20 @@ class Quadrotor:
         u: tuple[float, float, float, float],
         fixed: bool,
         load_contact: bool,
+        k: list[float] | None = None,
+        c: float = 0.0,
     ) -> list[float]:
-        """Time derivative of the state (Eqs. 1-4 in NED velocity form, cable, load)."""
+        """Time derivative at the state ``s + c k`` (the RK4 stage; ``s`` when ``k`` is None):
+        Eqs. 1-4 in NED velocity form, cable, load."""
         T, tx, ty, tz = u
-        px, py, pz, vx, vy, vz, qx, qy, qz, qw, wx, wy, wz = s[:13]
+        if k is None:
+            px, py, pz, vx, vy, vz, qx, qy, qz, qw, wx, wy, wz = s[:13]
+        else:
+            px, py, pz = s[0] + c * k[0], s[1] + c * k[1], s[2] + c * k[2]
+            vx, vy, vz = s[3] + c * k[3], s[4] + c * k[4], s[5] + c * k[5]
+            qx, qy = s[6] + c * k[6], s[7] + c * k[7]
+            qz, qw = s[8] + c * k[8], s[9] + c * k[9]
+            wx, wy, wz = s[10] + c * k[10], s[11] + c * k[11], s[12] + c * k[12]
         g = self._g
         # third column of R(q): body z axis in NED
         r13 = 2.0 * (qx * qz + qy * qw)
@@ -377,7 +402,11 @@ class Quadrotor:
             fy = r21 * bx + r22 * by + r23 * bz
             fz = r31 * bx + r32 * by + r33 * bz
         if self._mL > 0.0:
-            lx, ly, lz, lvx, lvy, lvz = s[13:19]
+            if k is None:
+                lx, ly, lz, lvx, lvy, lvz = s[13:19]
+            else:
+                lx, ly, lz = s[13] + c * k[13], s[14] + c * k[14], s[15] + c * k[15]
+                lvx, lvy, lvz = s[16] + c * k[16], s[17] + c * k[17], s[18] + c * k[18]
             dx, dy, dz = lx - px, ly - py, lz - pz
             length = math.sqrt(dx * dx + dy * dy + dz * dz)
             cx = cy = cz = 0.0  # cable force on the vehicle, NED
@@ -404,9 +433,10 @@ class Quadrotor:
             tail = []
         if fixed:
             return [0.0] * 13 + tail
-        inv_m = 1.0 / self._m
+        inv_m = self._inv_m
         a = -T * inv_m
         jx, jy, jz = self._J
+        dyz, dzx, dxy = self._J_diff
         return [
             vx,
             vy,
@@ -418,9 +448,9 @@ class Quadrotor:
             0.5 * (qw * wy + qz * wx - qx * wz),
             0.5 * (qw * wz + qx * wy - qy * wx),
             -0.5 * (qx * wx + qy * wy + qz * wz),
-            (tx + (jy - jz) * wy * wz) / jx,
-            (ty + (jz - jx) * wz * wx) / jy,
-            (tz + (jx - jy) * wx * wy) / jz,
+            (tx + dyz * wy * wz) / jx,
+            (ty + dzx * wz * wx) / jy,
+            (tz + dxy * wx * wy) / jz,
             *tail,
         ]
 
