@@ -76,13 +76,5 @@ class MotorLag:
         if tm == 0.0 or h <= 0.0:
             return cmd, cmd
         e = math.exp(-h / tm)
-        mean_factor = tm * (1.0 - e) / h
-        u0_list, cmd_list = (
-            np.asarray(u0, dtype=float).tolist(),
-            np.asarray(cmd, dtype=float).tolist(),
-        )
-        gap = [a - c for a, c in zip(u0_list, cmd_list, strict=True)]
-        return (
-            np.array([c + g * mean_factor for c, g in zip(cmd_list, gap, strict=True)]),
-            np.array([c + g * e for c, g in zip(cmd_list, gap, strict=True)]),
-        )
+        gap = u0 - cmd
+        return cmd + gap * (tm * (1.0 - e) / h), cmd + gap * e

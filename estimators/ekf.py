@@ -40,7 +40,7 @@ from estimators.common import (
     command_vector,
     finite_vector,
 )
-from estimators.kinematics import skew, v_dot_body_from_imu
+from estimators.kinematics import skew, v_dot_body_floats
 
 _H_GYRO = np.hstack([np.eye(3), np.zeros((3, 6))])
 _I3 = np.eye(3)
@@ -351,7 +351,10 @@ class EkfEstimator:
         ekf = self._ekf
         x0, x1, x2 = ekf.x[:3].tolist()
         g0, g1, g2 = gyro.tolist()
-        if _nis3((g0 - x0, g1 - x1, g2 - x2), (ekf.P[:3, :3] + ekf.R).tolist()) > self._gate_nis:
+        (a, b, c), (d, e, f), (g, h, i) = ekf.P[:3, :3].tolist()
+        r = self._r_gyro  # ekf.R = r I
+        S = [[a + r, b, c], [d, e + r, f], [g, h, i + r]]
+        if _nis3((g0 - x0, g1 - x1, g2 - x2), S) > self._gate_nis:
             self._rejected_gyro += 1
             self._gyro_gated += 1
             if self._gyro_gated >= self._tuning.reset_after_samples:
@@ -447,6 +450,6 @@ class EkfEstimator:
         )
         b0, b1, b2 = self._b
         f = (b0, b1, self._f_model_z() + b2)  # f_model + b
-        v_dot = v_dot_body_from_imu(f, w, v_ok, q_ok)
-        self._last = Estimate(float(t_s), np.array(w), w_dot, v_dot)
+        v_dot = v_dot_body_floats(f, w, v_ok.tolist(), q_ok.tolist())
+        self._last = Estimate(float(t_s), np.array(w), w_dot, np.array(v_dot))
         return self._last

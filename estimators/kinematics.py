@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 GRAVITY_M_S2 = 9.81
@@ -10,20 +12,34 @@ GRAVITY_M_S2 = 9.81
 def rotation_matrix(q: np.ndarray) -> np.ndarray:
     """R(q), body FRD to NED, for a scalar-last unit quaternion ``[qx, qy, qz, qw]``."""
     x, y, z, w = (float(c) for c in q)
+    r = _rotation_floats(x, y, z, w)
+    return np.array([r[0:3], r[3:6], r[6:9]])
+
+
+def _rotation_floats(x: float, y: float, z: float, w: float) -> tuple[float, ...]:
+    """The entries of R(q), row by row (q need not be unit: it is normalised here)."""
     n = x * x + y * y + z * z + w * w
     s = 2.0 / n if n > 0.0 else 0.0
-    return np.array(
-        [
-            [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
-            [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
-            [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)],
-        ]
-    )
+    return (
+        1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w),
+        s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w),
+        s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y),
+    )  # fmt: skip
 
 
 def v_body_from_ned(q: np.ndarray, v_ned: np.ndarray) -> np.ndarray:
     """Body-frame velocity ``v_body = R(q)^T v_ned`` (DESIGN.md, conventions)."""
-    return rotation_matrix(q).T @ np.asarray(v_ned, dtype=float)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation_floats(
+        *np.asarray(q, dtype=float).tolist()
+    )
+    v0, v1, v2 = np.asarray(v_ned, dtype=float).tolist()
+    return np.array(
+        (
+            r00 * v0 + r10 * v1 + r20 * v2,
+            r01 * v0 + r11 * v1 + r21 * v2,
+            r02 * v0 + r12 * v1 + r22 * v2,
+        )
+    )
 
 
 def v_dot_body_from_imu(
@@ -31,16 +47,28 @@ def v_dot_body_from_imu(
 ) -> np.ndarray:
     """Body acceleration from the accelerometer, Eq. 2 rearranged:
     ``v_dot = f - w x v + R^T g e3`` where ``f`` is the specific force in body FRD."""
-    f0, f1, f2 = np.asarray(specific_force_body, dtype=float).tolist()
-    w0, w1, w2 = np.asarray(w_body, dtype=float).tolist()
-    v0, v1, v2 = np.asarray(v_body, dtype=float).tolist()
-    g0, g1, g2 = _gravity_body_floats(*np.asarray(q, dtype=float).tolist())
     return np.array(
-        (
-            f0 - (w1 * v2 - w2 * v1) + g0,
-            f1 - (w2 * v0 - w0 * v2) + g1,
-            f2 - (w0 * v1 - w1 * v0) + g2,
+        v_dot_body_floats(
+            np.asarray(specific_force_body, dtype=float).tolist(),
+            np.asarray(w_body, dtype=float).tolist(),
+            np.asarray(v_body, dtype=float).tolist(),
+            np.asarray(q, dtype=float).tolist(),
         )
+    )
+
+
+def v_dot_body_floats(
+    f: Sequence[float], w: Sequence[float], v: Sequence[float], q: Sequence[float]
+) -> tuple[float, float, float]:
+    """:func:`v_dot_body_from_imu` on plain floats (3, 3, 3 and 4 of them)."""
+    f0, f1, f2 = f
+    w0, w1, w2 = w
+    v0, v1, v2 = v
+    g0, g1, g2 = _gravity_body_floats(*q)
+    return (
+        f0 - (w1 * v2 - w2 * v1) + g0,
+        f1 - (w2 * v0 - w0 * v2) + g1,
+        f2 - (w0 * v1 - w1 * v0) + g2,
     )
 
 

@@ -20,7 +20,14 @@ from estimators.ekf import (
     angular_acceleration_model,
     jacobian_basis,
 )
-from estimators.kinematics import cross3, gravity_body, rotation_matrix, skew, v_dot_body_from_imu
+from estimators.kinematics import (
+    cross3,
+    gravity_body,
+    rotation_matrix,
+    skew,
+    v_body_from_ned,
+    v_dot_body_from_imu,
+)
 from estimators.select import ESTIMATOR_NAMES, EstimatorSetup, make_estimator
 from estimators.synthetic import SpinRecord, manoeuvre_torque_law, spin_rigid_body
 
@@ -79,6 +86,7 @@ def test_cross_skew_gravity_match_their_definitions():
         np.testing.assert_allclose(
             v_dot_body_from_imu(a, b, a + b, q), a - np.cross(b, a + b) + R.T @ [0, 0, 9.81]
         )
+        np.testing.assert_allclose(v_body_from_ned(q, 3.0 * a), R.T @ (3.0 * a), atol=1e-14)
 
 
 def test_jacobian_is_the_derivative_of_eq4():
