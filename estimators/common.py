@@ -70,15 +70,19 @@ class Estimator(Protocol):
 
 def finite_vector(x: np.ndarray, n: int) -> np.ndarray | None:
     """``x`` as a float array of ``n`` elements, or None when any element is not finite."""
-    a = np.asarray(x, dtype=float).reshape(-1)
+    a = np.asarray(x, dtype=float)
     if a.shape != (n,):
-        raise ValueError(f"expected {n} elements, got shape {np.shape(x)}")
+        a = a.reshape(-1)
+        if a.shape != (n,):
+            raise ValueError(f"expected {n} elements, got shape {np.shape(x)}")
     return a if all(map(math.isfinite, a.tolist())) else None
 
 
 def command_vector(torque_nm: np.ndarray, thrust_n: float) -> tuple[np.ndarray, float]:
     """Validate the command: it comes from our own controller, so non-finite is a bug."""
-    tau = np.asarray(torque_nm, dtype=float).reshape(-1)
+    tau = np.asarray(torque_nm, dtype=float)
+    if tau.shape != (3,):
+        tau = tau.reshape(-1)
     if tau.shape != (3,) or not all(map(math.isfinite, [*tau.tolist(), thrust_n])):
         raise ValueError(
             f"command must be a finite 3-vector torque and a finite thrust, got torque_nm={tau!r}"
