@@ -370,9 +370,8 @@ class Quadrotor:
         Eqs. 1-4 in NED velocity form, cable, load."""
         T, tx, ty, tz = u
         if k is None:
-            px, py, pz, vx, vy, vz, qx, qy, qz, qw, wx, wy, wz = s[:13]
-        else:
-            px, py, pz = s[0] + c * k[0], s[1] + c * k[1], s[2] + c * k[2]
+            vx, vy, vz, qx, qy, qz, qw, wx, wy, wz = s[3:13]
+        else:  # the position is needed for the cable only (below)
             vx, vy, vz = s[3] + c * k[3], s[4] + c * k[4], s[5] + c * k[5]
             qx, qy = s[6] + c * k[6], s[7] + c * k[7]
             qz, qw = s[8] + c * k[8], s[9] + c * k[9]
@@ -403,8 +402,9 @@ class Quadrotor:
             fz = r31 * bx + r32 * by + r33 * bz
         if self._mL > 0.0:
             if k is None:
-                lx, ly, lz, lvx, lvy, lvz = s[13:19]
+                px, py, pz, lx, ly, lz, lvx, lvy, lvz = s[0], s[1], s[2], *s[13:19]
             else:
+                px, py, pz = s[0] + c * k[0], s[1] + c * k[1], s[2] + c * k[2]
                 lx, ly, lz = s[13] + c * k[13], s[14] + c * k[14], s[15] + c * k[15]
                 lvx, lvy, lvz = s[16] + c * k[16], s[17] + c * k[17], s[18] + c * k[18]
             dx, dy, dz = lx - px, ly - py, lz - pz
@@ -414,8 +414,8 @@ class Quadrotor:
                 rate = (dx * (lvx - vx) + dy * (lvy - vy) + dz * (lvz - vz)) / length
                 tension = self._kc * (length - self._l0) + self._cc * rate
                 if tension > 0.0:
-                    k = tension / length
-                    cx, cy, cz = k * dx, k * dy, k * dz
+                    per_m = tension / length
+                    cx, cy, cz = per_m * dx, per_m * dy, per_m * dz
             inv_ml = 1.0 / self._mL
             alx, aly, alz = -cx * inv_ml, -cy * inv_ml, g - cz * inv_ml
             if load_contact and alz > 0.0:
