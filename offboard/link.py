@@ -117,15 +117,25 @@ class Telemetry:
     accel_m_s2: np.ndarray
 
 
+MAX_STAMP_JUMP_S = 10.0
+"""A HIGHRES_IMU stamped further than this ahead of the last accepted one is refused: the
+vehicle's clock runs continuously, and a garbled or forged stamp far in the future would make
+the estimator integrate over the whole gap (and every later genuine sample look stale)."""
+
+
 class TelemetryAssembler:
     """Joins the latest LOCAL_POSITION_NED and ATTITUDE_QUATERNION with each HIGHRES_IMU.
 
-    The IMU sample is the control trigger: the plant sends it last in a tick."""
+    The IMU sample is the control trigger: the plant sends it last in a tick. Samples stamped
+    more than ``MAX_STAMP_JUMP_S`` after the previous one are counted in ``rejected_stamps``
+    and dropped."""
 
     def __init__(self) -> None:
         self._p_ned: np.ndarray | None = None
         self._v_ned: np.ndarray | None = None
         self._q: np.ndarray | None = None
+        self._last_stamp_us: int | None = None
+        self.rejected_stamps = 0
 
     def add(self, msg) -> Telemetry | None:
         """Feed one decoded message; returns a Telemetry when it completes a sample."""
@@ -136,6 +146,12 @@ class TelemetryAssembler:
         elif kind == "ATTITUDE_QUATERNION":
             self._q = q_xyzw_from_mavlink((msg.q1, msg.q2, msg.q3, msg.q4))
         elif kind == "HIGHRES_IMU" and self._q is not None and self._p_ned is not None:
+            stamp = int(msg.time_usec)
+            last = self._last_stamp_us
+            if last is not None and stamp - last > MAX_STAMP_JUMP_S * 1e6:
+                self.rejected_stamps += 1
+                return None
+            self._last_stamp_us = stamp if last is None else max(last, stamp)
             return Telemetry(
                 stamp_us=int(msg.time_usec),
                 t_s=msg.time_usec * 1e-6,

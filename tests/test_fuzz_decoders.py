@@ -1,0 +1,249 @@
+"""Hypothesis fuzzing of everything that decodes MAVLink in this project, with a bounded number
+of examples: pymavlink's parser on raw bytes and on corrupted frames (none may come out as a
+message), the vehicle's message handling and the offboard's telemetry path on CRC-valid frames
+with arbitrary field values (nothing may crash, nothing non-finite may reach the motors), and
+the signature guard on frames with arbitrary signatures."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import struct
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+os.environ["MAVLINK20"] = "1"
+
+from pymavlink import mavutil
+
+import offboard.signing
+import plant_sitl.signing
+from offboard.control import LyapunovController, Reference
+from offboard.estimation import offboard_estimator
+from offboard.link import TelemetryAssembler, actuator_controls_from_command
+from offboard.missions import get_mission
+from offboard.runner import state_from_telemetry
+from offboard.vehicle import load_vehicle
+from plant_sitl.dynamics import Perturbations, Quadrotor
+from plant_sitl.sensors import SensorModel, SensorNoise
+from plant_sitl.server import ServerConfig, VehicleServer
+from plant_sitl.vehicle import load_vehicle_model
+from tools.netutil import free_udp_ports
+
+mavlink = mavutil.mavlink
+FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+_INT_RANGES = {
+    "int8_t": (-(2**7), 2**7 - 1), "uint8_t": (0, 2**8 - 1), "int16_t": (-(2**15), 2**15 - 1),
+    "uint16_t": (0, 2**16 - 1), "int32_t": (-(2**31), 2**31 - 1), "uint32_t": (0, 2**32 - 1),
+    "int64_t": (-(2**63), 2**63 - 1), "uint64_t": (0, 2**64 - 1),
+    "uint8_t_mavlink_version": (0, 255),
+}  # fmt: skip
+
+
+def _field(ftype: str, length: int) -> st.SearchStrategy:
+    if ftype == "char":
+        return st.binary(max_size=length)
+    if ftype == "float":
+        one = st.floats(width=32, allow_nan=True, allow_infinity=True)
+    elif ftype == "double":
+        one = st.floats(allow_nan=True, allow_infinity=True)
+    else:
+        lo, hi = _INT_RANGES[ftype]
+        one = st.integers(lo, hi)
+    return st.lists(one, min_size=length, max_size=length) if length else one
+
+
+def message_of(msg_class) -> st.SearchStrategy:
+    """Any instance of a pymavlink message class, every field drawn over its whole type."""
+    lengths = dict(zip(msg_class.ordered_fieldnames, msg_class.array_lengths, strict=True))
+    fields = [
+        _field(t, lengths[name])
+        for name, t in zip(msg_class.fieldnames, msg_class.fieldtypes, strict=True)
+    ]
+    return st.tuples(*fields).map(lambda values: msg_class(*values))
+
+
+def _encoder(system: int = 1, component: int = 191):
+    class Sink:
+        last = b""
+
+        def write(self, buf):
+            Sink.last = bytes(buf)
+
+    mav = mavlink.MAVLink(Sink(), srcSystem=system, srcComponent=component)
+    return mav, Sink
+
+
+def _decoder():
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    mav.robust_parsing = True
+    return mav
+
+
+def _frame(msg, system: int = 1, component: int = 191) -> bytes:
+    mav, sink = _encoder(system, component)
+    mav.send(msg)
+    return sink.last
+
+
+def _decode_all(data: bytes) -> list:
+    return _decoder().parse_buffer(data) or []
+
+
+def _crc_ok(msg) -> bool:
+    buf = bytes(msg.get_msgbuf())
+    sig = 13 if buf[0] == 0xFD and buf[2] & 1 else 0
+    crc = mavutil.x25crc(buf[1 : len(buf) - 2 - sig] + bytes([msg.crc_extra]))
+    return struct.unpack("<H", buf[len(buf) - 2 - sig : len(buf) - sig])[0] == crc.crc
+
+
+@FUZZ
+@given(st.binary(max_size=600))
+def test_raw_bytes_never_crash_the_parser_nor_pass_a_bad_crc(data):
+    for msg in _decode_all(data):
+        kind = msg.get_type()
+        if kind != "BAD_DATA" and not kind.startswith("UNKNOWN_"):
+            assert _crc_ok(msg)
+
+
+HANDLED = [
+    mavlink.MAVLink_set_actuator_control_target_message,
+    mavlink.MAVLink_command_long_message,
+    mavlink.MAVLink_set_mode_message,
+    mavlink.MAVLink_heartbeat_message,
+    mavlink.MAVLink_mission_request_list_message,
+    mavlink.MAVLink_highres_imu_message,
+    mavlink.MAVLink_local_position_ned_message,
+    mavlink.MAVLink_attitude_quaternion_message,
+    mavlink.MAVLink_command_ack_message,
+    mavlink.MAVLink_statustext_message,
+]
+any_handled = st.sampled_from(HANDLED).flatmap(message_of)
+
+
+@FUZZ
+@given(any_handled, st.data())
+def test_a_corrupted_byte_never_reaches_the_decoder_as_a_message(msg, data):
+    frame = bytearray(_frame(msg))
+    i = data.draw(st.integers(1, len(frame) - 1), label="byte")
+    frame[i] ^= data.draw(st.integers(1, 255), label="xor")
+    decoded = [m.get_type() for m in _decode_all(bytes(frame))]
+    # an id changed into one no dialect has comes out as UNKNOWN_n (pymavlink skips the CRC of
+    # those): ignored by every handler here
+    assert all(t == "BAD_DATA" or t.startswith("UNKNOWN_") for t in decoded), decoded
+
+
+@FUZZ
+@given(st.sampled_from(list(mavlink.mavlink_map.values())), st.binary(max_size=255), st.data())
+def test_crc_valid_frames_of_any_id_with_any_payload_decode_or_are_rejected(cls, payload, data):
+    """Frames with a right checksum but arbitrary (short, long, garbage) payloads."""
+    seq = data.draw(st.integers(0, 255), label="seq")
+    head = struct.pack("<BBBBBBBHB", 0xFD, len(payload), 0, 0, seq, 1, 191, cls.id & 0xFFFF,
+                       cls.id >> 16)  # fmt: skip
+    crc = mavutil.x25crc(head[1:] + payload + bytes([cls.crc_extra]))
+    frame = head + payload + struct.pack("<H", crc.crc)
+    for msg in _decode_all(frame):
+        assert msg.get_type() in ("BAD_DATA", cls.msgname)
+
+
+@pytest.fixture(scope="module")
+def vehicle_server():
+    """A vehicle server with one real loopback link (closed at the end of the module)."""
+    vehicle = load_vehicle_model()
+    port = free_udp_ports(1)[0]
+    config = ServerConfig(links=(f"udpin:127.0.0.1:{port}",), offboard_timeout_s=1e6)
+    quad = Quadrotor(vehicle, Perturbations(), physics_hz=config.physics_hz)
+    sensors = SensorModel(SensorNoise(), 0)
+    server = VehicleServer(quad, sensors, vehicle, config, log=lambda text: None)
+    yield server, vehicle
+    server.close()
+
+
+@FUZZ
+@given(messages=st.lists(any_handled, min_size=1, max_size=8))
+def test_vehicle_survives_crc_valid_frames_with_any_values(vehicle_server, messages):
+    """The plant's handler on decoded frames with NaN, inf, huge or negative fields, wrong
+    targets, unknown commands: it never raises, and what it applies stays finite and in range."""
+    server, vehicle = vehicle_server
+    link = server.links[0]
+    for msg in messages:
+        for decoded in _decode_all(_frame(msg)):
+            if decoded.get_type() != "BAD_DATA":
+                # what poll() turns into a STATUSTEXT is a refusal, not a crash
+                with contextlib.suppress(ValueError, TypeError, OverflowError):
+                    server.handle(link, decoded)
+        server.tick()
+    assert math.isfinite(server.thrust_n) and 0.0 <= server.thrust_n <= vehicle.thrust_max_n
+    assert np.all(np.isfinite(server.torque_nm))
+    assert np.all(np.abs(server.torque_nm) <= np.asarray(vehicle.torque_max_nm) + 1e-9)
+    truth = server.quad.truth()
+    assert np.all(np.isfinite(truth.p_ned)) and np.all(np.isfinite(truth.q))
+
+
+TELEMETRY = [
+    mavlink.MAVLink_local_position_ned_message,
+    mavlink.MAVLink_attitude_quaternion_message,
+    mavlink.MAVLink_highres_imu_message,
+]
+any_telemetry = st.sampled_from(TELEMETRY).flatmap(message_of)
+OFFBOARD_STATE: dict = {}
+
+
+@FUZZ
+@given(st.lists(any_telemetry, min_size=3, max_size=12), st.booleans())
+def test_offboard_telemetry_with_any_values_never_yields_a_non_finite_command(messages, use_ekf):
+    if "controller" not in OFFBOARD_STATE:
+        nominal = load_vehicle()
+        OFFBOARD_STATE.update(nominal=nominal, controller=LyapunovController(nominal))
+    nominal, controller = OFFBOARD_STATE["nominal"], OFFBOARD_STATE["controller"]
+    controller.reset()
+    estimator = offboard_estimator("ekf", nominal, 100.0) if use_ekf else None
+    mission = get_mission("hover")
+    assembler = TelemetryAssembler()
+    last = None
+    for msg in messages:
+        for decoded in _decode_all(_frame(msg, 1, 1)):
+            tel = assembler.add(decoded)
+            if tel is None:
+                continue
+            state = state_from_telemetry(tel, estimator, last)
+            t = tel.t_s if math.isfinite(tel.t_s) else 0.0
+            ref: Reference = mission.reference(min(max(t, 0.0), mission.t_end_s))
+            cmd = controller.update(tel.t_s, state, ref)
+            assert math.isfinite(cmd.thrust_n) and np.all(np.isfinite(cmd.torque_nm))
+            controls = actuator_controls_from_command(
+                cmd.thrust_n, cmd.torque_nm, nominal.thrust_max_n, nominal.torque_max_nm
+            )
+            assert all(-1.0 <= c <= 1.0 for c in controls[:3]) and 0.0 <= controls[3] <= 1.0
+            last = cmd
+
+
+class _Endpoint:
+    def __init__(self) -> None:
+        self.mav = _decoder()
+
+    setup_signing = mavutil.mavfile.setup_signing
+
+
+@FUZZ
+@given(any_handled, st.binary(min_size=13, max_size=13), st.sampled_from([plant_sitl.signing,
+       offboard.signing]))  # fmt: skip
+def test_guard_accepts_no_frame_with_an_arbitrary_signature(msg, block, module):
+    """A frame carrying any signature block not made with the key is refused and counted."""
+    key = bytes(range(32))
+    receiver = _Endpoint()
+    guard = module.SignatureGuard(receiver, key)
+    body = bytearray(_frame(msg))
+    body[2] |= mavlink.MAVLINK_IFLAG_SIGNED
+    crc = mavutil.x25crc(bytes(body[1:-2]) + bytes([msg.crc_extra]))
+    frame = bytes(body[:-2]) + struct.pack("<H", crc.crc) + block
+    if module.signature_valid(key, frame):
+        return  # a 2^-48 chance: hypothesis found the key's signature
+    decoded = receiver.mav.parse_buffer(frame) or []
+    assert all(m.get_type() == "BAD_DATA" for m in decoded)
+    assert guard.forged == 1 and guard.rejected == 1
