@@ -117,15 +117,24 @@ def state_from_telemetry(
 ) -> State:
     """The controller's State from one sample (as ``tools.sim`` builds it in process): velocity
     rotated to body, rates from the gyro, v_dot from the accelerometer (Eq. 2 rearranged) unless
-    an estimator gives w, w_dot and v_dot."""
+    an estimator gives w, w_dot and v_dot. When the estimator raises or returns something not
+    finite, the sample falls back to the raw sensors (``w_dot_body`` None tells)."""
     v_b = v_body_from_ned(tel.q, tel.v_ned)
-    if estimator is None:
-        v_dot = v_dot_body_from_imu(tel.accel_m_s2, tel.gyro_rad_s, v_b, tel.q)
-        return State(tel.p_ned, v_b, tel.q, tel.gyro_rad_s, v_dot, None)
-    torque = np.zeros(3) if last_cmd is None else last_cmd.torque_nm
-    thrust = 0.0 if last_cmd is None else last_cmd.thrust_n
-    est = estimator.update(tel.t_s, tel.gyro_rad_s, tel.accel_m_s2, tel.q, v_b, torque, thrust)
-    return State(tel.p_ned, v_b, tel.q, est.w_body, est.v_dot_body, est.w_dot_body)
+    if estimator is not None:
+        torque = np.zeros(3) if last_cmd is None else last_cmd.torque_nm
+        thrust = 0.0 if last_cmd is None else last_cmd.thrust_n
+        try:
+            est = estimator.update(
+                tel.t_s, tel.gyro_rad_s, tel.accel_m_s2, tel.q, v_b, torque, thrust
+            )
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError):
+            est = None  # a wild sample broke the filter's algebra: fly on the raw sensors
+        if est is not None and all(
+            np.all(np.isfinite(x)) for x in (est.w_body, est.v_dot_body, est.w_dot_body)
+        ):
+            return State(tel.p_ned, v_b, tel.q, est.w_body, est.v_dot_body, est.w_dot_body)
+    v_dot = v_dot_body_from_imu(tel.accel_m_s2, tel.gyro_rad_s, v_b, tel.q)
+    return State(tel.p_ned, v_b, tel.q, tel.gyro_rad_s, v_dot, None)
 
 
 @dataclass
@@ -148,6 +157,7 @@ class FlightReport:
     t_last_s: float | None = None
     t_armed_s: float | None = None
     messages: list[str] = field(default_factory=list)
+    estimator_fallbacks: int = 0
 
 
 class OffboardRunner:
@@ -341,6 +351,8 @@ class OffboardRunner:
         if active:
             ref = self.mission.reference(t_m)
             state = state_from_telemetry(tel, self.estimator, self._last_cmd)
+            if self.estimator is not None and state.w_dot_body is None:
+                rep.estimator_fallbacks += 1
             cmd = self.controller.update(t_m, state, ref)
         else:
             state = None

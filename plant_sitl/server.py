@@ -28,6 +28,7 @@ from pymavlink import mavutil
 
 from plant_sitl.failsafe import BuiltinAutopilot
 from plant_sitl.rotation import rotation_matrix
+from plant_sitl.signing import SignatureGuard
 
 mavlink = mavutil.mavlink
 
@@ -53,6 +54,9 @@ message was deprecated (RESERVED3 in today's common.xml): this vehicle does take
 
 MAX_MESSAGES_PER_POLL = 100
 """Messages handled per link per wait: a flood of traffic cannot stall the physics."""
+
+REJECTION_REPORT_S = 1.0
+"""At most one STATUSTEXT about rejected traffic per this much simulated time."""
 
 FORCE_DISARM_MAGIC = 21196.0
 """MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in the air (as PX4)."""
@@ -190,6 +194,8 @@ class LinkStats:
     targets_applied: int = 0
     targets_ignored: int = 0
     targets_refused: int = 0
+    bad_frames: int = 0
+    wrong_target: int = 0
 
 
 class DatagramBuffer:
@@ -222,7 +228,14 @@ class Link:
     """One MAVLink endpoint of the vehicle, with its own stream intervals (as PX4 instances)."""
 
     def __init__(
-        self, url: str, system_id: int, component_id: int, rates_hz: dict[str, float], tick_us: int
+        self,
+        url: str,
+        system_id: int,
+        component_id: int,
+        rates_hz: dict[str, float],
+        tick_us: int,
+        signing_key: bytes | None = None,
+        link_id: int = 0,
     ) -> None:
         base, push = parse_link_url(url)
         try:
@@ -242,6 +255,9 @@ class Link:
             else:
                 port.last_address = push
         self.url = url
+        self.guard = (
+            None if signing_key is None else SignatureGuard(self.conn, signing_key, link_id)
+        )
         self.buffer = DatagramBuffer(self.conn)
         if isinstance(self.conn, mavutil.mavudp):
             self.conn.mav.file = self.buffer
@@ -260,6 +276,35 @@ class Link:
     def fd(self) -> int | None:
         """The socket's file descriptor, for select()."""
         return self.conn.fd
+
+    def recv_msg(self):
+        """The next message, or None when nothing is waiting.
+
+        On UDP each datagram is parsed on its own: whatever partial frame a datagram leaves in
+        the parser is dropped when the next one arrives, so a truncated frame cannot swallow the
+        start of the next (genuine) datagram."""
+        conn = self.conn
+        if not isinstance(conn, mavutil.mavudp):
+            return conn.recv_msg()
+        mav = conn.mav
+        msg = mav.parse_char(b"")
+        while msg is None:
+            data = conn.recv()
+            if not data:
+                return None
+            mav.buf, mav.buf_index = bytearray(), 0
+            mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+            msg = mav.parse_char(data)
+        conn.post_message(msg)
+        return msg
+
+    def rejected(self) -> dict[str, int]:
+        """Counts of refused traffic by reason."""
+        out = {"bad": self.stats.bad_frames, "wrong target": self.stats.wrong_target}
+        if self.guard is not None:
+            out.update(unsigned=self.guard.unsigned, forged=self.guard.forged,
+                       replayed=self.guard.replayed)  # fmt: skip
+        return out
 
     def set_interval(self, msg_id: int, interval_us: int) -> int:
         """Stream ``msg_id`` every ``interval_us`` (0 disables); returns the interval in force,
@@ -357,6 +402,7 @@ class ServerConfig:
     duration_s: float | None = None
     system_id: int = 1
     component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1
+    signing_key: bytes | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.physics_hz) and self.physics_hz > 0):
@@ -408,8 +454,16 @@ class VehicleServer:
         )
         self._log = log or (lambda text: print(f"plant-sitl: {text}", file=sys.stderr, flush=True))
         self.links = [
-            Link(u, config.system_id, config.component_id, config.rates_hz, self.tick_us)
-            for u in config.links
+            Link(
+                u,
+                config.system_id,
+                config.component_id,
+                config.rates_hz,
+                self.tick_us,
+                config.signing_key,
+                link_id=i,
+            )
+            for i, u in enumerate(config.links)
         ]
         self.truth_log = truth_log
         if truth_log is not None:
@@ -428,6 +482,9 @@ class VehicleServer:
         self._sample_tick_us = -1
         self._stop = False
         self._refusal_reported_us = -(10**12)
+        self._rejection_reported_us = -(10**12)
+        self._rejections_reported: list[dict[str, int]] = [{} for _ in self.links]
+        self._suppressed_reports = 0
         self.overruns = 0
         self.lockstep_dropouts = 0
         self.timing = TimingStats()
@@ -528,9 +585,11 @@ class VehicleServer:
     def _command_long(self, link: Link, msg) -> None:
         cmd = msg.command
         if msg.target_system not in (0, self.config.system_id):
+            link.stats.wrong_target += 1
             return
         if not all(math.isfinite(p) for p in (msg.param1, msg.param2, msg.param3)):
-            self._deny(link, msg, cmd, f"Command {cmd} denied: param1-3 must be finite")
+            self._report_rejection(f"Command {cmd} denied: param1-3 must be finite")
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_DENIED)
             return
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             if msg.param1 >= 0.5:
@@ -601,6 +660,7 @@ class VehicleServer:
 
     def _actuator_target(self, link: Link, msg) -> None:
         if msg.target_system not in (0, self.config.system_id):
+            link.stats.wrong_target += 1
             return
         if msg.time_usec == link.last_imu_stamp_us:
             self.timing.target_arrived(time.perf_counter(), link.last_imu_wall_s)
@@ -756,9 +816,11 @@ class VehicleServer:
             # read the bit alone would otherwise announce a breach).
             health = sensors | mavlink.MAV_SYS_STATUS_GEOFENCE
             refused = sum(lk.stats.targets_refused for lk in self.links)
+            dropped = sum(sum(lk.rejected().values()) for lk in self.links)
             mav.sys_status_send(
-                sensors, sensors, health, 0, 65535, -1, -1, 0, 0, min(refused, 65535), 0, 0, 0
-            )
+                sensors, sensors, health, 0, 65535, -1, -1, 0, min(dropped, 65535),
+                min(refused, 65535), 0, 0, 0,
+            )  # fmt: skip
         elif msg_id == mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
             mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_MC, self._landed_state())
         elif msg_id == mavlink.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET:
@@ -873,6 +935,8 @@ class VehicleServer:
         self.quad.advance(n * self.tick_us * 1e-6)
         self.now_us += n * self.tick_us
         self._supervise()
+        if (self.now_us - self._rejection_reported_us) * 1e-6 >= REJECTION_REPORT_S:
+            self._report_rejected_traffic()
         self._emit_streams()
         self.flush()
         return n
@@ -894,19 +958,42 @@ class VehicleServer:
             if link.fd not in ready:
                 continue
             for _ in range(MAX_MESSAGES_PER_POLL):
-                msg = link.conn.recv_msg()
+                msg = link.recv_msg()
                 if msg is None:
                     break
-                if msg.get_type() != "BAD_DATA":
+                if msg.get_type() == "BAD_DATA":
+                    link.stats.bad_frames += 1
+                else:
                     got = True
                     try:
                         self.handle(link, msg)
                     except (ValueError, TypeError, OverflowError) as exc:
-                        self.statustext(
-                            mavlink.MAV_SEVERITY_ERROR, f"{msg.get_type()} ignored: {exc}"
-                        )
+                        self._report_rejection(f"{msg.get_type()} ignored: {exc}")
         self.flush()
         return got
+
+    def _report_rejection(self, text: str) -> None:
+        """A STATUSTEXT about refused input, at most one per REJECTION_REPORT_S (the others are
+        counted and mentioned in the next)."""
+        if (self.now_us - self._rejection_reported_us) * 1e-6 < REJECTION_REPORT_S:
+            self._suppressed_reports += 1
+            return
+        self._rejection_reported_us = self.now_us
+        if self._suppressed_reports:
+            text = f"{text} (+{self._suppressed_reports} more)"
+            self._suppressed_reports = 0
+        self.statustext(mavlink.MAV_SEVERITY_WARNING, text)
+
+    def _report_rejected_traffic(self) -> None:
+        """Once per REJECTION_REPORT_S: what each link refused since the last report."""
+        for i, link in enumerate(self.links):
+            now = link.rejected()
+            before = self._rejections_reported[i]
+            new = {k: v - before.get(k, 0) for k, v in now.items() if v > before.get(k, 0)}
+            if new:
+                self._rejections_reported[i] = now
+                detail = ", ".join(f"{v} {k}" for k, v in new.items())
+                self._report_rejection(f"Link {i} dropped {detail}")
 
     def _awaiting(self) -> list[Link]:
         return [lk for lk in self.links if lk.awaiting_stamp_us is not None]
@@ -971,9 +1058,10 @@ class VehicleServer:
         parts = [f"t={self.now_us * 1e-6:.3f} s"]
         for link in self.links:
             st = link.stats
+            rejected = ", ".join(f"{k} {v}" for k, v in link.rejected().items())
             parts.append(
                 f"{link.url}: rx {st.received}, targets applied {st.targets_applied}, "
-                f"ignored {st.targets_ignored}, refused {st.targets_refused}"
+                f"ignored {st.targets_ignored}, refused {st.targets_refused}; dropped {rejected}"
             )
         parts.append(f"overruns {self.overruns}, lockstep dropouts {self.lockstep_dropouts}")
         return "; ".join(parts)
