@@ -10,10 +10,12 @@ import sys
 import time
 from collections.abc import Sequence
 
+from offboard.durable import DurableLog
 from offboard.estimation import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, offboard_estimator
 from offboard.link import LinkError, VehicleLink
 from offboard.missions import MISSIONS, get_mission
 from offboard.runner import FlightError, OffboardConfig, OffboardRunner
+from offboard.signing import load_key
 from offboard.vehicle import load_vehicle
 
 
@@ -75,7 +77,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--log", metavar="FILE", help="CSV of what was flown (vehicle time)")
     p.add_argument("--tlog", metavar="FILE", help=".tlog of the raw MAVLink traffic")
+    p.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        help="MAVLink 2 signing: 32-byte secret shared with the vehicle (quad-keygen FILE)",
+    )
     return p
+
+
+class TerminatedError(Exception):
+    """SIGTERM: stop commanding at once (the vehicle's failsafe takes over), close the logs."""
+
+
+def _terminate(*_) -> None:
+    raise TerminatedError
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -85,6 +100,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         mission = get_mission(args.mission, **dict(args.param))
         vehicle = load_vehicle(args.vehicle)
         estimator = offboard_estimator(args.estimator, vehicle, args.rate_hz)
+        key = load_key(args.signing_key) if args.signing_key else None
         config = OffboardConfig(
             connect_url=args.connect,
             rate_hz=args.rate_hz,
@@ -96,20 +112,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     with contextlib.ExitStack() as stack:
         try:
-            log_file = stack.enter_context(open(args.log, "w", newline="")) if args.log else None
-            link = VehicleLink(args.connect, tlog_path=args.tlog)
+            log_file = stack.enter_context(DurableLog(args.log)) if args.log else None
+            link = VehicleLink(args.connect, tlog_path=args.tlog, signing_key=key)
         except (OSError, LinkError) as exc:
             print(f"offboard: {exc}", file=sys.stderr)
             return 2
         stack.callback(link.close)
         runner = OffboardRunner(link, mission, vehicle, config, estimator, log_file=log_file)
         signal.signal(signal.SIGINT, lambda *_: runner.request_abort())
+        signal.signal(signal.SIGTERM, _terminate)
         gc.freeze()  # start-up objects out of the collector's way: shorter pauses
         wall0, cpu0 = time.perf_counter(), time.process_time()
         try:
             report = runner.run()
         except (FlightError, LinkError) as exc:
             print(f"offboard: error: {exc}", file=sys.stderr)
+            return 1
+        except TerminatedError:
+            print("offboard: terminated (SIGTERM): stopped commanding, logs closed",
+                  file=sys.stderr)  # fmt: skip
             return 1
         print(
             f"offboard: done: {report.samples} samples, {report.targets_sent} actuator targets, "

@@ -3,7 +3,8 @@
 Records (CSV lines, tlog frames) are queued in memory and handed to the kernel with one
 ``os.write`` per batch at least every ``flush_s`` of wall time, so a process killed with SIGKILL
 loses at most the last ``flush_s`` of records; the file is ``fsync``-ed every ``fsync_s`` so an
-operating-system crash loses at most that much. Only whole records are ever queued: a reader
+operating-system crash loses at most that much (the fsync runs on a helper thread, so a slow
+disk never stalls the caller's loop). Only whole records are ever queued: a reader
 sees complete records, plus at worst one cut short at the very end by a kill during the last
 write (the CSV readers of this project skip a short last row; a tlog reader stops at it).
 ``plant_sitl.durable`` is the same class for the vehicle process.
@@ -12,6 +13,7 @@ write (the CSV readers of this project skip a short last row; a tlog reader stop
 from __future__ import annotations
 
 import os
+import threading
 import time
 
 
@@ -31,6 +33,7 @@ class DurableLog:
         self._fsync_s = fsync_s
         self._last_flush = time.monotonic()
         self._last_fsync = self._last_flush
+        self._syncer: threading.Thread | None = None
         self.records = 0
 
     def write(self, record: str | bytes) -> None:
@@ -51,16 +54,21 @@ class DurableLog:
             self._pending.clear()
             while data:
                 data = data[os.write(self._fd, data) :]
-        if now - self._last_fsync >= self._fsync_s:
+        if now - self._last_fsync >= self._fsync_s and not (
+            self._syncer and self._syncer.is_alive()
+        ):
             self._last_fsync = now
-            os.fsync(self._fd)
+            self._syncer = threading.Thread(target=os.fsync, args=(self._fd,), daemon=True)
+            self._syncer.start()
 
     def close(self) -> None:
         """Write out, fsync and close (idempotent)."""
         if self._fd < 0:
             return
-        self._last_fsync = -float("inf")
         self.flush()
+        if self._syncer is not None:
+            self._syncer.join()
+        os.fsync(self._fd)
         os.close(self._fd)
         self._fd = -1
 

@@ -21,6 +21,9 @@ os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLin
 
 from pymavlink import mavutil
 
+from offboard.durable import DurableLog
+from offboard.signing import SignatureGuard
+
 mavlink = mavutil.mavlink
 
 PX4_MAIN_MODE_MANUAL = 1
@@ -170,10 +173,10 @@ class LinkError(RuntimeError):
 
 class TlogWriter:
     """A ``.tlog`` (big-endian µs wall-clock stamp + raw packet, as mavlogdump.py reads) of both
-    directions of a link."""
+    directions of a link; whole frames, on disk within 0.1 s (``offboard.durable``)."""
 
     def __init__(self, path: str | os.PathLike) -> None:
-        self._file = open(path, "wb")  # noqa: SIM115
+        self._file = DurableLog(path)
 
     def write(self, msgbuf: bytes) -> None:
         """Append one packet stamped with the wall clock."""
@@ -185,6 +188,26 @@ class TlogWriter:
         self._file.close()
 
 
+def recv_datagram_msg(conn):
+    """The next message of a pymavlink connection, or None when nothing is waiting.
+
+    On UDP each datagram is parsed on its own: a partial frame left by one datagram is dropped
+    when the next arrives, so a truncated frame cannot swallow the start of a genuine one."""
+    if not isinstance(conn, mavutil.mavudp):
+        return conn.recv_msg()
+    mav = conn.mav
+    msg = mav.parse_char(b"")
+    while msg is None:
+        data = conn.recv()
+        if not data:
+            return None
+        mav.buf, mav.buf_index = bytearray(), 0
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        msg = mav.parse_char(data)
+    conn.post_message(msg)
+    return msg
+
+
 class VehicleLink:
     """A pymavlink connection to one vehicle: receive, send commands, send actuator targets."""
 
@@ -194,6 +217,7 @@ class VehicleLink:
         source_system: int = 1,
         source_component: int = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER,
         tlog_path: str | os.PathLike | None = None,
+        signing_key: bytes | None = None,
     ) -> None:
         try:
             self.conn = mavutil.mavlink_connection(
@@ -207,6 +231,8 @@ class VehicleLink:
         self.url = url
         self.target_system = 0
         self.target_component = 0
+        self.guard = None if signing_key is None else SignatureGuard(self.conn, signing_key)
+        self.bad_frames = 0
         self._tlog = TlogWriter(tlog_path) if tlog_path is not None else None
         if self._tlog is not None:
             self.conn.mav.set_send_callback(self._log_sent)
@@ -230,10 +256,11 @@ class VehicleLink:
             if not ready:
                 return
         while True:
-            msg = self.conn.recv_msg()
+            msg = recv_datagram_msg(self.conn)
             if msg is None:
                 return
             if msg.get_type() == "BAD_DATA":
+                self.bad_frames += 1
                 continue
             if self._tlog is not None:
                 self._tlog.write(msg.get_msgbuf())

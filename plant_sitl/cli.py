@@ -13,9 +13,11 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from plant_sitl.durable import DurableLog
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.server import DEFAULT_LINKS, DEFAULT_RATES_HZ, STREAMS, ServerConfig, VehicleServer
+from plant_sitl.signing import load_key
 from plant_sitl.vehicle import load_vehicle_model
 
 
@@ -108,6 +110,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--truth-log", metavar="FILE", help="CSV of the true state at every HIGHRES_IMU sample"
     )
     p.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        help="MAVLink 2 signing: 32-byte secret (quad-keygen FILE); then only signed, "
+        "non-replayed frames are accepted and everything sent is signed",
+    )
+    p.add_argument(
         "--stats",
         metavar="FILE",
         help="JSON of timing figures at exit (latency, jitter, lockstep speed, CPU time)",
@@ -153,6 +161,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             offboard_timeout_s=args.offboard_timeout,
             failsafe=args.failsafe,
             duration_s=args.duration,
+            signing_key=load_key(args.signing_key) if args.signing_key else None,
         )
         quad = Quadrotor(vehicle, perturbations, physics_hz=args.physics_hz)
         sensors = SensorModel(sensor_noise(vehicle.sensors, args.noise, args.bias), args.seed)
@@ -163,7 +172,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         truth_log = None
         if args.truth_log:
             try:
-                truth_log = stack.enter_context(open(args.truth_log, "w", buffering=1 << 16))
+                truth_log = stack.enter_context(DurableLog(args.truth_log))
             except OSError as exc:
                 print(f"plant-sitl: cannot write the truth log: {exc}", file=sys.stderr)
                 return 2

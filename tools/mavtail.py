@@ -25,7 +25,8 @@ os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLin
 from pymavlink import mavutil
 from scipy.spatial.transform import Rotation
 
-from offboard.link import px4_mode_name, q_xyzw_from_mavlink
+from offboard.link import px4_mode_name, q_xyzw_from_mavlink, recv_datagram_msg
+from offboard.signing import SignatureGuard, load_key
 
 mavlink = mavutil.mavlink
 
@@ -244,6 +245,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="live rates: sliding window (default 2 s)")  # fmt: skip
     p.add_argument("--refresh", type=float, default=1.0, metavar="S",
                    help="live table refresh period (default 1 s)")  # fmt: skip
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing key of the vehicle (quad-keygen FILE): only signed "
+                   "frames are shown, the heartbeats sent are signed")  # fmt: skip
     return p
 
 
@@ -252,10 +256,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         tail = TelemetryTail(args.window, args.filter)
+        key = load_key(args.signing_key) if args.signing_key else None
+    except (OSError, ValueError) as exc:
+        print(f"mavtail: {exc}", file=sys.stderr)
+        return 2
+    try:
         conn = mavutil.mavlink_connection(args.url, source_system=255, source_component=190)
     except (OSError, ValueError, OverflowError) as exc:
         print(f"mavtail: cannot open {args.url!r}: {exc}", file=sys.stderr)
         return 2
+    guard = None if key is None else SignatureGuard(conn, key)
     start = time.monotonic()
     next_beat = next_print = start
     try:
@@ -274,7 +284,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 next_print += args.refresh
             if conn.fd is not None:
                 select.select([conn.fd], [], [], 0.05)
-            while (msg := conn.recv_msg()) is not None:
+            while (msg := recv_datagram_msg(conn)) is not None:
                 tail.add(msg, time.monotonic())
     except KeyboardInterrupt:
         pass
@@ -284,6 +294,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         snap = tail.snapshot(time.monotonic(), whole_capture=True)
         snap["url"], snap["duration_s"] = args.url, args.duration
         print(json.dumps(snap, indent=2) if args.json else format_snapshot(snap, args.url))
+        if guard is not None and guard.rejected:
+            print(f"mavtail: dropped {guard.unsigned} unsigned, {guard.forged} forged, "
+                  f"{guard.replayed} replayed frames", file=sys.stderr)  # fmt: skip
         if tail.packets == 0:
             print(f"mavtail: no MAVLink traffic on {args.url} in {args.duration:g} s",
                   file=sys.stderr)  # fmt: skip
