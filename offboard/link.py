@@ -192,18 +192,25 @@ def recv_datagram_msg(conn):
     """The next message of a pymavlink connection, or None when nothing is waiting.
 
     On UDP each datagram is parsed on its own: a partial frame left by one datagram is dropped
-    when the next arrives, so a truncated frame cannot swallow the start of a genuine one."""
+    when the next arrives, so a truncated frame cannot swallow the start of a genuine one. A
+    ``udpin`` link answers a sender only once it sent a valid (and, with signing, authentic)
+    frame: junk from many ports cannot make it send everything to all of them."""
     if not isinstance(conn, mavutil.mavudp):
         return conn.recv_msg()
     mav = conn.mav
     msg = mav.parse_char(b"")
     while msg is None:
-        data = conn.recv()
-        if not data:
+        try:
+            data, addr = conn.port.recvfrom(65535)
+        except (BlockingIOError, InterruptedError, ConnectionRefusedError):
             return None
         mav.buf, mav.buf_index = bytearray(), 0
         mav.expected_length = mavlink.HEADER_LEN_V1 + 2
         msg = mav.parse_char(data)
+        kind = "BAD_DATA" if msg is None else msg.get_type()
+        if conn.udp_server and kind != "BAD_DATA" and not kind.startswith("UNKNOWN_"):
+            conn.clients.add(addr)  # answered from now on (as pymavlink's own recv does)
+            conn.clients_last_alive[addr] = time.time()
     conn.post_message(msg)
     return msg
 

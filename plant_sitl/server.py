@@ -282,19 +282,26 @@ class Link:
 
         On UDP each datagram is parsed on its own: whatever partial frame a datagram leaves in
         the parser is dropped when the next one arrives, so a truncated frame cannot swallow the
-        start of the next (genuine) datagram."""
+        start of the next (genuine) datagram. A sender is answered (added to the link's clients)
+        only once it sent a valid, and with signing authentic, frame: junk from many ports cannot
+        make the vehicle stream to all of them."""
         conn = self.conn
         if not isinstance(conn, mavutil.mavudp):
             return conn.recv_msg()
         mav = conn.mav
         msg = mav.parse_char(b"")
         while msg is None:
-            data = conn.recv()
-            if not data:
+            try:
+                data, addr = conn.port.recvfrom(65535)
+            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
                 return None
             mav.buf, mav.buf_index = bytearray(), 0
             mav.expected_length = mavlink.HEADER_LEN_V1 + 2
             msg = mav.parse_char(data)
+            kind = "BAD_DATA" if msg is None else msg.get_type()
+            if conn.udp_server and kind != "BAD_DATA" and not kind.startswith("UNKNOWN_"):
+                conn.clients.add(addr)  # answered from now on (as pymavlink's own recv does)
+                conn.clients_last_alive[addr] = time.time()
         conn.post_message(msg)
         return msg
 
