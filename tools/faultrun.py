@@ -55,6 +55,19 @@ class Flight:
             time.sleep(0.1)
         return False
 
+    def wait_disarmed(self, timeout_s: float) -> bool:
+        """Wait until the truth log shows the vehicle disarmed (False on timeout)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with contextlib.suppress(FileNotFoundError, ValueError):
+                armed = read_csv(self.workdir / "truth.csv")["armed"]
+                if armed.size and armed[-1] == 0:
+                    return True
+            if self.plant.poll() is not None:
+                return False
+            time.sleep(0.1)
+        return False
+
 
 def fly_with_faults(
     workdir: str | Path,
