@@ -188,6 +188,21 @@ class TlogWriter:
         self._file.close()
 
 
+def screen_datagram(data: bytes, signing: bool) -> str | None:
+    """Why a datagram cannot start with a whole acceptable frame (None: parse it), in O(1) so
+    that junk costs little: no MAVLink marker, shorter than its first frame's declared length,
+    or (with signing) an unsigned first frame."""
+    if len(data) < 8 or data[0] not in (0xFD, 0xFE):
+        return "not MAVLink"
+    signed = data[0] == 0xFD and data[2] & 0x01
+    need = (12 + data[1] + (13 if signed else 0)) if data[0] == 0xFD else 8 + data[1]
+    if len(data) < need:
+        return "truncated"
+    if signing and not signed:
+        return "unsigned"
+    return None
+
+
 def recv_datagram_msg(conn):
     """The next message of a pymavlink connection, or None when nothing is waiting.
 
@@ -204,6 +219,9 @@ def recv_datagram_msg(conn):
             data, addr = conn.port.recvfrom(65535)
         except (BlockingIOError, InterruptedError, ConnectionRefusedError):
             return None
+        reason = screen_datagram(data, mav.signing.secret_key is not None)
+        if reason is not None:
+            return mavlink.MAVLink_bad_data(bytearray(data), reason)
         mav.buf, mav.buf_index = bytearray(), 0
         mav.expected_length = mavlink.HEADER_LEN_V1 + 2
         msg = mav.parse_char(data)

@@ -55,6 +55,9 @@ message was deprecated (RESERVED3 in today's common.xml): this vehicle does take
 MAX_MESSAGES_PER_POLL = 100
 """Messages handled per link per wait: a flood of traffic cannot stall the physics."""
 
+SIGNING_REJECTION = "Invalid signature"
+"""pymavlink's BAD_DATA reason for a frame its signing check refused (the guard counts them)."""
+
 REJECTION_REPORT_S = 1.0
 """At most one STATUSTEXT about rejected traffic per this much simulated time."""
 
@@ -295,6 +298,9 @@ class Link:
                 data, addr = conn.port.recvfrom(65535)
             except (BlockingIOError, InterruptedError, ConnectionRefusedError):
                 return None
+            reason = self._screen(data)
+            if reason is not None:
+                return mavlink.MAVLink_bad_data(bytearray(data), reason)
             mav.buf, mav.buf_index = bytearray(), 0
             mav.expected_length = mavlink.HEADER_LEN_V1 + 2
             msg = mav.parse_char(data)
@@ -304,6 +310,21 @@ class Link:
                 conn.clients_last_alive[addr] = time.time()
         conn.post_message(msg)
         return msg
+
+    def _screen(self, data: bytes) -> str | None:
+        """Why a datagram cannot start with a whole acceptable frame (None: parse it). O(1), so
+        that junk costs little: not a MAVLink marker, shorter than its first frame's declared
+        length, or (with signing) an unsigned first frame."""
+        if len(data) < 8 or data[0] not in (0xFD, 0xFE):
+            return "not MAVLink"
+        signed = data[0] == 0xFD and data[2] & 0x01
+        need = (12 + data[1] + (13 if signed else 0)) if data[0] == 0xFD else 8 + data[1]
+        if len(data) < need:
+            return "truncated"
+        if self.guard is not None and not signed:
+            self.guard.unsigned += 1
+            return SIGNING_REJECTION
+        return None
 
     def rejected(self) -> dict[str, int]:
         """Counts of refused traffic by reason."""
@@ -969,7 +990,8 @@ class VehicleServer:
                 if msg is None:
                     break
                 if msg.get_type() == "BAD_DATA":
-                    link.stats.bad_frames += 1
+                    if msg.reason != SIGNING_REJECTION:  # those the guard counts
+                        link.stats.bad_frames += 1
                 else:
                     got = True
                     try:
