@@ -40,8 +40,9 @@ def _figure8(flood_pps: float | None, signed: bool) -> Figures:
         if not f.wait_airborne(0.2, 30):
             return
         t0 = time.perf_counter()
-        counts = flood(("127.0.0.1", f.ports.plant), kinds, rate_pps=flood_pps,
-                       duration_s=FLOOD_S, max_packets=int(flood_pps * FLOOD_S), seed=7)  # fmt: skip
+        target = ("127.0.0.1", f.ports.plant)
+        most = int(flood_pps * FLOOD_S)
+        counts = flood(target, kinds, flood_pps, FLOOD_S, max_packets=most, seed=7)
         sent["packets"] = float(sum(counts.values()))
         sent["pps"] = sent["packets"] / (time.perf_counter() - t0)
 
