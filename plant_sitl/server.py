@@ -55,6 +55,9 @@ message was deprecated (RESERVED3 in today's common.xml): this vehicle does take
 MAX_MESSAGES_PER_POLL = 100
 """Messages handled per link per wait: a flood of traffic cannot stall the physics."""
 
+POLL_BUDGET_S = 0.0005
+"""Least wall time one poll may spend handling messages."""
+
 SIGNING_REJECTION = "Invalid signature"
 """pymavlink's BAD_DATA reason for a frame its signing check refused (the guard counts them)."""
 
@@ -975,8 +978,13 @@ class VehicleServer:
             link.buffer.flush()
 
     def poll(self, timeout_s: float) -> bool:
-        """Wait up to ``timeout_s`` (wall) for traffic and handle all of it; True if any came."""
+        """Wait up to ``timeout_s`` (wall) for traffic and handle it; True if any came.
+
+        Handling stops at ``timeout_s`` (at least POLL_BUDGET_S) after the wait began: under a
+        flood the physics tick stays on time and the excess waits in the socket (where the
+        kernel drops what does not fit)."""
         fds = [lk.fd for lk in self.links]
+        budget_end = time.perf_counter() + max(timeout_s, POLL_BUDGET_S)
         try:
             ready, _, _ = select.select(fds, [], [], max(timeout_s, 0.0))
         except InterruptedError:
@@ -986,6 +994,8 @@ class VehicleServer:
             if link.fd not in ready:
                 continue
             for _ in range(MAX_MESSAGES_PER_POLL):
+                if time.perf_counter() > budget_end:
+                    break
                 msg = link.recv_msg()
                 if msg is None:
                     break
