@@ -93,6 +93,19 @@ def _terminate(*_) -> None:
     raise TerminatedError
 
 
+def _rejections(link: VehicleLink, runner: OffboardRunner) -> str:
+    """What the offboard refused during the flight, for the exit message."""
+    parts = [f"bad {link.bad_frames}"]
+    if link.guard is not None:
+        g = link.guard
+        parts.append(f"unsigned {g.unsigned}, forged {g.forged}, replayed {g.replayed}")
+    parts.append(f"stamp jumps {runner.assembler.rejected_stamps}")
+    parts.append(f"estimator fallbacks {runner.report.estimator_fallbacks}")
+    c = runner.controller
+    parts.append(f"controller rejected {c.rejected_inputs}, numerical faults {c.numerical_faults}")
+    return "dropped " + ", ".join(parts)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Fly; 0 on a clean landing and disarm, 1 on a flight failure, 2 on bad options."""
     args = build_parser().parse_args(argv)
@@ -123,6 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, _terminate)
         gc.freeze()  # start-up objects out of the collector's way: shorter pauses
         wall0, cpu0 = time.perf_counter(), time.process_time()
+        stack.callback(lambda: print(f"offboard: {_rejections(link, runner)}", file=sys.stderr))
         try:
             report = runner.run()
         except (FlightError, LinkError) as exc:

@@ -285,7 +285,10 @@ class VehicleLink:
             if msg is None:
                 return
             if msg.get_type() == "BAD_DATA":
-                self.bad_frames += 1
+                if self.guard is not None and msg.reason == "unsigned":
+                    self.guard.unsigned += 1
+                elif msg.reason != "Invalid signature":  # the guard counted those
+                    self.bad_frames += 1
                 continue
             if self._tlog is not None:
                 self._tlog.write(msg.get_msgbuf())
