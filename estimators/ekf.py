@@ -49,6 +49,10 @@ _Rows3 = list[list[float]]
 """A 3x3 matrix as a list of its rows (plain floats)."""
 
 
+MAX_PREDICT_S = 1.0
+"""Longest span one sample's prediction covers (s); longer gaps re-anchor on the gyro."""
+
+
 @dataclass(frozen=True)
 class EkfTuning:
     """Noise description the filters are tuned from.
@@ -411,10 +415,36 @@ class EkfEstimator:
         thrust_n: float,
     ) -> Estimate:
         """Take one IMU sample; ``torque_nm``/``thrust_n`` are the command held since the
-        previous sample. Out-of-order samples are dropped (the last estimate is returned)."""
+        previous sample. Out-of-order samples are dropped (the last estimate is returned).
+
+        No NaN or inf ever leaves: a sample whose processing fails numerically (a singular
+        innovation covariance, an overflow from absurd inputs) or yields a non-finite estimate
+        restarts the filter from the next good sample, counts a reset, and returns the last good
+        estimate."""
+        last = self._last
         tau_cmd, thrust_cmd = command_vector(torque_nm, thrust_n)
         gyro = finite_vector(gyro_rad_s, 3)
         accel = finite_vector(accel_m_s2, 3)
+        try:
+            # Non-finite results are detected below: numpy need not warn about them on the way.
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                est = self._take_sample(t_s, gyro, accel, q, v_body, tau_cmd, thrust_cmd)
+        except (np.linalg.LinAlgError, ZeroDivisionError, ValueError, OverflowError):
+            est = None
+        if est is None or not (
+            np.all(np.isfinite(est.w_body))
+            and np.all(np.isfinite(est.w_dot_body))
+            and np.all(np.isfinite(est.v_dot_body))
+            and np.all(np.isfinite(self._ekf.P))
+        ):
+            self._resets += 1
+            self._gyro_ok = self._accel_ok = False
+            if not np.all(np.isfinite(self._u_act)):
+                self._u_act = np.zeros(4)
+            self._last = last
+        return self._last
+
+    def _take_sample(self, t_s, gyro, accel, q, v_body, tau_cmd, thrust_cmd) -> Estimate:
         dt = self._clock.step(float(t_s))
         if dt is None:
             return self._last
@@ -424,7 +454,9 @@ class EkfEstimator:
         u_cmd[1:] = tau_cmd
         u_cmd = self._mixer.applied(u_cmd)
         if self._gyro_ok:
-            self._predict_gyro(dt, u_cmd)
+            # A long gap re-anchors the rates from the gyro anyway: predict over at most
+            # MAX_PREDICT_S, so a far-future stamp cannot make the sub-step loop run for ages.
+            self._predict_gyro(min(dt, MAX_PREDICT_S), u_cmd)
             if dt > self._tuning.reanchor_after_s and gyro is not None:
                 self._reanchor(gyro)
             else:

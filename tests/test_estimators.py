@@ -424,3 +424,30 @@ def test_ekf_matches_the_recorded_run():
     rows, counters = _recorded_sequence_run()
     assert counters == _RECORDED_EKF_COUNTERS
     np.testing.assert_allclose(np.array(rows), np.array(_RECORDED_EKF), rtol=1e-12, atol=1e-12)
+
+
+def test_absurd_inputs_never_leave_non_finite_and_the_filter_recovers():
+    """Numerical safety (issue 5): huge accelerometer and torque values and a stamp far in the
+    future leave the estimate finite; the filter restarts and tracks again."""
+    est = make_estimator("ekf", _setup())
+    zero = np.zeros(3)
+    q = np.array([0.0, 0.0, 0.0, 1.0])
+    t = 0.0
+    for k in range(50):
+        t = 0.01 * k
+        est.update(t, np.array([0.1, 0.0, 0.0]), np.array([0.0, 0.0, -9.81]), q, zero, zero, 4.9)
+    for bad in (
+        dict(accel=np.array([1e300, -1e300, 1e300])),
+        dict(torque=np.array([1e300, 1e300, -1e300])),
+        dict(t=t + 1e9),
+    ):
+        out = est.update(bad.get("t", t + 0.01), np.array([0.1, 0.0, 0.0]),
+                         bad.get("accel", np.array([0.0, 0.0, -9.81])), q, zero,
+                         bad.get("torque", zero), 4.9)  # fmt: skip
+        t = max(t + 0.01, bad.get("t", 0.0))
+        for v in (out.w_body, out.w_dot_body, out.v_dot_body):
+            assert np.all(np.isfinite(v))
+    for k in range(1, 40):
+        out = est.update(t + 0.01 * k, np.array([0.1, 0.0, 0.0]), np.array([0.0, 0.0, -9.81]),
+                         q, zero, zero, 4.9)  # fmt: skip
+    assert abs(out.w_body[0] - 0.1) < 0.02 and np.all(np.isfinite(out.w_dot_body))
