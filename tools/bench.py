@@ -23,6 +23,7 @@ from plant_sitl.sensors import SensorNoise
 from plant_sitl.vehicle import GRAVITY_M_S2, load_vehicle_model
 from tools.bench_estimators import BENCHMARKS as ESTIMATOR_BENCHMARKS
 from tools.bench_mavlink import BENCHMARKS as MAVLINK_BENCHMARKS
+from tools.bench_reliability import BENCHMARKS as RELIABILITY_BENCHMARKS
 from tools.estimator_report import build_estimator
 from tools.sim import get_case, run_case, simulate
 
@@ -118,6 +119,7 @@ BENCHMARKS: list[tuple[str, Callable[[], Figures]]] = [
     ("flight", bench_flight),
     *ESTIMATOR_BENCHMARKS,
     *MAVLINK_BENCHMARKS,
+    *RELIABILITY_BENCHMARKS,
 ]
 
 
