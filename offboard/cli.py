@@ -75,6 +75,16 @@ def build_parser() -> argparse.ArgumentParser:
         "EKF on the rigid-body model), px4 (PX4-style filtered gyro derivative), fd (finite "
         "difference)",
     )
+    p.add_argument(
+        "--latency-ms",
+        type=float,
+        default=0.0,
+        metavar="MS",
+        help="latency compensation: the delay from a sensor sample to its actuator target "
+        "acting on the vehicle (both link directions), rounded to control periods; the state "
+        "is predicted that far ahead with the nominal model (default 0: off). The paper's "
+        "gains tolerate about 20 ms without it",
+    )
     p.add_argument("--log", metavar="FILE", help="CSV of what was flown (vehicle time)")
     p.add_argument("--tlog", metavar="FILE", help=".tlog of the raw MAVLink traffic")
     p.add_argument(
@@ -119,6 +129,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             rate_hz=args.rate_hz,
             heartbeat_timeout_s=args.heartbeat_timeout,
             telemetry_timeout_s=args.telemetry_timeout,
+            latency_s=args.latency_ms / 1000.0,
         )
     except (ValueError, FileNotFoundError, TypeError) as exc:
         print(f"offboard: {exc}", file=sys.stderr)

@@ -13,6 +13,7 @@ import csv
 import math
 import sys
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, TextIO
@@ -32,6 +33,7 @@ from offboard.link import (
     px4_modes_from_custom_mode,
 )
 from offboard.missions import Mission, with_landing
+from offboard.predictor import predict_state
 from offboard.vehicle import NominalVehicle
 
 if TYPE_CHECKING:
@@ -104,8 +106,11 @@ class OffboardConfig:
     landed_wait_s: float = 1.0
     source_system: int = 1
     source_component: int = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
+    latency_s: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.latency_s) and 0.0 <= self.latency_s <= 0.5):
+            raise ValueError(f"latency_s must be between 0 and 0.5 s, got {self.latency_s}")
         for name in ("rate_hz", "heartbeat_timeout_s", "telemetry_timeout_s", "command_timeout_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -179,6 +184,11 @@ class OffboardRunner:
         self.vehicle = vehicle
         self.config = config
         self.estimator = estimator
+        n_ahead = round(config.latency_s * config.rate_hz)
+        zero = (0.0, (0.0, 0.0, 0.0))
+        self._in_flight: deque[tuple[float, tuple[float, float, float]]] | None = (
+            deque([zero] * (n_ahead + 1), maxlen=n_ahead + 1) if n_ahead > 0 else None
+        )
         self.controller = LyapunovController(vehicle, rate_hz=config.rate_hz)
         self.assembler = TelemetryAssembler()
         self.report = FlightReport()
@@ -353,7 +363,10 @@ class OffboardRunner:
             state = state_from_telemetry(tel, self.estimator, self._last_cmd)
             if self.estimator is not None and state.w_dot_body is None:
                 rep.estimator_fallbacks += 1
-            cmd = self.controller.update(t_m, state, ref)
+            if self._in_flight is None:
+                cmd = self.controller.update(t_m, state, ref)
+            else:
+                cmd = self._update_ahead(t_m, tel, state)
         else:
             state = None
             cmd = Command(0.0, np.zeros(3), False)
@@ -361,6 +374,8 @@ class OffboardRunner:
             cmd.thrust_n, cmd.torque_nm, self.vehicle.thrust_max_n, self.vehicle.torque_max_nm
         )
         self.link.send_actuator_target(tel.stamp_us, controls)
+        if self._in_flight is not None:
+            self._in_flight.append((cmd.thrust_n, tuple(cmd.torque_nm.tolist())))
         rep.targets_sent += 1
         self._last_cmd = cmd
         if self._writer is not None and t_m is not None:
@@ -380,6 +395,21 @@ class OffboardRunner:
             waited = tel.t_s - self._motors_off_since_s
             if self._landed or waited >= self.config.landed_wait_s:
                 self._request_disarm()
+
+    def _update_ahead(self, t_m: float, tel: Telemetry, state: State) -> Command:
+        """Latency compensation (``OffboardConfig.latency_s``, rounded to whole control periods):
+        control the state predicted where the targets already sent will have taken the vehicle
+        when this one acts, for the reference of that time (see ``offboard.predictor``)."""
+        period = 1.0 / self.config.rate_hz
+        applied, *commands = self._in_flight  # the oldest acts now, the others are on their way
+        p, v_ned, q, w = predict_state(
+            (tuple(state.p_ned.tolist()), tuple(tel.v_ned.tolist()), tuple(state.q.tolist()),
+             tuple(state.w_body.tolist())),
+            commands, period, self.vehicle, applied,
+        )  # fmt: skip
+        t_ahead = t_m + len(commands) * period
+        ahead = State(p, v_body_from_ned(np.array(q), np.array(v_ned)), q, w)
+        return self.controller.update(t_ahead, ahead, self.mission.reference(t_ahead))
 
     def _log_row(self, tel, t_m, active, ref, state, cmd) -> None:
         ref = ref or self.mission.reference(t_m)

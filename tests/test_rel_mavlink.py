@@ -153,6 +153,20 @@ def test_figure8_over_a_lossy_delayed_link_still_tracks(tmp_path):
     assert result.metrics.rmse_m < 0.05, result.metrics
 
 
+def test_figure8_over_20_ms_each_way_tracks_with_latency_compensation(tmp_path):
+    """5 % loss and 20 ms ± 5 ms each way (about 41 ms from sample to actuation, where the
+    paper's gains alone go unstable): with --latency-ms 40 the offboard predicts the state ahead
+    (offboard.predictor) and tracks."""
+    faults = LinkFaults(loss=0.05, delay_s=0.020, jitter_s=0.005)
+    run = fly_with_faults(tmp_path, "figure8", FIG8, offboard_args=["--latency-ms", "40"],
+                          to_offboard=faults, to_vehicle=faults, seed=11, timeout_s=90)  # fmt: skip
+    assert run.offboard_rc == 0, run.output()
+    result = score_run(run, get_mission("figure8", **FIG8), get_case("nominal"),
+                       load_vehicle_model().motor_thrust_max_n)  # fmt: skip
+    assert result.metrics.rmse_m < 0.05, result.metrics
+    assert result.metrics.max_tilt_deg < 30.0, result.metrics
+
+
 def test_total_outage_engages_the_failsafe_and_the_offboard_reports_it(tmp_path):
     def cut(f: Flight) -> None:
         assert f.wait_airborne(0.4, 30)
