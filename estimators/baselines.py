@@ -14,10 +14,8 @@ import math
 import numpy as np
 
 from estimators.common import (
-    AttitudeHold,
+    CountingEstimator,
     Estimate,
-    EstimatorCounters,
-    SampleClock,
     finite_vector,
 )
 from estimators.kinematics import v_dot_body_from_imu
@@ -69,30 +67,14 @@ class LowPass2p:
         return y
 
 
-class _GyroDifference:
-    """Shared bookkeeping of the baselines: clock, last finite gyro and accelerometer."""
+class _GyroDifference(CountingEstimator):
+    """Shared bookkeeping of the baselines: last finite gyro and accelerometer."""
 
     def __init__(self, imu_rate_hz: float) -> None:
-        self._clock = SampleClock(imu_rate_hz)
-        self._attitude = AttitudeHold()
+        super().__init__(imu_rate_hz)
         self._gyro_prev: np.ndarray | None = None
         self._t_gyro_prev = 0.0
         self._accel_prev = np.zeros(3)
-        self._samples = 0
-        self._rejected_gyro = 0
-        self._rejected_accel = 0
-        self._last = Estimate(0.0, np.zeros(3), np.zeros(3), np.zeros(3))
-
-    @property
-    def counters(self) -> EstimatorCounters:
-        return EstimatorCounters(
-            samples=self._samples,
-            rejected_gyro=self._rejected_gyro,
-            rejected_accel=self._rejected_accel,
-            gaps=self._clock.gaps,
-            out_of_order=self._clock.out_of_order,
-            bad_attitude=self._attitude.bad,
-        )
 
     def _take(
         self, t_s: float, gyro_rad_s: np.ndarray, accel_m_s2: np.ndarray

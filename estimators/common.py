@@ -137,3 +137,29 @@ class AttitudeHold:
         else:
             self.q, self.v_body = qq, vv
         return self.q, self.v_body
+
+
+class CountingEstimator:
+    """Bookkeeping every estimator shares: the sample clock, the last good attitude, the
+    counters of what it refused, and the last estimate it gave."""
+
+    def __init__(self, imu_rate_hz: float) -> None:
+        self._clock = SampleClock(imu_rate_hz)
+        self._attitude = AttitudeHold()
+        self._samples = 0
+        self._rejected_gyro = 0
+        self._rejected_accel = 0
+        self._resets = 0
+        self._last = Estimate(0.0, np.zeros(3), np.zeros(3), np.zeros(3))
+
+    @property
+    def counters(self) -> EstimatorCounters:
+        return EstimatorCounters(
+            samples=self._samples,
+            rejected_gyro=self._rejected_gyro,
+            rejected_accel=self._rejected_accel,
+            gaps=self._clock.gaps,
+            out_of_order=self._clock.out_of_order,
+            resets=self._resets,
+            bad_attitude=self._attitude.bad,
+        )

@@ -33,10 +33,8 @@ from scipy.stats import chi2
 
 from estimators.actuators import Mixer, MixerGeometry, MotorLag
 from estimators.common import (
-    AttitudeHold,
+    CountingEstimator,
     Estimate,
-    EstimatorCounters,
-    SampleClock,
     command_vector,
     finite_vector,
 )
@@ -217,7 +215,7 @@ def _h_jacobian(x: np.ndarray) -> np.ndarray:
     return _H_GYRO
 
 
-class EkfEstimator:
+class EkfEstimator(CountingEstimator):
     """Angular-rate/acceleration EKF plus specific-force filter behind the common interface.
 
     ``J`` is the nominal inertia (kg·m²), ``mass_kg`` the nominal mass, ``imu_rate_hz`` the IMU
@@ -243,8 +241,7 @@ class EkfEstimator:
         self._tuning = tuning
         self._lag = MotorLag(motor_time_constant_s)
         self._mixer = Mixer(mixer)
-        self._clock = SampleClock(imu_rate_hz)
-        self._attitude = AttitudeHold()
+        super().__init__(imu_rate_hz)
         self._gate_nis = tuning.gate_nis
         self._r_gyro = tuning.gyro_noise_rad_s**2
         self._r_accel = tuning.accel_noise_m_s2**2
@@ -264,23 +261,6 @@ class EkfEstimator:
         self._gyro_gated = 0
         self._accel_gated = 0
         self._u_act = np.zeros(4)
-        self._samples = 0
-        self._rejected_gyro = 0
-        self._rejected_accel = 0
-        self._resets = 0
-        self._last = Estimate(0.0, np.zeros(3), np.zeros(3), np.zeros(3))
-
-    @property
-    def counters(self) -> EstimatorCounters:
-        return EstimatorCounters(
-            samples=self._samples,
-            rejected_gyro=self._rejected_gyro,
-            rejected_accel=self._rejected_accel,
-            gaps=self._clock.gaps,
-            out_of_order=self._clock.out_of_order,
-            resets=self._resets,
-            bad_attitude=self._attitude.bad,
-        )
 
     @property
     def state(self) -> np.ndarray:
