@@ -14,6 +14,8 @@ import math
 import numpy as np
 
 from estimators.common import (
+    ACCEL_RANGE_M_S2,
+    GYRO_RANGE_RAD_S,
     CountingEstimator,
     Estimate,
     finite_vector,
@@ -81,8 +83,8 @@ class _GyroDifference(CountingEstimator):
     ) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None] | None:
         """Returns (gyro, raw derivative, accel), each None when unusable, or None to drop the
         sample (out of order)."""
-        gyro = finite_vector(gyro_rad_s, 3)
-        accel = finite_vector(accel_m_s2, 3)
+        gyro = finite_vector(gyro_rad_s, 3, GYRO_RANGE_RAD_S)
+        accel = finite_vector(accel_m_s2, 3, ACCEL_RANGE_M_S2)
         if self._clock.step(float(t_s)) is None:
             return None
         self._samples += 1

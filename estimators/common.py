@@ -32,11 +32,11 @@ class Estimate:
 class EstimatorCounters:
     """What an estimator refused or noticed so far.
 
-    ``rejected_gyro`` / ``rejected_accel``: samples not used (not finite, or outside the innovation
-    gate); ``gaps``: steps longer than ``GAP_PERIODS`` nominal periods; ``out_of_order``: samples
-    whose stamp was not after the previous one (dropped); ``resets``: re-initialisations after a
-    run of gated samples; ``bad_attitude``: samples whose q or v_body was not finite (the last
-    good ones were used)."""
+    ``rejected_gyro`` / ``rejected_accel``: samples not used (not finite, beyond the sensor's
+    range, or outside the innovation gate); ``gaps``: steps longer than ``GAP_PERIODS`` nominal
+    periods; ``out_of_order``: samples whose stamp was not after the previous one (dropped);
+    ``resets``: re-initialisations after a run of gated samples; ``bad_attitude``: samples
+    whose q or v_body was not finite (the last good ones were used)."""
 
     samples: int = 0
     rejected_gyro: int = 0
@@ -68,14 +68,24 @@ class Estimator(Protocol):
     def counters(self) -> EstimatorCounters: ...
 
 
-def finite_vector(x: np.ndarray, n: int) -> np.ndarray | None:
-    """``x`` as a float array of ``n`` elements, or None when any element is not finite."""
+GYRO_RANGE_RAD_S = math.radians(4000.0)
+ACCEL_RANGE_M_S2 = 32 * 9.80665
+"""The widest full-scale ranges of the MEMS IMUs flight controllers carry (±4000 °/s, ±32 g):
+a reading beyond them is not a measurement, and is refused like a NaN."""
+
+
+def finite_vector(x: np.ndarray, n: int, limit: float = math.inf) -> np.ndarray | None:
+    """``x`` as a float array of ``n`` elements, or None when any element is not finite or
+    lies outside ``±limit``."""
     a = np.asarray(x, dtype=float)
     if a.shape != (n,):
         a = a.reshape(-1)
         if a.shape != (n,):
             raise ValueError(f"expected {n} elements, got shape {np.shape(x)}")
-    return a if all(map(math.isfinite, a.tolist())) else None
+    values = a.tolist()
+    if not all(map(math.isfinite, values)):
+        return None
+    return a if max(map(abs, values)) <= limit else None
 
 
 def command_vector(torque_nm: np.ndarray, thrust_n: float) -> tuple[np.ndarray, float]:

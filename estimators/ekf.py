@@ -33,6 +33,8 @@ from scipy.stats import chi2
 
 from estimators.actuators import Mixer, MixerGeometry, MotorLag
 from estimators.common import (
+    ACCEL_RANGE_M_S2,
+    GYRO_RANGE_RAD_S,
     CountingEstimator,
     Estimate,
     command_vector,
@@ -403,8 +405,8 @@ class EkfEstimator(CountingEstimator):
         estimate."""
         last = self._last
         tau_cmd, thrust_cmd = command_vector(torque_nm, thrust_n)
-        gyro = finite_vector(gyro_rad_s, 3)
-        accel = finite_vector(accel_m_s2, 3)
+        gyro = finite_vector(gyro_rad_s, 3, GYRO_RANGE_RAD_S)
+        accel = finite_vector(accel_m_s2, 3, ACCEL_RANGE_M_S2)
         try:
             # Non-finite results are detected below: numpy need not warn about them on the way.
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):

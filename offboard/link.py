@@ -22,6 +22,7 @@ os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLin
 from pymavlink import mavutil
 
 from offboard.durable import DurableLog
+from offboard.frames import screen_datagram
 from offboard.signing import SignatureGuard
 
 mavlink = mavutil.mavlink
@@ -186,21 +187,6 @@ class TlogWriter:
     def close(self) -> None:
         """Flush and close the file."""
         self._file.close()
-
-
-def screen_datagram(data: bytes, signing: bool) -> str | None:
-    """Why a datagram cannot start with a whole acceptable frame (None: parse it), in O(1) so
-    that junk costs little: no MAVLink marker, shorter than its first frame's declared length,
-    or (with signing) an unsigned first frame."""
-    if len(data) < 8 or data[0] not in (0xFD, 0xFE):
-        return "not MAVLink"
-    signed = data[0] == 0xFD and data[2] & 0x01
-    need = (12 + data[1] + (13 if signed else 0)) if data[0] == 0xFD else 8 + data[1]
-    if len(data) < need:
-        return "truncated"
-    if signing and not signed:
-        return "unsigned"
-    return None
 
 
 def recv_datagram_msg(conn):

@@ -11,9 +11,13 @@ the small state machine below.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import platform
 import select
+import socket
+import struct
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -27,6 +31,7 @@ os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLin
 from pymavlink import mavutil
 
 from plant_sitl.failsafe import BuiltinAutopilot
+from plant_sitl.frames import screen_datagram
 from plant_sitl.rotation import rotation_matrix
 from plant_sitl.signing import SignatureGuard
 
@@ -52,11 +57,39 @@ CAPABILITY_SET_ACTUATOR_TARGET = 1024
 """AUTOPILOT_VERSION capability bit 10, MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET until the
 message was deprecated (RESERVED3 in today's common.xml): this vehicle does take the message."""
 
-MAX_MESSAGES_PER_POLL = 100
-"""Messages handled per link per wait: a flood of traffic cannot stall the physics."""
+MAX_MESSAGES_PER_POLL = 1000
+"""Messages handled per link per poll (with POLL_BUDGET_S): a flood cannot stall the physics."""
+
+RECEIVE_BUFFER_BYTES = 1 << 20
+"""Socket receive buffer asked for on UDP links: traffic is handled once per physics tick, so
+the socket holds what arrives in between, and bursts of junk must not push a genuine target
+out (about 1,500 small datagrams; Linux grants at most net.core.rmem_max)."""
 
 POLL_BUDGET_S = 0.0005
 """Least wall time one poll may spend handling messages."""
+
+_OWN_SOCKET_ABI = ("alpha", "mips", "parisc", "sparc")  # Linux ports with other option numbers
+SO_TIMESTAMPNS = (
+    35 if sys.platform == "linux" and not platform.machine().startswith(_OWN_SOCKET_ABI) else None
+)
+"""Linux's socket option (asm-generic value; Python does not export it) that stamps every
+received datagram with the kernel's arrival time, CLOCK_REALTIME, in a ``struct timespec``."""
+
+_TIMESPEC = struct.Struct("@ll")
+_STAMP_SPACE = socket.CMSG_SPACE(_TIMESPEC.size)
+
+
+def enable_kernel_rx_stamps(sock: socket.socket) -> bool:
+    """Ask the kernel to stamp each datagram ``sock`` receives; False where it cannot (then the
+    arrival is the time the vehicle reads it, which is later by up to a physics tick)."""
+    if SO_TIMESTAMPNS is None:
+        return False
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+    except OSError:
+        return False
+    return True
+
 
 SIGNING_REJECTION = "Invalid signature"
 """pymavlink's BAD_DATA reason for a frame its signing check refused (the guard counts them)."""
@@ -265,8 +298,13 @@ class Link:
             None if signing_key is None else SignatureGuard(self.conn, signing_key, link_id)
         )
         self.buffer = DatagramBuffer(self.conn)
+        self._kernel_stamps = False
         if isinstance(self.conn, mavutil.mavudp):
             self.conn.mav.file = self.buffer
+            self._kernel_stamps = enable_kernel_rx_stamps(self.conn.port)
+            with contextlib.suppress(OSError):  # the kernel caps it at net.core.rmem_max
+                self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
+        self.rx_wall_s = 0.0
         self.tick_us = tick_us
         self.interval_us: dict[int, int] = {}
         self.next_due_us: dict[int, int] = {}
@@ -293,12 +331,13 @@ class Link:
         make the vehicle stream to all of them."""
         conn = self.conn
         if not isinstance(conn, mavutil.mavudp):
+            self.rx_wall_s = time.time()
             return conn.recv_msg()
         mav = conn.mav
         msg = mav.parse_char(b"")
         while msg is None:
             try:
-                data, addr = conn.port.recvfrom(65535)
+                data, addr = self._recv(conn.port)
             except (BlockingIOError, InterruptedError, ConnectionRefusedError):
                 return None
             reason = self._screen(data)
@@ -314,20 +353,31 @@ class Link:
         conn.post_message(msg)
         return msg
 
+    def _recv(self, sock: socket.socket) -> tuple[bytes, object]:
+        """One datagram and its sender; sets ``rx_wall_s`` to when it reached the socket (the
+        kernel's stamp where there is one, else now), on the ``time.time()`` clock."""
+        if not self._kernel_stamps:
+            data, addr = sock.recvfrom(65535)
+            self.rx_wall_s = time.time()
+            return data, addr
+        data, ancdata, _flags, addr = sock.recvmsg(65535, _STAMP_SPACE)
+        for level, kind, cdata in ancdata:
+            if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(cdata) >= 16:
+                sec, nsec = _TIMESPEC.unpack_from(cdata)
+                self.rx_wall_s = sec + nsec * 1e-9
+                break
+        else:
+            self.rx_wall_s = time.time()
+        return data, addr
+
     def _screen(self, data: bytes) -> str | None:
-        """Why a datagram cannot start with a whole acceptable frame (None: parse it). O(1), so
-        that junk costs little: not a MAVLink marker, shorter than its first frame's declared
-        length, or (with signing) an unsigned first frame."""
-        if len(data) < 8 or data[0] not in (0xFD, 0xFE):
-            return "not MAVLink"
-        signed = data[0] == 0xFD and data[2] & 0x01
-        need = (12 + data[1] + (13 if signed else 0)) if data[0] == 0xFD else 8 + data[1]
-        if len(data) < need:
-            return "truncated"
-        if self.guard is not None and not signed:
+        """Why a datagram cannot start with a whole acceptable frame (None: parse it); see
+        ``plant_sitl.frames``. Unsigned frames on a signed link are counted by the guard."""
+        reason = screen_datagram(data, self.guard is not None)
+        if reason == "unsigned":
             self.guard.unsigned += 1
             return SIGNING_REJECTION
-        return None
+        return reason
 
     def rejected(self) -> dict[str, int]:
         """Counts of refused traffic by reason."""
@@ -694,7 +744,7 @@ class VehicleServer:
             link.stats.wrong_target += 1
             return
         if msg.time_usec == link.last_imu_stamp_us:
-            self.timing.target_arrived(time.perf_counter(), link.last_imu_wall_s)
+            self.timing.target_arrived(link.rx_wall_s, link.last_imu_wall_s)
         if link.awaiting_stamp_us is not None and msg.time_usec >= link.awaiting_stamp_us:
             link.awaiting_stamp_us = None
         if (
@@ -804,7 +854,6 @@ class VehicleServer:
                 0b111111,
             )
             link.last_imu_stamp_us = self.now_us
-            link.last_imu_wall_s = time.perf_counter()
             if link.lockstep_partner:
                 link.awaiting_stamp_us = self.now_us
         elif msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
@@ -893,13 +942,17 @@ class VehicleServer:
     def _emit_streams(self) -> None:
         imu_sent = False
         for link in self.links:
+            imu = False
             for msg_id in STREAMS.values():
                 if link.due(msg_id, self.now_us):
                     self._send(link, msg_id)
-                    imu_sent |= msg_id == mavlink.MAVLINK_MSG_ID_HIGHRES_IMU
+                    imu |= msg_id == mavlink.MAVLINK_MSG_ID_HIGHRES_IMU
+            if imu:  # the sample leaves now: the log is written while the offboard computes
+                link.buffer.flush()
+                link.last_imu_wall_s = time.time()
+                imu_sent = True
         self._imu_just_sent = imu_sent
         if imu_sent and self.truth_log is not None:
-            self.flush()  # the sample first: the log is written while the offboard computes
             self._write_truth()
 
     def _write_truth(self) -> None:
@@ -1038,7 +1091,13 @@ class VehicleServer:
         return [lk for lk in self.links if lk.awaiting_stamp_us is not None]
 
     def run(self) -> None:
-        """Run until :meth:`stop` is called or ``duration_s`` of simulated time has passed."""
+        """Run until :meth:`stop` is called or ``duration_s`` of simulated time has passed.
+
+        In real time (or scaled) the vehicle sleeps to each tick's deadline, then handles
+        everything that arrived meanwhile, then advances the physics: a target acts from a tick
+        boundary either way, and the vehicle wakes once per tick however many datagrams come
+        (a flood costs their parsing, not a wake-up each). Arrival times for the statistics
+        are the kernel's receive stamps, not the time of handling."""
         cfg = self.config
         tick_wall_s = self.tick_us * 1e-6 / cfg.speed
         end_us = None if cfg.duration_s is None else round(cfg.duration_s * 1e6)
@@ -1058,12 +1117,11 @@ class VehicleServer:
                     self.timing.lockstep_wall_s += t0 - t_start
                 continue
             deadline = t0 + (k + 1) * tick_wall_s
-            while not self._stop:
-                remaining = deadline - time.perf_counter()
-                if remaining <= 0:
-                    break
-                self.poll(remaining)
+            remaining = deadline - time.perf_counter()
+            if remaining > 0:
+                time.sleep(remaining)
             late = time.perf_counter() - deadline
+            self.poll(0.0)
             if self.tick() and self._imu_just_sent:
                 self.timing.tick_late_s.append(late)
             k += 1

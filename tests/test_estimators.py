@@ -451,3 +451,24 @@ def test_absurd_inputs_never_leave_non_finite_and_the_filter_recovers():
         out = est.update(t + 0.01 * k, np.array([0.1, 0.0, 0.0]), np.array([0.0, 0.0, -9.81]),
                          q, zero, zero, 4.9)  # fmt: skip
     assert abs(out.w_body[0] - 0.1) < 0.02 and np.all(np.isfinite(out.w_dot_body))
+
+
+@pytest.mark.parametrize("name", ESTIMATOR_NAMES)
+def test_readings_beyond_any_imu_range_are_refused_like_nan(name):
+    """A gyro reading of 1e6 rad/s or an accelerometer reading of 1e6 m/s² is no measurement:
+    counted and dropped before it reaches the filter (where it used to make filterpy's
+    innovation covariance ill-conditioned)."""
+    est = make_estimator(name, _setup())
+    zero, q, f = np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.array([0.0, 0.0, -9.81])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for k in range(20):
+            est.update(0.01 * k, np.array([0.1, 0.0, 0.0]), f, q, zero, zero, 4.9)
+        before = est.counters
+        out = est.update(0.20, np.array([1e6, 0.0, 0.0]), np.array([0.0, 1e6, 0.0]), q, zero,
+                         zero, 4.9)  # fmt: skip
+        after = est.counters
+        last = est.update(0.21, np.array([0.1, 0.0, 0.0]), f, q, zero, zero, 4.9)
+    assert after.rejected_gyro == before.rejected_gyro + 1
+    assert after.rejected_accel == before.rejected_accel + 1
+    assert abs(out.w_body[0] - 0.1) < 0.05 and abs(last.w_body[0] - 0.1) < 0.05

@@ -2,7 +2,9 @@
 of examples: pymavlink's parser on raw bytes and on corrupted frames (none may come out as a
 message), the vehicle's message handling and the offboard's telemetry path on CRC-valid frames
 with arbitrary field values (nothing may crash, nothing non-finite may reach the motors), and
-the signature guard on frames with arbitrary signatures."""
+the signature guard on frames with arbitrary signatures; and the cheap datagram screen both
+processes run before the parser (it may drop nothing the decoder would accept, and must drop
+every corrupted frame)."""
 
 from __future__ import annotations
 
@@ -20,7 +22,9 @@ os.environ["MAVLINK20"] = "1"
 
 from pymavlink import mavutil
 
+import offboard.frames
 import offboard.signing
+import plant_sitl.frames
 import plant_sitl.signing
 from offboard.control import LyapunovController, Reference
 from offboard.estimation import offboard_estimator
@@ -46,8 +50,8 @@ _INT_RANGES = {
 
 
 def _field(ftype: str, length: int) -> st.SearchStrategy:
-    if ftype == "char":
-        return st.binary(max_size=length)
+    if ftype == "char":  # a char array, or (length 0) one char
+        return st.binary(max_size=length) if length else st.binary(min_size=1, max_size=1)
     if ftype == "float":
         one = st.floats(width=32, allow_nan=True, allow_infinity=True)
     elif ftype == "double":
@@ -109,6 +113,86 @@ def test_raw_bytes_never_crash_the_parser_nor_pass_a_bad_crc(data):
         kind = msg.get_type()
         if kind != "BAD_DATA" and not kind.startswith("UNKNOWN_"):
             assert _crc_ok(msg)
+
+
+SCREENS = [plant_sitl.frames.screen_datagram, offboard.frames.screen_datagram]
+
+
+def _first_accepted(data: bytes):
+    """The first frame pymavlink decodes from ``data`` into a known message, or None."""
+    decoded = _decode_all(data)
+    first = decoded[0] if decoded else None
+    if first is None or first.get_type() == "BAD_DATA" or first.get_type().startswith("UNKNOWN_"):
+        return None
+    return first
+
+
+@FUZZ
+@given(st.sampled_from(list(mavlink.mavlink_map.values())), st.binary(max_size=255),
+       st.booleans(), st.data())  # fmt: skip
+def test_screen_passes_every_frame_the_decoder_accepts(cls, payload, v1, data):
+    """CRC-valid MAVLink 1 and 2 frames of every id with any payload, and raw bytes after them:
+    whenever pymavlink's decoder accepts the first frame, the screen lets the datagram through."""
+    if v1 and cls.id < 256:
+        head = struct.pack("<BBBBBB", 0xFE, len(payload), 0, 1, 191, cls.id)
+    else:
+        head = struct.pack("<BBBBBBBHB", 0xFD, len(payload), 0, 0, 0, 1, 191, cls.id & 0xFFFF,
+                           cls.id >> 16)  # fmt: skip
+    crc = mavutil.x25crc(head[1:] + payload + bytes([cls.crc_extra]))
+    frame = head + payload + struct.pack("<H", crc.crc) + data.draw(st.binary(max_size=40))
+    accepted = _first_accepted(frame)
+    for screen in SCREENS:
+        reason = screen(frame, False)
+        assert accepted is None or reason is None, (accepted, reason)
+
+
+@FUZZ
+@given(st.binary(max_size=300))
+def test_screen_passes_every_raw_datagram_the_decoder_accepts(data):
+    if _first_accepted(data) is not None:
+        assert all(screen(data, False) is None for screen in SCREENS)
+
+
+@FUZZ
+@given(st.sampled_from(list(mavlink.mavlink_map.values())).flatmap(message_of), st.data())
+def test_screen_drops_every_frame_with_a_corrupted_byte(msg, data):
+    """Any single corrupted byte after the marker of an unsigned frame is caught by the screen:
+    CRC-16 detects every single-byte error. The one exception is a smaller length byte, which
+    moves where the checksum is read: that passes only if the bytes there happen to be a right
+    checksum of the shorter frame (1 in 65,536), checked here independently."""
+    frame = bytearray(_frame(msg))
+    assert all(screen(bytes(frame), False) is None for screen in SCREENS)
+    i = data.draw(st.integers(1, len(frame) - 1), label="byte")
+    frame[i] ^= data.draw(st.integers(1, 255), label="xor")
+    header = 10 if frame[0] == 0xFD else 6
+    end = header + frame[1]
+    crc = mavutil.x25crc(bytes(frame[1:end]) + bytes([msg.crc_extra]))
+    happens_valid = i == 1 and end + 2 <= len(frame) and crc.crc == frame[end] | frame[end + 1] << 8
+    for screen in SCREENS:
+        assert screen(bytes(frame), False) is not None or happens_valid
+
+
+def test_screen_reasons():
+    screen = plant_sitl.frames.screen_datagram
+    hb = _frame(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
+    assert screen(hb, False) is None
+    assert screen(hb, True) == "unsigned"
+    assert screen(b"\x00" * 20, False) == "not MAVLink"
+    assert screen(hb[:5], False) == "not MAVLink"
+    assert screen(hb[:-1], False) == "truncated"
+    assert screen(hb[:2] + bytes([hb[2] | 0x02]) + hb[3:], False) == "unknown flags"
+    bad = bytearray(hb)
+    bad[-1] ^= 0xFF
+    assert screen(bytes(bad), False) == "bad CRC"
+    unknown = struct.pack("<BBBBBBBHB", 0xFD, 1, 0, 0, 0, 1, 191, 0xFF00, 0xFF) + b"\x00"
+    crc = mavutil.x25crc(unknown[1:])
+    assert screen(unknown + struct.pack("<H", crc.crc), False) == "unknown message id"
+    signer = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    signer.signing.secret_key = bytes(32)
+    signer.signing.sign_outgoing = True
+    signed = bytes(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(signer))
+    assert screen(signed, True) is None
+    assert screen(signed[:-1], True) == "truncated"
 
 
 HANDLED = [

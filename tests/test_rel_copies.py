@@ -1,5 +1,6 @@
 """plant_sitl and offboard never import each other (MAVLink is their only contract), so each
-process carries its own copy of the signing guard and the durable log writer. The copies must not
+process carries its own copy of the signing guard, the durable log writer and the datagram
+screen. The copies must not
 drift apart: apart from the module docstring naming the other copy, they are the same code."""
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ def _code_without_docstring(path: Path) -> str:
     return ast.dump(ast.Module(body=body, type_ignores=[]))
 
 
-@pytest.mark.parametrize("name", ["signing.py", "durable.py"])
+@pytest.mark.parametrize("name", ["signing.py", "durable.py", "frames.py"])
 def test_per_process_copies_are_the_same_code(name):
     plant, offboard = ROOT / "plant_sitl" / name, ROOT / "offboard" / name
     assert _code_without_docstring(plant) == _code_without_docstring(offboard), (

@@ -1,0 +1,66 @@
+"""A cheap first look at each received datagram, before pymavlink's parser sees it.
+
+Junk must cost little, or a flood of it takes the CPU the physics and the controller need:
+pymavlink's parser and decoder cost about ten microseconds a frame, this screen about one. It
+reads only the first frame's header and checks, in order: a MAVLink marker, the length the
+header declares, the signature flag (when the link requires signing), a message id the dialect
+knows, and the checksum (with the message's CRC_EXTRA, as the decoder would). What passes is
+parsed by pymavlink as before; what fails is dropped with the reason. ``offboard.frames`` is the
+same screen for the other process (the two packages never import each other).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLink 1
+
+from pymavlink import mavutil
+
+MARKER_V1 = 0xFE
+MARKER_V2 = 0xFD
+HEADER_V1 = 6
+HEADER_V2 = 10
+SIGNATURE_BLOCK = 13
+IFLAG_SIGNED = 0x01
+
+_CRC_EXTRA: dict[int, int] = {
+    msg_id: cls.crc_extra for msg_id, cls in mavutil.mavlink.mavlink_map.items()
+}
+
+
+def screen_datagram(data: bytes, signing: bool) -> str | None:
+    """Why the first frame of ``data`` cannot be an acceptable message, or None (parse it).
+
+    Reasons: "not MAVLink" (no marker, or shorter than any frame), "truncated" (shorter than
+    the frame's declared length), "unknown flags" (MAVLink 2 incompatibility flags other than
+    signed), "unsigned" (``signing`` and the frame carries no signature), "unknown message id",
+    "bad CRC"."""
+    n = len(data)
+    if n < HEADER_V1 + 2 or data[0] not in (MARKER_V1, MARKER_V2):
+        return "not MAVLink"
+    if data[0] == MARKER_V2:
+        if n < HEADER_V2 + 2:
+            return "truncated"
+        flags = data[2]
+        if flags & ~IFLAG_SIGNED:
+            return "unknown flags"
+        signed = bool(flags & IFLAG_SIGNED)
+        end = HEADER_V2 + data[1]
+        msg_id = data[7] | data[8] << 8 | data[9] << 16
+    else:
+        signed = False
+        end = HEADER_V1 + data[1]
+        msg_id = data[5]
+    if n < end + 2 + (SIGNATURE_BLOCK if signed else 0):
+        return "truncated"
+    if signing and not signed:
+        return "unsigned"
+    crc_extra = _CRC_EXTRA.get(msg_id)
+    if crc_extra is None:
+        return "unknown message id"
+    crc = mavutil.x25crc(data[1:end])
+    crc.accumulate(bytes((crc_extra,)))
+    if crc.crc != data[end] | data[end + 1] << 8:
+        return "bad CRC"
+    return None
