@@ -5,13 +5,17 @@ pymavlink's parser and decoder cost about ten microseconds a frame, this screen 
 reads only the first frame's header and checks, in order: a MAVLink marker, the length the
 header declares, the signature flag (when the link requires signing), a message id the dialect
 knows, and the checksum (with the message's CRC_EXTRA, as the decoder would). What passes is
-parsed by pymavlink as before; what fails is dropped with the reason. ``offboard.frames`` is the
+parsed by pymavlink as before; what fails is dropped with the reason. :func:`target_system`
+reads the addressee of a frame without decoding it (as MAVLink routers do), so frames for
+another system are dropped without decoding as well. ``offboard.frames`` is the
 same screen for the other process (the two packages never import each other).
 """
 
 from __future__ import annotations
 
 import os
+import re
+import struct
 
 os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLink 1
 
@@ -26,6 +30,28 @@ IFLAG_SIGNED = 0x01
 
 _CRC_EXTRA: dict[int, int] = {
     msg_id: cls.crc_extra for msg_id, cls in mavutil.mavlink.mavlink_map.items()
+}
+
+
+def _target_system_offset(cls) -> int | None:
+    """Byte offset of ``target_system`` in the wire payload of message class ``cls`` (fields in
+    wire order, as its struct format lists them), or None when it has none."""
+    names = cls.ordered_fieldnames
+    tokens = re.findall(r"(\d*)([a-zA-Z?])", cls.unpacker.format.lstrip("<"))
+    if "target_system" not in names or len(tokens) != len(names):
+        return None
+    offset = 0
+    for name, (count, code) in zip(names, tokens, strict=True):
+        if name == "target_system":
+            return offset
+        offset += struct.calcsize(f"<{count}{code}")
+    return None
+
+
+_TARGET_OFFSET: dict[int, int] = {
+    msg_id: off
+    for msg_id, cls in mavutil.mavlink.mavlink_map.items()
+    if (off := _target_system_offset(cls)) is not None
 }
 
 
@@ -64,3 +90,17 @@ def screen_datagram(data: bytes, signing: bool) -> str | None:
     if crc.crc != data[end] | data[end + 1] << 8:
         return "bad CRC"
     return None
+
+
+def target_system(data: bytes) -> int | None:
+    """The system a screened datagram's first frame is addressed to, read from the payload
+    without decoding: None when the message has no ``target_system`` field, 0 (broadcast) when
+    MAVLink 2 trimmed the byte away as a trailing zero."""
+    if data[0] == MARKER_V2:
+        msg_id, header = data[7] | data[8] << 8 | data[9] << 16, HEADER_V2
+    else:
+        msg_id, header = data[5], HEADER_V1
+    offset = _TARGET_OFFSET.get(msg_id)
+    if offset is None:
+        return None
+    return data[header + offset] if offset < data[1] else 0

@@ -31,7 +31,7 @@ os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLin
 from pymavlink import mavutil
 
 from plant_sitl.failsafe import BuiltinAutopilot
-from plant_sitl.frames import screen_datagram
+from plant_sitl.frames import screen_datagram, target_system
 from plant_sitl.rotation import rotation_matrix
 from plant_sitl.signing import SignatureGuard
 
@@ -93,6 +93,9 @@ def enable_kernel_rx_stamps(sock: socket.socket) -> bool:
 
 SIGNING_REJECTION = "Invalid signature"
 """pymavlink's BAD_DATA reason for a frame its signing check refused (the guard counts them)."""
+
+WRONG_TARGET = "for another system"
+"""BAD_DATA reason of a frame addressed to another system (counted in ``wrong_target``)."""
 
 REJECTION_REPORT_S = 1.0
 """At most one STATUSTEXT about rejected traffic per this much simulated time."""
@@ -294,6 +297,7 @@ class Link:
             else:
                 port.last_address = push
         self.url = url
+        self.system_id = system_id
         self.guard = (
             None if signing_key is None else SignatureGuard(self.conn, signing_key, link_id)
         )
@@ -343,6 +347,9 @@ class Link:
             reason = self._screen(data)
             if reason is not None:
                 return mavlink.MAVLink_bad_data(bytearray(data), reason)
+            if target_system(data) not in (None, 0, self.system_id):
+                self.stats.wrong_target += 1
+                return mavlink.MAVLink_bad_data(bytearray(data), WRONG_TARGET)
             mav.buf, mav.buf_index = bytearray(), 0
             mav.expected_length = mavlink.HEADER_LEN_V1 + 2
             msg = mav.parse_char(data)
@@ -424,8 +431,10 @@ def interval_us_from_hz(rate_hz: float) -> int:
 @dataclass
 class TimingStats:
     """Wall-clock figures measured by the vehicle: sample-to-target latency (from sending a
-    HIGHRES_IMU to receiving the actuator target stamped with it), intervals between
-    successive answered targets, and the simulated / wall time spent in lockstep."""
+    HIGHRES_IMU to the arrival of the actuator target stamped with it, by the kernel's receive
+    stamp where there is one), intervals between the arrivals of successive answered targets
+    (their deviation from the median is the jitter), the tick lateness, and the simulated /
+    wall time spent in lockstep. Times are ``time.time()`` seconds."""
 
     latencies_s: list[float] = field(default_factory=list)
     tick_late_s: list[float] = field(default_factory=list)
@@ -1053,7 +1062,7 @@ class VehicleServer:
                 if msg is None:
                     break
                 if msg.get_type() == "BAD_DATA":
-                    if msg.reason != SIGNING_REJECTION:  # those the guard counts
+                    if msg.reason not in (SIGNING_REJECTION, WRONG_TARGET):  # counted already
                         link.stats.bad_frames += 1
                 else:
                     got = True

@@ -172,6 +172,28 @@ def test_screen_drops_every_frame_with_a_corrupted_byte(msg, data):
         assert screen(bytes(frame), False) is not None or happens_valid
 
 
+WITH_TARGET = [c for c in mavlink.mavlink_map.values() if "target_system" in c.fieldnames]
+
+
+@FUZZ
+@given(st.sampled_from(WITH_TARGET).flatmap(message_of))
+def test_target_system_is_read_from_the_payload_as_the_decoder_reads_it(msg):
+    """Every message with a target_system field, any values (MAVLink 2 trims trailing zeros,
+    so a zero target may be cut off): the raw read equals the decoded field."""
+    frame = _frame(msg)
+    decoded = _first_accepted(frame)
+    assert decoded is not None
+    for module in (plant_sitl.frames, offboard.frames):
+        assert module.target_system(frame) == decoded.target_system
+
+
+def test_target_system_of_messages_without_one_is_none():
+    hb = _frame(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
+    assert plant_sitl.frames.target_system(hb) is None
+    assert len(WITH_TARGET) > 50  # the offsets were found for the dialect's addressed messages
+    assert all(c.id in plant_sitl.frames._TARGET_OFFSET for c in WITH_TARGET)
+
+
 def test_screen_reasons():
     screen = plant_sitl.frames.screen_datagram
     hb = _frame(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))

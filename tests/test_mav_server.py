@@ -8,6 +8,7 @@ import time
 import pytest
 from pymavlink import mavutil
 
+from plant_sitl.server import SO_TIMESTAMPNS, Link
 from tools.netutil import free_udp_ports, python_module_command, stop_process
 
 mavlink = mavutil.mavlink
@@ -164,3 +165,24 @@ def test_bad_actuator_targets_are_refused_and_counted(vehicle):
     recv(api, "STATUSTEXT", cond=lambda m: "refused" in m.text)
     after = recv(api, "SYS_STATUS", timeout_s=3.0, cond=lambda m: m.errors_count1 > before)
     assert after.errors_count1 == before + 4
+
+
+@pytest.mark.skipif(SO_TIMESTAMPNS is None, reason="kernel receive stamps are Linux-only")
+def test_a_datagram_is_stamped_when_it_reached_the_socket_not_when_it_was_read():
+    """The plant's latency and jitter figures use the kernel's receive stamp: a frame read 80 ms
+    after it arrived still carries its arrival time."""
+    port = free_udp_ports(1)[0]
+    link = Link(f"udpin:127.0.0.1:{port}", 1, 1, {}, 1000)
+    sender = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255)
+    try:
+        sent_s = time.time()
+        sender.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        time.sleep(0.08)
+        msg = link.recv_msg()
+        read_s = time.time()
+        assert msg is not None and msg.get_type() == "HEARTBEAT"
+        assert abs(link.rx_wall_s - sent_s) < 0.02, link.rx_wall_s - sent_s
+        assert read_s - link.rx_wall_s > 0.07
+    finally:
+        sender.close()
+        link.close()

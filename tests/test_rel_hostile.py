@@ -8,6 +8,8 @@ import os
 import socket
 import subprocess
 import sys
+import threading
+import time
 
 import pytest
 
@@ -57,6 +59,13 @@ def test_flood_is_bounded_and_stays_on_loopback(capsys):
         sent = flood(sink.getsockname(), ("random", "nan"), rate_pps=20_000, duration_s=5.0,
                      max_packets=500)  # fmt: skip
     assert sum(sent.values()) == 500 and set(sent) == {"random", "nan"}
+    stop = threading.Event()
+    threading.Timer(0.2, stop.set).start()
+    t0 = time.monotonic()
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sink:
+        sink.bind(("127.0.0.1", 0))
+        flood(sink.getsockname(), ("random",), rate_pps=1000, duration_s=10.0, stop=stop)
+    assert time.monotonic() - t0 < 5.0  # the event, not the duration, ended it
     with pytest.raises(ValueError, match="not on loopback"):
         flood(("192.168.1.10", 14580))
     with pytest.raises(ValueError, match="unknown kind"):

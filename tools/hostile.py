@@ -23,6 +23,7 @@ import random
 import socket
 import struct
 import sys
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
@@ -150,9 +151,10 @@ def flood(
     max_packets: int = 100_000,
     seed: int = 0,
     factory: FrameFactory | None = None,
+    stop: threading.Event | None = None,
 ) -> Counter:
     """Send hostile datagrams to ``target`` (loopback only) at ``rate_pps`` until ``duration_s``
-    (wall) or ``max_packets``; returns how many of each kind were sent.
+    (wall), ``max_packets`` or ``stop`` is set; returns how many of each kind were sent.
 
     Datagrams are built ahead in a pool of at most 4096 and cycled, so the rate is bounded by the
     socket, not by the encoder. The rate is kept on average (bursts of 1 ms)."""
@@ -179,7 +181,7 @@ def flood(
         n = 0
         while n < max_packets:
             now = time.perf_counter() - t0
-            if now >= duration_s:
+            if now >= duration_s or (stop is not None and stop.is_set()):
                 break
             due = min(max_packets, int(now * rate_pps) + 1)
             while n < due:
