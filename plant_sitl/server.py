@@ -58,7 +58,8 @@ CAPABILITY_SET_ACTUATOR_TARGET = 1024
 message was deprecated (RESERVED3 in today's common.xml): this vehicle does take the message."""
 
 MAX_MESSAGES_PER_POLL = 1000
-"""Messages handled per link per poll (with POLL_BUDGET_S): a flood cannot stall the physics."""
+"""Accepted messages handled per link per poll; with POLL_BUDGET_S for everything, junk
+included, a flood cannot stall the physics."""
 
 RECEIVE_BUFFER_BYTES = 1 << 20
 """Socket receive buffer asked for on UDP links: traffic is handled once per physics tick, so
@@ -94,8 +95,6 @@ def enable_kernel_rx_stamps(sock: socket.socket) -> bool:
 SIGNING_REJECTION = "Invalid signature"
 """pymavlink's BAD_DATA reason for a frame its signing check refused (the guard counts them)."""
 
-WRONG_TARGET = "for another system"
-"""BAD_DATA reason of a frame addressed to another system (counted in ``wrong_target``)."""
 
 REJECTION_REPORT_S = 1.0
 """At most one STATUSTEXT about rejected traffic per this much simulated time."""
@@ -309,6 +308,7 @@ class Link:
             with contextlib.suppress(OSError):  # the kernel caps it at net.core.rmem_max
                 self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
         self.rx_wall_s = 0.0
+        self._more_frames = False
         self.tick_us = tick_us
         self.interval_us: dict[int, int] = {}
         self.next_due_us: dict[int, int] = {}
@@ -325,40 +325,67 @@ class Link:
         """The socket's file descriptor, for select()."""
         return self.conn.fd
 
-    def recv_msg(self):
-        """The next message, or None when nothing is waiting.
+    def recv_msg(self, deadline_s: float = math.inf):
+        """The next acceptable message, or None when nothing (more) is waiting or the
+        ``time.perf_counter()`` deadline has passed.
 
-        On UDP each datagram is parsed on its own: whatever partial frame a datagram leaves in
-        the parser is dropped when the next one arrives, so a truncated frame cannot swallow the
-        start of the next (genuine) datagram. A sender is answered (added to the link's clients)
-        only once it sent a valid, and with signing authentic, frame: junk from many ports cannot
-        make the vehicle stream to all of them."""
+        What is refused is counted here (``stats``; the signature guard counts its own) and
+        skipped without building anything, so junk costs a receive and a screen. On UDP each
+        datagram is parsed on its own: whatever partial frame a datagram leaves in the parser is
+        dropped when the next one arrives, so a truncated frame cannot swallow the start of the
+        next (genuine) datagram. A sender is answered (added to the link's clients) only once it
+        sent a valid, and with signing authentic, frame: junk from many ports cannot make the
+        vehicle stream to all of them."""
         conn = self.conn
         if not isinstance(conn, mavutil.mavudp):
-            self.rx_wall_s = time.time()
-            return conn.recv_msg()
+            while True:
+                self.rx_wall_s = time.time()
+                msg = conn.recv_msg()
+                if msg is None or self._accepted(msg):
+                    return msg
         mav = conn.mav
-        msg = mav.parse_char(b"")
-        while msg is None:
+        while True:
+            if self._more_frames:  # the rest of the last datagram
+                msg = mav.parse_char(b"")
+                if msg is None:
+                    self._more_frames = False
+                elif self._accepted(msg):
+                    conn.post_message(msg)
+                    return msg
+                continue
+            if time.perf_counter() > deadline_s:
+                return None
             try:
                 data, addr = self._recv(conn.port)
             except (BlockingIOError, InterruptedError, ConnectionRefusedError):
                 return None
-            reason = self._screen(data)
-            if reason is not None:
-                return mavlink.MAVLink_bad_data(bytearray(data), reason)
+            if self._screen(data) is not None:
+                continue
             if target_system(data) not in (None, 0, self.system_id):
                 self.stats.wrong_target += 1
-                return mavlink.MAVLink_bad_data(bytearray(data), WRONG_TARGET)
+                continue
             mav.buf, mav.buf_index = bytearray(), 0
             mav.expected_length = mavlink.HEADER_LEN_V1 + 2
             msg = mav.parse_char(data)
-            kind = "BAD_DATA" if msg is None else msg.get_type()
-            if conn.udp_server and kind != "BAD_DATA" and not kind.startswith("UNKNOWN_"):
-                conn.clients.add(addr)  # answered from now on (as pymavlink's own recv does)
-                conn.clients_last_alive[addr] = time.time()
-        conn.post_message(msg)
-        return msg
+            self._more_frames = True
+            if msg is not None and self._accepted(msg):
+                if conn.udp_server:
+                    conn.clients.add(addr)  # answered from now on (as pymavlink's recv does)
+                    conn.clients_last_alive[addr] = time.time()
+                conn.post_message(msg)
+                return msg
+
+    def _accepted(self, msg) -> bool:
+        """False (and counted) for what the parser refused or does not know."""
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            if msg.reason != SIGNING_REJECTION:  # the guard counts those
+                self.stats.bad_frames += 1
+            return False
+        if kind.startswith("UNKNOWN_"):
+            self.stats.bad_frames += 1
+            return False
+        return True
 
     def _recv(self, sock: socket.socket) -> tuple[bytes, object]:
         """One datagram and its sender; sets ``rx_wall_s`` to when it reached the socket (the
@@ -378,12 +405,13 @@ class Link:
         return data, addr
 
     def _screen(self, data: bytes) -> str | None:
-        """Why a datagram cannot start with a whole acceptable frame (None: parse it); see
-        ``plant_sitl.frames``. Unsigned frames on a signed link are counted by the guard."""
+        """Why a datagram cannot start with a whole acceptable frame (None: parse it), counted;
+        see ``plant_sitl.frames``."""
         reason = screen_datagram(data, self.guard is not None)
         if reason == "unsigned":
             self.guard.unsigned += 1
-            return SIGNING_REJECTION
+        elif reason is not None:
+            self.stats.bad_frames += 1
         return reason
 
     def rejected(self) -> dict[str, int]:
@@ -1056,20 +1084,14 @@ class VehicleServer:
             if link.fd not in ready:
                 continue
             for _ in range(MAX_MESSAGES_PER_POLL):
-                if time.perf_counter() > budget_end:
-                    break
-                msg = link.recv_msg()
+                msg = link.recv_msg(budget_end)
                 if msg is None:
                     break
-                if msg.get_type() == "BAD_DATA":
-                    if msg.reason not in (SIGNING_REJECTION, WRONG_TARGET):  # counted already
-                        link.stats.bad_frames += 1
-                else:
-                    got = True
-                    try:
-                        self.handle(link, msg)
-                    except (ValueError, TypeError, OverflowError) as exc:
-                        self._report_rejection(f"{msg.get_type()} ignored: {exc}")
+                got = True
+                try:
+                    self.handle(link, msg)
+                except (ValueError, TypeError, OverflowError) as exc:
+                    self._report_rejection(f"{msg.get_type()} ignored: {exc}")
         self.flush()
         return got
 
