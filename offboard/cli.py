@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import gc
+import math
 import signal
 import sys
 import time
@@ -77,13 +78,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--latency-ms",
-        type=float,
-        default=0.0,
-        metavar="MS",
+        type=_latency_ms,
+        default=None,
+        metavar="MS|auto",
         help="latency compensation: the delay from a sensor sample to its actuator target "
         "acting on the vehicle (both link directions), rounded to control periods; the state "
-        "is predicted that far ahead with the nominal model (default 0: off). The paper's "
-        "gains tolerate about 20 ms without it",
+        "is predicted that far ahead with the nominal model. 'auto' (default) measures it "
+        "with TIMESYNC before arming; 0 turns it off. The paper's gains tolerate about 20 ms "
+        "without it",
     )
     p.add_argument("--log", metavar="FILE", help="CSV of what was flown (vehicle time)")
     p.add_argument("--tlog", metavar="FILE", help=".tlog of the raw MAVLink traffic")
@@ -97,6 +99,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 class TerminatedError(Exception):
     """SIGTERM: stop commanding at once (the vehicle's failsafe takes over), close the logs."""
+
+
+def _latency_ms(text: str) -> float | None:
+    """``--latency-ms``: milliseconds, or 'auto' (None: measure)."""
+    if text == "auto":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"want milliseconds or 'auto', got {text!r}") from None
+    if not (math.isfinite(value) and 0.0 <= value <= 500.0):
+        raise argparse.ArgumentTypeError(f"want 0 to 500 ms or 'auto', got {text!r}")
+    return value
 
 
 def _terminate(*_) -> None:
@@ -129,7 +144,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             rate_hz=args.rate_hz,
             heartbeat_timeout_s=args.heartbeat_timeout,
             telemetry_timeout_s=args.telemetry_timeout,
-            latency_s=args.latency_ms / 1000.0,
+            latency_s=None if args.latency_ms is None else args.latency_ms / 1000.0,
         )
     except (ValueError, FileNotFoundError, TypeError) as exc:
         print(f"offboard: {exc}", file=sys.stderr)

@@ -325,6 +325,10 @@ class VehicleLink:
             int(stamp_us), 0, self.target_system, self.target_component, list(controls)
         )
 
+    def send_timesync(self, tc1_ns: int, ts1_ns: int) -> None:
+        """A TIMESYNC (``tc1`` 0: a request the vehicle answers with its clock)."""
+        self.conn.mav.timesync_send(int(tc1_ns), int(ts1_ns))
+
     def send_heartbeat(self) -> None:
         """This component's own HEARTBEAT (an onboard computer)."""
         self.conn.mav.heartbeat_send(

@@ -22,6 +22,7 @@ import numpy as np
 
 from estimators.kinematics import v_body_from_ned, v_dot_body_from_imu
 from offboard.control import Command, LyapunovController, Reference, State
+from offboard.latency import LatencyProbe
 from offboard.link import (
     PX4_MAIN_MODE_OFFBOARD,
     Telemetry,
@@ -106,10 +107,13 @@ class OffboardConfig:
     landed_wait_s: float = 1.0
     source_system: int = 1
     source_component: int = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
-    latency_s: float = 0.0
+    latency_s: float | None = None
+    latency_probe_s: float = 2.0
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.latency_s) and 0.0 <= self.latency_s <= 0.5):
+        if self.latency_s is not None and not (
+            math.isfinite(self.latency_s) and 0.0 <= self.latency_s <= 0.5
+        ):
             raise ValueError(f"latency_s must be between 0 and 0.5 s, got {self.latency_s}")
         for name in ("rate_hz", "heartbeat_timeout_s", "telemetry_timeout_s", "command_timeout_s"):
             value = getattr(self, name)
@@ -184,11 +188,11 @@ class OffboardRunner:
         self.vehicle = vehicle
         self.config = config
         self.estimator = estimator
-        n_ahead = round(config.latency_s * config.rate_hz)
-        zero = (0.0, (0.0, 0.0, 0.0))
-        self._in_flight: deque[tuple[float, tuple[float, float, float]]] | None = (
-            deque([zero] * (n_ahead + 1), maxlen=n_ahead + 1) if n_ahead > 0 else None
-        )
+        self._in_flight: deque[tuple[float, tuple[float, float, float]]] | None = None
+        self._probe = LatencyProbe() if config.latency_s is None else None
+        self.latency_compensated_s = 0.0
+        if config.latency_s is not None:
+            self._compensate(config.latency_s)
         self.controller = LyapunovController(vehicle, rate_hz=config.rate_hz)
         self.assembler = TelemetryAssembler()
         self.report = FlightReport()
@@ -213,6 +217,45 @@ class OffboardRunner:
         self._landed = False
         self._landing_from_abort = False
         self._motors_off_since_s: float | None = None
+
+    # --- latency ------------------------------------------------------------------------------
+    def _compensate(self, latency_s: float) -> None:
+        """Predict ``latency_s`` ahead (rounded to whole control periods; 0: off)."""
+        n_ahead = round(latency_s * self.config.rate_hz)
+        zero = (0.0, (0.0, 0.0, 0.0))
+        self._in_flight = deque([zero] * (n_ahead + 1), maxlen=n_ahead + 1) if n_ahead > 0 else None
+        self.latency_compensated_s = n_ahead / self.config.rate_hz
+
+    def _latency_known(self, t_s: float) -> bool:
+        """True once the latency is set: given, or measured (``offboard.latency``) over at most
+        ``latency_probe_s`` of streaming after the pre-arm stream."""
+        probe = self._probe
+        if probe is None:
+            return True
+        waited = t_s - self._stream_since_s
+        give_up_s = self.config.prearm_stream_s + self.config.latency_probe_s
+        if not probe.finished and waited < give_up_s:
+            return False
+        self._probe = None
+        measured = probe.latency_s()
+        if measured is None:
+            self._compensate(0.0)
+            self._say(
+                f"no TIMESYNC answers from the vehicle ({len(probe.delays_s)} in "
+                f"{waited:.1f} s): latency compensation off (set it with --latency-ms)"
+            )
+            return True
+        self._compensate(measured)
+        what = (
+            f"predicting {self.latency_compensated_s * 1e3:g} ms ahead"
+            if self.latency_compensated_s > 0
+            else "no compensation needed"
+        )
+        self._say(
+            f"sample-to-actuation delay {measured * 1e3:.1f} ms (median of "
+            f"{len(probe.delays_s)} TIMESYNC replies): {what}"
+        )
+        return True
 
     # --- commands -----------------------------------------------------------------------------
     def _queue_command(
@@ -263,6 +306,9 @@ class OffboardRunner:
         elif kind == "STATUSTEXT":
             self._last_text = msg.text
             self._say(f"vehicle: {msg.text}")
+        elif kind == "TIMESYNC":
+            if self._probe is not None and msg.tc1 != 0:
+                self._probe.on_reply(msg.tc1, msg.ts1)
         else:
             return self.assembler.add(msg)
         return None
@@ -373,6 +419,9 @@ class OffboardRunner:
         controls = actuator_controls_from_command(
             cmd.thrust_n, cmd.torque_nm, self.vehicle.thrust_max_n, self.vehicle.torque_max_nm
         )
+        if self._probe is not None and not self._probe.finished:
+            # just before the target, so that it is handled when the target is (lockstep too)
+            self.link.send_timesync(0, LatencyProbe.ts1_for(tel.stamp_us))
         self.link.send_actuator_target(tel.stamp_us, controls)
         if self._in_flight is not None:
             self._in_flight.append((cmd.thrust_n, tuple(cmd.torque_nm.tolist())))
@@ -388,6 +437,7 @@ class OffboardRunner:
             and self._pending is None
             and not self._queue
             and tel.t_s - self._stream_since_s >= self.config.prearm_stream_s
+            and self._latency_known(tel.t_s)
         ):
             self._request_offboard()
         if t_m is not None and t_m >= self.mission.t_motors_off_s:

@@ -824,6 +824,9 @@ class VehicleServer:
             if msg.target_system in (0, self.config.system_id):
                 main, sub = px4_modes_from_custom_mode(msg.custom_mode)
                 self._request_mode(link, msg, None, (main, sub if main == PX4_MAIN_AUTO else 0))
+        elif kind == "TIMESYNC":
+            if msg.tc1 == 0:  # a request: answer with the vehicle clock in ns, as PX4 does
+                link.conn.mav.timesync_send(self.now_us * 1000, msg.ts1)
         elif kind == "MISSION_REQUEST_LIST":
             link.conn.mav.mission_count_send(msg.get_srcSystem(), msg.get_srcComponent(), 0)
 

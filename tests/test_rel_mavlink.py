@@ -140,10 +140,11 @@ FIG8 = {"t_takeoff_s": 0.5, "t_figure8_s": 6.0, "laps": 0.4, "extra_s": 0.5}
 
 
 def test_figure8_over_a_lossy_delayed_link_still_tracks(tmp_path):
-    """5 % loss each way and 20 ms ± 5 ms of round trip (10 ± 2.5 ms each way), seeded."""
+    """5 % loss each way and 20 ms ± 5 ms of round trip (10 ± 2.5 ms each way), seeded, with
+    latency compensation off: the paper's gains alone cope with this much."""
     faults = LinkFaults(loss=0.05, delay_s=0.010, jitter_s=0.0025)
-    run = fly_with_faults(tmp_path, "figure8", FIG8, to_offboard=faults, to_vehicle=faults,
-                          seed=11, timeout_s=90)  # fmt: skip
+    run = fly_with_faults(tmp_path, "figure8", FIG8, offboard_args=["--latency-ms", "0"],
+                          to_offboard=faults, to_vehicle=faults, seed=11, timeout_s=90)  # fmt: skip
     assert run.offboard_rc == 0, run.output()
     result = score_run(run, get_mission("figure8", **FIG8), get_case("nominal"),
                        load_vehicle_model().motor_thrust_max_n)  # fmt: skip
@@ -155,12 +156,17 @@ def test_figure8_over_a_lossy_delayed_link_still_tracks(tmp_path):
 
 def test_figure8_over_20_ms_each_way_tracks_with_latency_compensation(tmp_path):
     """5 % loss and 20 ms ± 5 ms each way (about 41 ms from sample to actuation, where the
-    paper's gains alone go unstable): with --latency-ms 40 the offboard predicts the state ahead
+    paper's gains alone go unstable): the offboard measures the delay with TIMESYNC before
+    arming (the default, --latency-ms auto), predicts the state that far ahead
     (offboard.predictor) and tracks."""
     faults = LinkFaults(loss=0.05, delay_s=0.020, jitter_s=0.005)
-    run = fly_with_faults(tmp_path, "figure8", FIG8, offboard_args=["--latency-ms", "40"],
-                          to_offboard=faults, to_vehicle=faults, seed=11, timeout_s=90)  # fmt: skip
+    run = fly_with_faults(tmp_path, "figure8", FIG8, to_offboard=faults, to_vehicle=faults,
+                          seed=11, timeout_s=90)  # fmt: skip
     assert run.offboard_rc == 0, run.output()
+    said = re.search(r"sample-to-actuation delay ([\d.]+) ms .*predicting (\d+) ms ahead",
+                     run.offboard_out.read_text())  # fmt: skip
+    assert said, run.offboard_out.read_text()
+    assert 35.0 <= float(said.group(1)) <= 50.0 and said.group(2) in ("40", "50"), said.group(0)
     result = score_run(run, get_mission("figure8", **FIG8), get_case("nominal"),
                        load_vehicle_model().motor_thrust_max_n)  # fmt: skip
     assert result.metrics.rmse_m < 0.05, result.metrics
