@@ -103,6 +103,17 @@ def test_streams_position_attitude_imu_at_rest(vehicle):
     assert recv(api, "EXTENDED_SYS_STATE").landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
 
 
+def test_timesync_is_answered_with_the_clock_of_the_imu_stamps(vehicle):
+    """As PX4: a request (tc1 = 0) comes back with ts1 echoed and tc1 = the vehicle's clock in
+    ns, the clock HIGHRES_IMU is stamped with (what ``offboard --latency-ms auto`` relies on)."""
+    _, api, _ = vehicle
+    before = recv(api, "HIGHRES_IMU").time_usec
+    api.mav.timesync_send(0, 123_456_789)
+    reply = recv(api, "TIMESYNC", cond=lambda m: m.ts1 == 123_456_789)
+    after = recv(api, "HIGHRES_IMU").time_usec
+    assert before * 1000 <= reply.tc1 <= after * 1000
+
+
 def test_message_interval_and_requests(vehicle):
     _, api, _ = vehicle
     imu = mavlink.MAVLINK_MSG_ID_HIGHRES_IMU
