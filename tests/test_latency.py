@@ -38,3 +38,34 @@ def test_bad_latency_option_is_refused(value, capsys):
         offboard_main(["--latency-ms", value])
     assert exc.value.code == 2
     assert "--latency-ms" in capsys.readouterr().err
+
+
+def test_runner_flies_uncompensated_when_the_vehicle_never_answers_timesync():
+    """A vehicle without TIMESYNC: the offboard waits at most latency_probe_s after the pre-arm
+    stream, says so, and turns compensation off; with replies it uses their median."""
+    from offboard.link import VehicleLink
+    from offboard.missions import get_mission
+    from offboard.runner import OffboardConfig, OffboardRunner
+    from offboard.vehicle import load_vehicle
+    from tools.netutil import free_udp_ports
+
+    said: list[str] = []
+    link = VehicleLink(f"udpin:127.0.0.1:{free_udp_ports(1)[0]}")
+    try:
+        config = OffboardConfig(prearm_stream_s=0.5, latency_probe_s=2.0)
+        runner = OffboardRunner(link, get_mission("hover"), load_vehicle(), config,
+                                say=said.append)  # fmt: skip
+        runner._stream_since_s = 10.0
+        assert not runner._latency_known(11.0)
+        assert runner._latency_known(12.5) and runner.latency_compensated_s == 0.0
+        assert "no TIMESYNC answers" in said[-1] and "--latency-ms" in said[-1]
+
+        answered = OffboardRunner(link, get_mission("hover"), load_vehicle(), config,
+                                  say=said.append)  # fmt: skip
+        answered._stream_since_s = 10.0
+        for _ in range(20):
+            answered._probe.on_reply(31_000_000, 0)
+        assert answered._latency_known(10.6) and answered.latency_compensated_s == 0.03
+        assert "delay 31.0 ms" in said[-1] and "predicting 30 ms ahead" in said[-1]
+    finally:
+        link.close()
