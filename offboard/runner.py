@@ -240,9 +240,10 @@ class OffboardRunner:
         measured = probe.latency_s()
         if measured is None:
             self._compensate(0.0)
+            odd = f", {probe.ignored} on another clock" if probe.ignored else ""
             self._say(
-                f"no TIMESYNC answers from the vehicle ({len(probe.delays_s)} in "
-                f"{waited:.1f} s): latency compensation off (set it with --latency-ms)"
+                f"no TIMESYNC answers from the vehicle ({len(probe.delays_s)} usable in "
+                f"{waited:.1f} s{odd}): latency compensation off (set it with --latency-ms)"
             )
             return True
         self._compensate(measured)

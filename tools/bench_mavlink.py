@@ -25,7 +25,8 @@ def _stats(run: LoopbackRun) -> dict:
     return json.loads(run.stats.read_text())
 
 
-def _offboard_cpu(run: LoopbackRun) -> tuple[float, float]:
+def offboard_cpu(run: LoopbackRun) -> tuple[float, float]:
+    """CPU and wall seconds of the offboard process, from its exit line."""
     m = re.search(r"cpu ([\d.]+) s in ([\d.]+) s", run.offboard_out.read_text())
     if m is None:
         raise RuntimeError(f"the offboard printed no CPU figure:\n{run.output()}")
@@ -50,7 +51,7 @@ def _realtime(rate_hz: float) -> Figures:
         run = fly_loopback(tmp, "hover", REALTIME_HOVER, plant_args=["--speed", "1"],
                            offboard_args=["--rate-hz", str(rate_hz)], timeout_s=120)  # fmt: skip
         st = _stats(run)
-        off_cpu, off_wall = _offboard_cpu(run)
+        off_cpu, off_wall = offboard_cpu(run)
     tag = f"{rate_hz:g}hz"
     return {
         f"rt{tag}_latency_median_ms": st["latency_median_ms"],

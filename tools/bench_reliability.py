@@ -19,6 +19,7 @@ from collections.abc import Callable
 
 from offboard.missions import get_mission
 from plant_sitl.vehicle import load_vehicle_model
+from tools.bench_mavlink import offboard_cpu
 from tools.demo import score_run
 from tools.faultrun import Flight, fly_with_faults
 from tools.hostile import KINDS, flood
@@ -32,7 +33,7 @@ FLOOD_PPS = 20_000.0
 MAX_FLOOD_S = 50.0
 
 
-def _paper_flight(flood_pps: float | None, signed: bool) -> Figures:
+def _paper_flight(flood_pps: float | None, signed: bool, at: str = "plant") -> Figures:
     sent: dict[str, float] = {}
     landed = threading.Event()
     # Unsigned, a frame signed with another key is a valid command (pymavlink checks nothing
@@ -43,7 +44,7 @@ def _paper_flight(flood_pps: float | None, signed: bool) -> Figures:
         if not f.wait_airborne(0.2, 30):
             return
         t0 = time.perf_counter()
-        target = ("127.0.0.1", f.ports.plant)
+        target = ("127.0.0.1", f.ports.plant if at == "plant" else f.ports.offboard)
         most = int(flood_pps * MAX_FLOOD_S)
         stopper = threading.Thread(target=lambda: (f.offboard.wait(), landed.set()), daemon=True)
         stopper.start()
@@ -65,13 +66,16 @@ def _paper_flight(flood_pps: float | None, signed: bool) -> Figures:
         st = json.loads(run.stats.read_text())
         result = score_run(run, mission, get_case("nominal"),
                            load_vehicle_model().motor_thrust_max_n)  # fmt: skip
+        off_cpu, off_wall = offboard_cpu(run)
     tag = ("flood" if flood_pps else "quiet") + ("_signed" if signed else "")
+    tag += "_at_offboard" if at != "plant" else ""
     figures = {
         f"{tag}_jitter_p99_ms": st["jitter_p99_ms"],
         f"{tag}_period_max_ms": st["period_max_ms"],
         f"{tag}_tick_late_p99_ms": st["tick_late_p99_ms"],
         f"{tag}_latency_p99_ms": st["latency_p99_ms"],
         f"{tag}_plant_cpu_pct": 100.0 * st["cpu_s"] / st["wall_s"],
+        f"{tag}_offboard_cpu_pct": 100.0 * off_cpu / off_wall,
         f"{tag}_rmse_mm": 1e3 * result.metrics.rmse_m,
         f"{tag}_max_err_mm": 1e3 * result.metrics.max_err_m,
     }
@@ -84,11 +88,13 @@ def _paper_flight(flood_pps: float | None, signed: bool) -> Figures:
 def bench_flood_jitter() -> Figures:
     """The paper's scenario in real time with 20,000 junk datagrams/s (every hostile kind of
     ``tools.hostile``) on the plant's offboard link from take-off to landing, against the same
-    flight without the flood; unsigned and with MAVLink 2 signing on both processes."""
+    flight without the flood; unsigned and with MAVLink 2 signing on both processes; and the
+    same flood on the offboard's socket instead (unsigned)."""
     return {
         **_paper_flight(None, signed=False),
         **_paper_flight(FLOOD_PPS, signed=False),
         **_paper_flight(FLOOD_PPS, signed=True),
+        **_paper_flight(FLOOD_PPS, signed=False, at="offboard"),
     }
 
 
