@@ -76,19 +76,27 @@ SO_TIMESTAMPNS = (
 """Linux's socket option (asm-generic value; Python does not export it) that stamps every
 received datagram with the kernel's arrival time, CLOCK_REALTIME, in a ``struct timespec``."""
 
+SO_RXQ_OVFL = None if SO_TIMESTAMPNS is None else 40
+"""Linux's socket option that hands, with each datagram, how many the kernel dropped so far
+because the receive queue was full (a uint32)."""
+
 _TIMESPEC = struct.Struct("@ll")
-_STAMP_SPACE = socket.CMSG_SPACE(_TIMESPEC.size)
+_DROPS = struct.Struct("@I")
+_ANCILLARY_SPACE = socket.CMSG_SPACE(_TIMESPEC.size) + socket.CMSG_SPACE(_DROPS.size)
 
 
 def enable_kernel_rx_stamps(sock: socket.socket) -> bool:
-    """Ask the kernel to stamp each datagram ``sock`` receives; False where it cannot (then the
-    arrival is the time the vehicle reads it, which is later by up to a physics tick)."""
+    """Ask the kernel to stamp each datagram ``sock`` receives, and to report the datagrams it
+    drops on a full queue; False where it cannot (then the arrival is the time the vehicle
+    reads it, later by up to a physics tick, and drops are not known)."""
     if SO_TIMESTAMPNS is None:
         return False
     try:
         sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
     except OSError:
         return False
+    with contextlib.suppress(OSError):
+        sock.setsockopt(socket.SOL_SOCKET, SO_RXQ_OVFL, 1)
     return True
 
 
@@ -237,6 +245,7 @@ class LinkStats:
     targets_refused: int = 0
     bad_frames: int = 0
     wrong_target: int = 0
+    queue_full: int = 0
 
 
 class DatagramBuffer:
@@ -394,13 +403,18 @@ class Link:
             data, addr = sock.recvfrom(65535)
             self.rx_wall_s = time.time()
             return data, addr
-        data, ancdata, _flags, addr = sock.recvmsg(65535, _STAMP_SPACE)
+        data, ancdata, _flags, addr = sock.recvmsg(65535, _ANCILLARY_SPACE)
+        stamped = False
         for level, kind, cdata in ancdata:
-            if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(cdata) >= 16:
+            if level != socket.SOL_SOCKET:
+                continue
+            if kind == SO_TIMESTAMPNS and len(cdata) >= _TIMESPEC.size:
                 sec, nsec = _TIMESPEC.unpack_from(cdata)
                 self.rx_wall_s = sec + nsec * 1e-9
-                break
-        else:
+                stamped = True
+            elif kind == SO_RXQ_OVFL and len(cdata) >= _DROPS.size:
+                self.stats.queue_full = _DROPS.unpack_from(cdata)[0]  # a running total
+        if not stamped:
             self.rx_wall_s = time.time()
         return data, addr
 
@@ -417,6 +431,8 @@ class Link:
     def rejected(self) -> dict[str, int]:
         """Counts of refused traffic by reason."""
         out = {"bad": self.stats.bad_frames, "wrong target": self.stats.wrong_target}
+        if self._kernel_stamps:  # datagrams the kernel dropped on a full receive queue
+            out["queue full"] = self.stats.queue_full
         if self.guard is not None:
             out.update(unsigned=self.guard.unsigned, forged=self.guard.forged,
                        replayed=self.guard.replayed)  # fmt: skip

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import socket
 import time
 
 import pytest
@@ -194,6 +195,30 @@ def test_a_datagram_is_stamped_when_it_reached_the_socket_not_when_it_was_read()
         assert msg is not None and msg.get_type() == "HEARTBEAT"
         assert abs(link.rx_wall_s - sent_s) < 0.02, link.rx_wall_s - sent_s
         assert read_s - link.rx_wall_s > 0.07
+    finally:
+        sender.close()
+        link.close()
+
+
+@pytest.mark.skipif(SO_TIMESTAMPNS is None, reason="kernel drop counts are Linux-only")
+def test_datagrams_the_kernel_dropped_on_a_full_queue_are_counted():
+    """What a flood pushes out of a full receive queue is lost before the vehicle sees it:
+    the kernel's running count comes with the next datagram and is reported as 'queue full'."""
+    port = free_udp_ports(1)[0]
+    link = Link(f"udpin:127.0.0.1:{port}", 1, 1, {}, 1000)
+    link.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # a few datagrams
+    sender = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255)
+    try:
+        for _ in range(200):
+            sender.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        read = 0
+        while link.recv_msg() is not None:
+            read += 1
+        assert link.rejected()["queue full"] == 0  # not known until a datagram carries it
+        sender.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        time.sleep(0.05)
+        assert link.recv_msg() is not None
+        assert 0 < read < 200 and link.rejected()["queue full"] == 200 - read
     finally:
         sender.close()
         link.close()
