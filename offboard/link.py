@@ -168,6 +168,10 @@ class TelemetryAssembler:
         return None
 
 
+MIN_DRAIN_S = 0.01
+"""Least wall time one :meth:`VehicleLink.receive` call may spend draining the socket."""
+
+
 class LinkError(RuntimeError):
     """The MAVLink endpoint could not be opened or did not answer."""
 
@@ -260,13 +264,18 @@ class VehicleLink:
 
     def receive(self, timeout_s: float) -> Iterator:
         """The messages available within ``timeout_s`` (wall time) of waiting for the first,
-        yielded as they are decoded (so a sample can be answered before the socket is drained)."""
+        yielded as they are decoded (so a sample can be answered before the socket is drained).
+
+        Draining stops after ``max(timeout_s, MIN_DRAIN_S)`` even if more keeps coming, so that
+        a flood faster than it can be read cannot keep the caller from its other duties (its
+        heartbeat, its timeouts); the rest waits in the socket."""
         fd = self.conn.fd
         if fd is not None:
             ready, _, _ = select.select([fd], [], [], max(timeout_s, 0.0))
             if not ready:
                 return
-        while True:
+        drain_until = time.monotonic() + max(timeout_s, MIN_DRAIN_S)
+        while time.monotonic() < drain_until:
             msg = recv_datagram_msg(self.conn)
             if msg is None:
                 return

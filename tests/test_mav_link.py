@@ -129,3 +129,29 @@ def test_stream_interval_rounds_to_physics_ticks():
     assert plant.interval_us_from_hz(0.0) == 0
     with pytest.raises(ValueError, match="finite"):
         plant.interval_us_from_hz(math.inf)
+
+
+def test_receive_stops_draining_at_its_time_budget(monkeypatch):
+    """A flood faster than the offboard can read must not keep it in ``receive`` for ever: with
+    no time to drain (budget 0) nothing is read although datagrams wait; with the default
+    budget they all come."""
+    import time
+
+    from pymavlink import mavutil
+
+    from tools.netutil import free_udp_ports
+
+    port = free_udp_ports(1)[0]
+    link = off.VehicleLink(f"udpin:127.0.0.1:{port}")
+    sender = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1)
+    try:
+        for _ in range(50):
+            sender.mav.heartbeat_send(2, 12, 0, 0, 4)
+        time.sleep(0.05)
+        monkeypatch.setattr(off, "MIN_DRAIN_S", 0.0)
+        assert list(link.receive(0.0)) == []
+        monkeypatch.setattr(off, "MIN_DRAIN_S", 1.0)
+        assert len(list(link.receive(0.0))) == 50
+    finally:
+        sender.close()
+        link.close()
