@@ -12,6 +12,7 @@ the paper's nominal bound (5 mm).
 from __future__ import annotations
 
 import json
+import re
 import tempfile
 import threading
 import time
@@ -67,6 +68,9 @@ def _paper_flight(flood_pps: float | None, signed: bool, at: str = "plant") -> F
         result = score_run(run, mission, get_case("nominal"),
                            load_vehicle_model().motor_thrust_max_n)  # fmt: skip
         off_cpu, off_wall = offboard_cpu(run)
+        # datagrams the kernel dropped on the plant's full receive queue (Linux; -1: not known)
+        dropped = re.search(r"queue full (\d+)", run.plant_out.read_text())
+        queue_full = int(dropped.group(1)) if dropped else -1
     tag = ("flood" if flood_pps else "quiet") + ("_signed" if signed else "")
     tag += "_at_offboard" if at != "plant" else ""
     figures = {
@@ -76,6 +80,7 @@ def _paper_flight(flood_pps: float | None, signed: bool, at: str = "plant") -> F
         f"{tag}_latency_p99_ms": st["latency_p99_ms"],
         f"{tag}_plant_cpu_pct": 100.0 * st["cpu_s"] / st["wall_s"],
         f"{tag}_offboard_cpu_pct": 100.0 * off_cpu / off_wall,
+        f"{tag}_plant_queue_full": float(queue_full),
         f"{tag}_rmse_mm": 1e3 * result.metrics.rmse_m,
         f"{tag}_max_err_mm": 1e3 * result.metrics.max_err_m,
     }
