@@ -19,9 +19,11 @@ from __future__ import annotations
 import statistics
 from dataclasses import dataclass, field
 
-MAX_PLAUSIBLE_S = 0.5
-"""Delays outside [0, this] are not answers to our requests (a reply to someone else's, or a
-vehicle whose TIMESYNC clock is not its sample clock): ignored and counted."""
+MAX_PLAUSIBLE_S = 0.2
+"""Delays outside [0, this] are not taken as answers to our requests (a reply to someone
+else's, or a vehicle whose TIMESYNC clock is not its sample clock): ignored and counted. It
+also caps what is compensated automatically: beyond 20 control periods the nominal-model
+prediction is not to be trusted blindly (``--latency-ms`` accepts up to 500 ms by hand)."""
 
 
 @dataclass

@@ -13,7 +13,7 @@ def test_probe_takes_the_median_of_plausible_replies():
     stamp_us = 1_234_567
     ts1 = LatencyProbe.ts1_for(stamp_us)
     assert ts1 == stamp_us * 1000
-    for delay_ms in (40, 41, 300, 39, 42):
+    for delay_ms in (40, 41, 150, 39, 42):  # one late reply: the median ignores it
         probe.on_reply(ts1 + delay_ms * 1_000_000, ts1)
     assert probe.finished and probe.latency_s() == pytest.approx(0.041)
     probe.on_reply(ts1 + 10**6, ts1)  # after it finished: not taken
