@@ -92,6 +92,13 @@ def screen_datagram(data: bytes, signing: bool) -> str | None:
     return None
 
 
+def frame_length(data: bytes) -> int:
+    """The length of a screened datagram's first frame, signature included."""
+    if data[0] == MARKER_V2:
+        return HEADER_V2 + data[1] + 2 + (SIGNATURE_BLOCK if data[2] & IFLAG_SIGNED else 0)
+    return HEADER_V1 + data[1] + 2
+
+
 def target_system(data: bytes) -> int | None:
     """The system a screened datagram's first frame is addressed to, read from the payload
     without decoding: None when the message has no ``target_system`` field, 0 (broadcast) when

@@ -31,7 +31,7 @@ os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLin
 from pymavlink import mavutil
 
 from plant_sitl.failsafe import BuiltinAutopilot
-from plant_sitl.frames import screen_datagram, target_system
+from plant_sitl.frames import frame_length, screen_datagram, target_system
 from plant_sitl.rotation import rotation_matrix
 from plant_sitl.signing import SignatureGuard
 
@@ -372,6 +372,14 @@ class Link:
                 continue
             if target_system(data) not in (None, 0, self.system_id):
                 self.stats.wrong_target += 1
+                continue
+            if (
+                self.guard is not None
+                and data[0] == 0xFD
+                and data[2] & 0x01
+                and len(data) == frame_length(data)  # one whole signed frame: check it first
+                and not self.guard.authentic(data)
+            ):
                 continue
             mav.buf, mav.buf_index = bytearray(), 0
             mav.expected_length = mavlink.HEADER_LEN_V1 + 2

@@ -69,6 +69,15 @@ class SignatureGuard:
         self._pymavlink_check = conn.mav.check_signature
         conn.mav.check_signature = self._check
 
+    def authentic(self, frame: bytes) -> bool:
+        """Whether one whole signed frame carries a valid signature (counted as forged if not),
+        for checking before the frame is decoded: a flood of forged frames then costs a hash
+        each, not a decode. (The replay check stays with pymavlink, after decoding.)"""
+        if signature_valid(self._key, frame):
+            return True
+        self.forged += 1
+        return False
+
     def _check(self, msgbuf, src_system: int, src_component: int) -> bool:
         self._failed = True
         if not signature_valid(self._key, msgbuf):

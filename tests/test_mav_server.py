@@ -222,3 +222,29 @@ def test_datagrams_the_kernel_dropped_on_a_full_queue_are_counted():
     finally:
         sender.close()
         link.close()
+
+
+def test_a_forged_signed_frame_is_refused_before_decoding_and_counted_once():
+    """With a key, a signed frame whose signature is wrong costs a hash and is counted once as
+    forged; a frame signed with the key is accepted."""
+    port = free_udp_ports(1)[0]
+    key = bytes(range(32))
+    link = Link(f"udpin:127.0.0.1:{port}", 1, 1, {}, 1000, signing_key=key)
+    good = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255)
+    bad = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255)
+    try:
+        good.setup_signing(key, sign_outgoing=True)
+        bad.setup_signing(bytes(32), sign_outgoing=True)
+        bad.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        time.sleep(0.05)
+        assert link.recv_msg() is None
+        assert (link.guard.forged, link.guard.unsigned, link.guard.replayed) == (1, 0, 0)
+        good.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        time.sleep(0.05)
+        msg = link.recv_msg()
+        assert msg is not None and msg.get_type() == "HEARTBEAT"
+        assert link.guard.forged == 1
+    finally:
+        good.close()
+        bad.close()
+        link.close()
