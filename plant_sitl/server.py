@@ -347,11 +347,12 @@ class Link:
         vehicle stream to all of them."""
         conn = self.conn
         if not isinstance(conn, mavutil.mavudp):
-            while True:
+            while time.perf_counter() <= deadline_s:
                 self.rx_wall_s = time.time()
                 msg = conn.recv_msg()
                 if msg is None or self._accepted(msg):
                     return msg
+            return None
         mav = conn.mav
         while True:
             if self._more_frames:  # the rest of the last datagram
