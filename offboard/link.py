@@ -193,34 +193,43 @@ class TlogWriter:
         self._file.close()
 
 
-def recv_datagram_msg(conn):
-    """The next message of a pymavlink connection, or None when nothing is waiting.
+def recv_datagram(conn) -> list | None:
+    """The messages of the next datagram of a pymavlink connection (BAD_DATA for what was
+    refused), or None when nothing is waiting; on a stream link (TCP, serial) the next message.
 
-    On UDP each datagram is parsed on its own: a partial frame left by one datagram is dropped
-    when the next arrives, so a truncated frame cannot swallow the start of a genuine one. A
-    ``udpin`` link answers a sender only once it sent a valid (and, with signing, authentic)
-    frame: junk from many ports cannot make it send everything to all of them."""
+    On UDP each datagram is parsed whole and on its own: a partial frame at its end is dropped,
+    so a truncated frame cannot swallow the start of the next (genuine) datagram, and nothing
+    of a datagram is left in the parser for a caller waiting on the socket to miss. A ``udpin``
+    link answers a sender only once it sent a valid (and, with signing, authentic) frame: junk
+    from many ports cannot make it send everything to all of them."""
     if not isinstance(conn, mavutil.mavudp):
-        return conn.recv_msg()
+        msg = conn.recv_msg()
+        return None if msg is None else [msg]
     mav = conn.mav
-    msg = mav.parse_char(b"")
-    while msg is None:
-        try:
-            data, addr = conn.port.recvfrom(65535)
-        except (BlockingIOError, InterruptedError, ConnectionRefusedError):
-            return None
-        reason = screen_datagram(data, mav.signing.secret_key is not None)
-        if reason is not None:
-            return mavlink.MAVLink_bad_data(bytearray(data), reason)
-        mav.buf, mav.buf_index = bytearray(), 0
-        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
-        msg = mav.parse_char(data)
-        kind = "BAD_DATA" if msg is None else msg.get_type()
-        if conn.udp_server and kind != "BAD_DATA" and not kind.startswith("UNKNOWN_"):
-            conn.clients.add(addr)  # answered from now on (as pymavlink's own recv does)
-            conn.clients_last_alive[addr] = time.time()
-    conn.post_message(msg)
-    return msg
+    try:
+        data, addr = conn.port.recvfrom(65535)
+    except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+        return None
+    reason = screen_datagram(data, mav.signing.secret_key is not None)
+    if reason is not None:
+        return [mavlink.MAVLink_bad_data(bytearray(data), reason)]
+    mav.buf, mav.buf_index = bytearray(), 0
+    mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+    msgs = []
+    msg = mav.parse_char(data)
+    while msg is not None:
+        msgs.append(msg)
+        msg = mav.parse_char(b"")
+    mav.buf, mav.buf_index = bytearray(), 0
+    if not msgs:
+        return [mavlink.MAVLink_bad_data(bytearray(data), "no whole frame")]
+    first = msgs[0].get_type()
+    if conn.udp_server and first != "BAD_DATA" and not first.startswith("UNKNOWN_"):
+        conn.clients.add(addr)  # answered from now on (as pymavlink's own recv does)
+        conn.clients_last_alive[addr] = time.time()
+    for msg in msgs:
+        conn.post_message(msg)
+    return msgs
 
 
 class VehicleLink:
@@ -266,28 +275,32 @@ class VehicleLink:
         """The messages available within ``timeout_s`` (wall time) of waiting for the first,
         yielded as they are decoded (so a sample can be answered before the socket is drained).
 
-        Draining stops after ``max(timeout_s, MIN_DRAIN_S)`` even if more keeps coming, so that
-        a flood faster than it can be read cannot keep the caller from its other duties (its
-        heartbeat, its timeouts); the rest waits in the socket."""
+        On UDP, draining stops after ``max(timeout_s, MIN_DRAIN_S)`` even if more keeps
+        coming, at a datagram boundary, so that a flood faster than it can be read cannot keep
+        the caller from its other duties (its heartbeat, its timeouts); the rest waits in the
+        socket. A stream link is drained until empty (pymavlink buffers what it read, which
+        the socket's readiness would not show)."""
         fd = self.conn.fd
         if fd is not None:
             ready, _, _ = select.select([fd], [], [], max(timeout_s, 0.0))
             if not ready:
                 return
+        udp = isinstance(self.conn, mavutil.mavudp)
         drain_until = time.monotonic() + max(timeout_s, MIN_DRAIN_S)
-        while time.monotonic() < drain_until:
-            msg = recv_datagram_msg(self.conn)
-            if msg is None:
+        while not udp or time.monotonic() < drain_until:
+            msgs = recv_datagram(self.conn)
+            if msgs is None:
                 return
-            if msg.get_type() == "BAD_DATA":
-                if self.guard is not None and msg.reason == "unsigned":
-                    self.guard.unsigned += 1
-                elif msg.reason != "Invalid signature":  # the guard counted those
-                    self.bad_frames += 1
-                continue
-            if self._tlog is not None:
-                self._tlog.write(msg.get_msgbuf())
-            yield msg
+            for msg in msgs:
+                if msg.get_type() == "BAD_DATA":
+                    if self.guard is not None and msg.reason == "unsigned":
+                        self.guard.unsigned += 1
+                    elif msg.reason != "Invalid signature":  # the guard counted those
+                        self.bad_frames += 1
+                    continue
+                if self._tlog is not None:
+                    self._tlog.write(msg.get_msgbuf())
+                yield msg
 
     def wait_heartbeat(
         self, timeout_s: float, on_message: Callable[[object], None] | None = None

@@ -334,6 +334,11 @@ class Link:
         """The socket's file descriptor, for select()."""
         return self.conn.fd
 
+    @property
+    def buffered(self) -> bool:
+        """True when frames of an already received datagram may still wait in the parser."""
+        return self._more_frames
+
     def recv_msg(self, deadline_s: float = math.inf):
         """The next acceptable message, or None when nothing (more) is waiting or the
         ``time.perf_counter()`` deadline has passed.
@@ -385,7 +390,7 @@ class Link:
             mav.buf, mav.buf_index = bytearray(), 0
             mav.expected_length = mavlink.HEADER_LEN_V1 + 2
             msg = mav.parse_char(data)
-            self._more_frames = True
+            self._more_frames = mav.buf_len() > 0
             if msg is not None and self._accepted(msg):
                 if conn.udp_server:
                     conn.clients.add(addr)  # answered from now on (as pymavlink's recv does)
@@ -1103,13 +1108,14 @@ class VehicleServer:
         kernel drops what does not fit)."""
         fds = [lk.fd for lk in self.links]
         budget_end = time.perf_counter() + max(timeout_s, POLL_BUDGET_S)
+        buffered = any(lk.buffered for lk in self.links)  # frames the socket would not show
         try:
-            ready, _, _ = select.select(fds, [], [], max(timeout_s, 0.0))
+            ready, _, _ = select.select(fds, [], [], 0.0 if buffered else max(timeout_s, 0.0))
         except InterruptedError:
             return False
         got = False
         for link in self.links:
-            if link.fd not in ready:
+            if link.fd not in ready and not link.buffered:
                 continue
             for _ in range(MAX_MESSAGES_PER_POLL):
                 msg = link.recv_msg(budget_end)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import socket
 
 import numpy as np
 import pytest
@@ -152,6 +153,44 @@ def test_receive_stops_draining_at_its_time_budget(monkeypatch):
         assert list(link.receive(0.0)) == []
         monkeypatch.setattr(off, "MIN_DRAIN_S", 1.0)
         assert len(list(link.receive(0.0))) == 50
+    finally:
+        sender.close()
+        link.close()
+
+
+def test_receive_never_leaves_part_of_a_datagram_in_the_parser(monkeypatch):
+    """The vehicle sends a sample's messages in one datagram. If the drain budget runs out while
+    the caller handles the first of them, the rest must still come from this call: a later call
+    waits on the socket, which would not show frames already read (in lockstep both sides
+    would then wait for each other)."""
+    import time
+
+    from tools.netutil import free_udp_ports
+
+    port = free_udp_ports(1)[0]
+    link = off.VehicleLink(f"udpin:127.0.0.1:{port}")
+
+    class Sink:
+        def __init__(self) -> None:
+            self.chunks: list[bytes] = []
+
+        def write(self, buf):
+            self.chunks.append(bytes(buf))
+
+    sink = Sink()
+    enc = off.mavlink.MAVLink(sink, srcSystem=1, srcComponent=1)
+    for _ in range(3):
+        enc.heartbeat_send(2, 12, 0, 0, 4)
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sender.sendto(b"".join(sink.chunks), ("127.0.0.1", port))
+        time.sleep(0.05)
+        monkeypatch.setattr(off, "MIN_DRAIN_S", 0.001)
+        got = []
+        for msg in link.receive(0.0):
+            got.append(msg.get_type())
+            time.sleep(0.01)  # the budget runs out while this one is handled
+        assert got == ["HEARTBEAT"] * 3
     finally:
         sender.close()
         link.close()

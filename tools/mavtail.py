@@ -25,7 +25,7 @@ os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLin
 from pymavlink import mavutil
 from scipy.spatial.transform import Rotation
 
-from offboard.link import px4_mode_name, q_xyzw_from_mavlink, recv_datagram_msg
+from offboard.link import px4_mode_name, q_xyzw_from_mavlink, recv_datagram
 from offboard.signing import SignatureGuard, load_key
 
 mavlink = mavutil.mavlink
@@ -284,8 +284,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 next_print += args.refresh
             if conn.fd is not None:
                 select.select([conn.fd], [], [], 0.05)
-            while (msg := recv_datagram_msg(conn)) is not None:
-                tail.add(msg, time.monotonic())
+            while (msgs := recv_datagram(conn)) is not None:
+                for msg in msgs:
+                    tail.add(msg, time.monotonic())
     except KeyboardInterrupt:
         pass
     finally:
