@@ -248,3 +248,29 @@ def test_a_forged_signed_frame_is_refused_before_decoding_and_counted_once():
         good.close()
         bad.close()
         link.close()
+
+
+def test_every_frame_of_a_multi_frame_datagram_is_handled_without_new_traffic():
+    """A sender may pack several frames into one datagram (the plant itself does). After the
+    first, the link reports the rest as buffered, so a poll takes them without waiting on the
+    socket, which would not show them."""
+    port = free_udp_ports(1)[0]
+    link = Link(f"udpin:127.0.0.1:{port}", 1, 1, {}, 1000)
+    chunks: list[bytes] = []
+
+    class Sink:
+        def write(self, buf):
+            chunks.append(bytes(buf))
+
+    enc = mavlink.MAVLink(Sink(), srcSystem=255, srcComponent=190)
+    for _ in range(3):
+        enc.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
+        sender.sendto(b"".join(chunks), ("127.0.0.1", port))
+        time.sleep(0.05)
+        try:
+            assert link.recv_msg().get_type() == "HEARTBEAT" and link.buffered
+            assert [link.recv_msg().get_type() for _ in range(2)] == ["HEARTBEAT"] * 2
+            assert link.recv_msg() is None and not link.buffered
+        finally:
+            link.close()
