@@ -224,9 +224,11 @@ def recv_datagram(conn) -> list | None:
     if not msgs:
         return [mavlink.MAVLink_bad_data(bytearray(data), "no whole frame")]
     first = msgs[0].get_type()
-    if conn.udp_server and first != "BAD_DATA" and not first.startswith("UNKNOWN_"):
-        conn.clients.add(addr)  # answered from now on (as pymavlink's own recv does)
-        conn.clients_last_alive[addr] = time.time()
+    if first != "BAD_DATA" and not first.startswith("UNKNOWN_"):
+        conn.last_address = addr  # who sent the last valid datagram (as pymavlink's recv)
+        if conn.udp_server:
+            conn.clients.add(addr)  # answered from now on (as pymavlink's own recv does)
+            conn.clients_last_alive[addr] = time.time()
     for msg in msgs:
         conn.post_message(msg)
     return msgs
@@ -257,6 +259,7 @@ class VehicleLink:
         self.target_component = 0
         self.guard = None if signing_key is None else SignatureGuard(self.conn, signing_key)
         self.bad_frames = 0
+        self.vehicle_address: tuple[str, int] | None = None
         self._tlog = TlogWriter(tlog_path) if tlog_path is not None else None
         if self._tlog is not None:
             self.conn.mav.set_send_callback(self._log_sent)
@@ -321,11 +324,31 @@ class VehicleLink:
                 if msg.get_type() == "HEARTBEAT" and self.conn.probably_vehicle_heartbeat(msg):
                     self.target_system = msg.get_srcSystem()
                     self.target_component = msg.get_srcComponent()
+                    self._listen_only_to_vehicle()
                     return msg
         raise LinkError(
             f"no vehicle heartbeat on {self.url} within {timeout_s:g} s: is the vehicle running "
             "and sending to this address? (plant-sitl pushes to 127.0.0.1:14540 by default)"
         )
+
+    def _listen_only_to_vehicle(self) -> None:
+        """On UDP, connect the socket to the address the vehicle's heartbeat came from: the
+        kernel then drops datagrams from anyone else before they cost this process anything
+        (a flood on the offboard's port included), and only the vehicle is answered. A vehicle
+        that comes back from another address is not heard: the offboard stops on its telemetry
+        timeout, as for any lost vehicle."""
+        conn = self.conn
+        addr = getattr(conn, "last_address", None)
+        if not isinstance(conn, mavutil.mavudp) or addr is None:
+            return
+        try:
+            conn.port.connect(addr)
+        except OSError:
+            return
+        if conn.udp_server:
+            conn.clients = {addr}
+            conn.clients_last_alive = {addr: time.time()}
+        self.vehicle_address = addr
 
     def is_from_vehicle(self, msg) -> bool:
         """True when ``msg`` comes from the vehicle this link locked onto."""

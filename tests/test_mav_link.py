@@ -194,3 +194,36 @@ def test_receive_never_leaves_part_of_a_datagram_in_the_parser(monkeypatch):
     finally:
         sender.close()
         link.close()
+
+
+def test_after_lock_on_the_offboard_hears_only_the_vehicle_address():
+    """Once a vehicle heartbeat arrives, the socket is connected to where it came from: a
+    stranger's datagrams (here a heartbeat and a forged-looking frame) are dropped by the kernel,
+    the vehicle's still arrive, and only the vehicle is answered."""
+    import time
+
+    from pymavlink import mavutil
+
+    from tools.netutil import free_udp_ports
+
+    port = free_udp_ports(1)[0]
+    link = off.VehicleLink(f"udpin:127.0.0.1:{port}")
+    vehicle = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1,
+                                         source_component=1)  # fmt: skip
+    stranger = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1,
+                                          source_component=1)  # fmt: skip
+    try:
+        vehicle.mav.heartbeat_send(2, 12, 0, 0, 4)
+        link.wait_heartbeat(2.0)
+        assert link.vehicle_address is not None
+        stranger.mav.heartbeat_send(2, 12, 0, 0, 4)
+        stranger.mav.statustext_send(2, b"from a stranger")
+        vehicle.mav.statustext_send(6, b"from the vehicle")
+        time.sleep(0.05)
+        texts = [m.text for m in link.receive(0.1) if m.get_type() == "STATUSTEXT"]
+        assert texts == ["from the vehicle"]
+        assert link.conn.clients == {link.vehicle_address}
+    finally:
+        vehicle.close()
+        stranger.close()
+        link.close()
