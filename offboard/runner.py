@@ -207,7 +207,8 @@ class OffboardRunner:
         self._last_cmd: Command | None = None
         self._t0_s: float | None = None  # vehicle time of the mission's t = 0 (armed)
         self._armed = False
-        self._stream_since_s: float | None = None
+        self._t0_us: int | None = None  # the same, as the sample's stamp (µs)
+        self._stream_since_us: int | None = None
         self._offboard_requested = False
         self._disarm_requested = False
         self._done = False
@@ -216,7 +217,7 @@ class OffboardRunner:
         self._heartbeat_wall_s = -math.inf
         self._landed = False
         self._landing_from_abort = False
-        self._motors_off_since_s: float | None = None
+        self._motors_off_since_us: int | None = None
 
     # --- latency ------------------------------------------------------------------------------
     def _compensate(self, latency_s: float) -> None:
@@ -226,13 +227,13 @@ class OffboardRunner:
         self._in_flight = deque([zero] * (n_ahead + 1), maxlen=n_ahead + 1) if n_ahead > 0 else None
         self.latency_compensated_s = n_ahead / self.config.rate_hz
 
-    def _latency_known(self, t_s: float) -> bool:
+    def _latency_known(self, stamp_us: int) -> bool:
         """True once the latency is set: given, or measured (``offboard.latency``) over at most
         ``latency_probe_s`` of streaming after the pre-arm stream."""
         probe = self._probe
         if probe is None:
             return True
-        waited = t_s - self._stream_since_s
+        waited = (stamp_us - self._stream_since_us) * 1e-6
         give_up_s = self.config.prearm_stream_s + self.config.latency_probe_s
         if not probe.finished and waited < give_up_s:
             return False
@@ -351,6 +352,7 @@ class OffboardRunner:
     def _on_armed(self) -> None:
         self._armed = True
         self._t0_s = self.report.t_last_s
+        self._t0_us = self._last_stamp_us
         self.report.t_armed_s = self._t0_s
         self._say(
             f"armed in OFFBOARD at vehicle t = {self._t0_s:.3f} s: flying {self.mission.name}"
@@ -401,7 +403,9 @@ class OffboardRunner:
         # Commands leave just before the target answering this sample: in lockstep the vehicle
         # handles them before its clock moves on, so a flight repeats sample for sample.
         self._service_commands()
-        t_m = None if self._t0_s is None else tel.t_s - self._t0_s
+        # times from integer stamps: the same flight gives the same decisions whatever the
+        # vehicle's clock read when it started (float differences of large times would not)
+        t_m = None if self._t0_us is None else (tel.stamp_us - self._t0_us) * 1e-6
         self._handle_abort(tel, t_m)
         active = t_m is not None and self.mission.active(t_m) and not self._disarm_requested
         ref: Reference | None = None
@@ -430,20 +434,21 @@ class OffboardRunner:
         self._last_cmd = cmd
         if self._writer is not None and t_m is not None:
             self._log_row(tel, t_m, active, ref, state, cmd)
-        if self._stream_since_s is None:
-            self._stream_since_s = tel.t_s
+        if self._stream_since_us is None:
+            self._stream_since_us = tel.stamp_us
         if (
             not self._offboard_requested
             and not self._abort_requested
             and self._pending is None
             and not self._queue
-            and tel.t_s - self._stream_since_s >= self.config.prearm_stream_s
-            and self._latency_known(tel.t_s)
+            and (tel.stamp_us - self._stream_since_us) * 1e-6 >= self.config.prearm_stream_s
+            and self._latency_known(tel.stamp_us)
         ):
             self._request_offboard()
         if t_m is not None and t_m >= self.mission.t_motors_off_s:
-            self._motors_off_since_s = self._motors_off_since_s or tel.t_s
-            waited = tel.t_s - self._motors_off_since_s
+            if self._motors_off_since_us is None:
+                self._motors_off_since_us = tel.stamp_us
+            waited = (tel.stamp_us - self._motors_off_since_us) * 1e-6
             if self._landed or waited >= self.config.landed_wait_s:
                 self._request_disarm()
 

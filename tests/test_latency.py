@@ -55,17 +55,17 @@ def test_runner_flies_uncompensated_when_the_vehicle_never_answers_timesync():
         config = OffboardConfig(prearm_stream_s=0.5, latency_probe_s=2.0)
         runner = OffboardRunner(link, get_mission("hover"), load_vehicle(), config,
                                 say=said.append)  # fmt: skip
-        runner._stream_since_s = 10.0
-        assert not runner._latency_known(11.0)
-        assert runner._latency_known(12.5) and runner.latency_compensated_s == 0.0
+        runner._stream_since_us = 10_000_000
+        assert not runner._latency_known(11_000_000)
+        assert runner._latency_known(12_500_000) and runner.latency_compensated_s == 0.0
         assert "no TIMESYNC answers" in said[-1] and "--latency-ms" in said[-1]
 
         answered = OffboardRunner(link, get_mission("hover"), load_vehicle(), config,
                                   say=said.append)  # fmt: skip
-        answered._stream_since_s = 10.0
+        answered._stream_since_us = 10_000_000
         for _ in range(20):
             answered._probe.on_reply(31_000_000, 0)
-        assert answered._latency_known(10.6) and answered.latency_compensated_s == 0.03
+        assert answered._latency_known(10_600_000) and answered.latency_compensated_s == 0.03
         assert "delay 31.0 ms" in said[-1] and "predicting 30 ms ahead" in said[-1]
     finally:
         link.close()
