@@ -62,6 +62,7 @@ class SignatureGuard:
         self.replayed = 0
         self.unsigned = 0
         self._failed = False
+        self._verified = b""
         conn.setup_signing(
             secret_key, sign_outgoing=True, allow_unsigned_callback=self._unsigned, link_id=link_id
         )
@@ -74,13 +75,15 @@ class SignatureGuard:
         for checking before the frame is decoded: a flood of forged frames then costs a hash
         each, not a decode. (The replay check stays with pymavlink, after decoding.)"""
         if signature_valid(self._key, frame):
+            self._verified = bytes(frame)  # the decoder's check need not hash it again
             return True
         self.forged += 1
         return False
 
     def _check(self, msgbuf, src_system: int, src_component: int) -> bool:
         self._failed = True
-        if not signature_valid(self._key, msgbuf):
+        verified, self._verified = self._verified, b""
+        if bytes(msgbuf) != verified and not signature_valid(self._key, msgbuf):
             self.forged += 1
             return False
         if not self._pymavlink_check(msgbuf, src_system, src_component):
