@@ -69,6 +69,16 @@ out (about 1,500 small datagrams; Linux grants at most net.core.rmem_max)."""
 POLL_BUDGET_S = 0.0005
 """Least wall time one poll may spend handling messages."""
 
+MAX_LAG_S = 0.002
+"""How far (wall s) the real-time physics may fall behind its schedule and still catch up.
+Further behind (the host did not run the vehicle: a loaded or slow machine), the schedule slips:
+simulated time pauses for the missed wall time instead of being run off in a burst, as a
+simulator whose host cannot keep up slows down. A burst would turn the host's scheduling delay
+into vehicle-time actuation delay (the controller's answers to the burst's samples arrive after
+the burst), which no real vehicle has and which the paper's gains tolerate only up to ~20 ms;
+with the slip the vehicle-time delay is the link's and the offboard's, within MAX_LAG_S.
+Slips are counted (exit summary, ``--stats`` ``slips`` and ``slipped_s``)."""
+
 _OWN_SOCKET_ABI = ("alpha", "mips", "parisc", "sparc")  # Linux ports with other option numbers
 SO_TIMESTAMPNS = (
     35 if sys.platform == "linux" and not platform.machine().startswith(_OWN_SOCKET_ABI) else None
@@ -499,6 +509,8 @@ class TimingStats:
     target_intervals_s: list[float] = field(default_factory=list)
     lockstep_sim_s: float = 0.0
     lockstep_wall_s: float = 0.0
+    slips: int = 0
+    slipped_s: float = 0.0
     _last_arrival_s: float | None = None
 
     def target_arrived(self, now_s: float, sample_sent_s: float) -> None:
@@ -526,6 +538,8 @@ class TimingStats:
             "period_max_ms": pct(iv, 100),
             "period_mean_ms": float(np.mean(iv) * 1e3) if iv else None,
             "tick_late_p99_ms": pct(self.tick_late_s, 99),
+            "slips": self.slips,
+            "slipped_s": self.slipped_s,
             "lockstep_sim_s": self.lockstep_sim_s,
             "lockstep_wall_s": self.lockstep_wall_s,
             "lockstep_speed": (
@@ -633,7 +647,6 @@ class VehicleServer:
         self._rejection_reported_us = -(10**12)
         self._rejections_reported: list[dict[str, int]] = [{} for _ in self.links]
         self._suppressed_reports = 0
-        self.overruns = 0
         self.lockstep_dropouts = 0
         self.timing = TimingStats()
         self._imu_just_sent = False
@@ -1190,8 +1203,10 @@ class VehicleServer:
             if self.tick() and self._imu_just_sent:
                 self.timing.tick_late_s.append(late)
             k += 1
-            if time.perf_counter() - (t0 + k * tick_wall_s) > 0.25:
-                self.overruns += 1
+            behind = time.perf_counter() - (t0 + k * tick_wall_s)
+            if behind > MAX_LAG_S:
+                self.timing.slips += 1
+                self.timing.slipped_s += behind
                 t0, k = time.perf_counter(), 0
 
     def _lockstep_wait(self) -> bool:
@@ -1225,7 +1240,11 @@ class VehicleServer:
                 f"{link.url}: rx {st.received}, targets applied {st.targets_applied}, "
                 f"ignored {st.targets_ignored}, refused {st.targets_refused}; dropped {rejected}"
             )
-        parts.append(f"overruns {self.overruns}, lockstep dropouts {self.lockstep_dropouts}")
+        tm = self.timing
+        parts.append(
+            f"slips {tm.slips} ({tm.slipped_s:.3f} s not simulated), "
+            f"lockstep dropouts {self.lockstep_dropouts}"
+        )
         return "; ".join(parts)
 
     def close(self) -> None:
