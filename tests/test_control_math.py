@@ -228,6 +228,13 @@ def test_stability_report_is_readable_and_responds_to_gains():
     assert all(a < b for a, b in zip(tuned.upsilon, paper.upsilon, strict=True))
 
 
+def _assert_computed(*ctrls):
+    """Every step was computed: a step that raises or goes non-finite returns the previous
+    command (which may well pass the test's checks) and counts a fault."""
+    for ctrl in ctrls:
+        assert ctrl.numerical_faults == 0 and ctrl.rejected_inputs == 0
+
+
 def _hover_state(q=(0.0, 0.0, 0.0, 1.0)):
     return State(p_ned=[0, 0, -1], v_body=np.zeros(3), q=q, w_body=np.zeros(3))
 
@@ -237,6 +244,7 @@ def test_hover_needs_weight_and_no_torque():
     cmd = ctrl.update(0.0, _hover_state(), Reference(p=[0, 0, -1]))
     assert cmd.thrust_n == pytest.approx(0.5 * 9.81, rel=1e-9)
     np.testing.assert_allclose(cmd.torque_nm, 0.0, atol=1e-12)
+    _assert_computed(ctrl)
 
 
 def test_quaternion_sign_of_the_measurement_does_not_matter():
@@ -247,6 +255,7 @@ def test_quaternion_sign_of_the_measurement_does_not_matter():
     cb = b.update(0.0, _hover_state(-q), ref)
     assert ca.thrust_n == pytest.approx(cb.thrust_n)
     np.testing.assert_allclose(ca.torque_nm, cb.torque_nm, atol=1e-12)
+    _assert_computed(a, b)
 
 
 def test_path_lifting_keeps_q_d_continuous():
@@ -261,6 +270,7 @@ def test_path_lifting_keeps_q_d_continuous():
         if prev is not None:
             assert q_d @ prev > 0.9
         prev = q_d
+    _assert_computed(ctrl)
 
 
 def test_non_finite_inputs_are_rejected_and_counted():
@@ -273,6 +283,7 @@ def test_non_finite_inputs_are_rejected_and_counted():
     ctrl.update(0.02, zero_q, Reference(p=[0, 0, -1]))
     assert ctrl.rejected_inputs == 2
     assert ctrl.update(0.03, _hover_state(), Reference(p=[0, 0, -1])).thrust_n > 0
+    assert ctrl.numerical_faults == 0  # rejected, not faulted
 
 
 def test_constant_torque_disturbance_is_integrated_out():
@@ -290,3 +301,4 @@ def test_constant_torque_disturbance_is_integrated_out():
         rot = rot * Rotation.from_rotvec(w * dt)
     e_q = ctrl.diagnostics().e_q
     assert np.linalg.norm(e_q) < 2e-3
+    _assert_computed(ctrl)
