@@ -7,6 +7,14 @@ one control period. Everything is logged against the plant's TRUE state (``tools
 
 The controller always assumes the NOMINAL vehicle (``offboard/vehicles``); the plant flies the
 TRUTH one (``plant_sitl/vehicles``) with the case's perturbations.
+
+``delay_s`` (``--delay-ms``) models the sample-to-actuation delay of a real link: the command
+computed from the sample taken at t_k starts acting on the plant at t_k + delay, rounded to a
+whole physics step (the plant holds the previous command until then); the sample itself is not
+delayed, and the estimator is given the last command computed, as the offboard process does.
+``latency_s`` (``--latency-ms``) turns on the offboard's Smith predictor (``offboard.predictor``,
+as ``offboard --latency-ms``): the controller flies the state predicted that far ahead, rounded
+to whole control periods, through the commands still on their way.
 """
 
 from __future__ import annotations
@@ -17,6 +25,7 @@ import math
 import os
 import sys
 import time
+from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +35,9 @@ import numpy as np
 
 from estimators.kinematics import v_body_from_ned, v_dot_body_from_imu
 from offboard.control import LyapunovController, State
+from offboard.control.controller import Limits
 from offboard.missions import MISSIONS, Mission, get_mission
+from offboard.predictor import predict_state
 from offboard.vehicle import PAPER_VEHICLE, NominalVehicle, load_vehicle
 from plant_sitl.dynamics import PAPER_MIXER_BIAS_N, Perturbations, Quadrotor
 from plant_sitl.sensors import SensorModel, SensorNoise
@@ -54,6 +65,9 @@ passes 1 m, about 0.6 s before the figure-8 starts, so its weight (10 % of the v
 as a step there and the slow position integral (Table 1: z pole at -0.18 rad/s) needs most of the
 lap to take it up. That is the paper's experiment (Sec. 5.2.1, figure-8 raised 0.3 m), flown as
 ``slung50_takeoff``: reported, but not held to the paper's simulated figures."""
+
+MAX_DELAY_S = 0.5
+"""Largest ``delay_s`` and ``latency_s`` accepted (the offboard's ``--latency-ms`` limit)."""
 
 SLUNG_TAKEOFF_ALTITUDE_OFFSET_M = 0.3
 """The paper's experiment raised the figure-8 by 0.3 m for its slung loads (Sec. 5.2.1)."""
@@ -128,7 +142,8 @@ class FlightLog:
     q_d: np.ndarray  # (N, 4) controller's desired attitude (identity while inactive)
     thrust_n: np.ndarray  # (N,) command
     torque_nm: np.ndarray  # (N, 3) command
-    motor_target_n: np.ndarray  # (N, 4) clipped motor set-points of the command
+    motor_target_n: np.ndarray  # (N, 4) clipped motor set-points acting from t_k (with a
+    #   delay, those of an earlier command)
     motor_saturated: np.ndarray  # (N,) any set-point at 0 or at T_i,max
     ctrl_saturated: np.ndarray  # (N,) the controller clipped something
     active: np.ndarray  # (N,) motors running
@@ -171,6 +186,8 @@ def simulate(
     physics_hz: float = 1000.0,
     estimator: Estimator | str | None = None,
     controller: LyapunovController | None = None,
+    delay_s: float = 0.0,
+    latency_s: float = 0.0,
 ) -> FlightLog:
     """Fly ``mission`` from t = 0 to its end and return the log.
 
@@ -180,9 +197,17 @@ def simulate(
     w_dot to the controller's model. ``controller`` replaces the default
     ``LyapunovController(nominal_vehicle, rate_hz=rate_hz)`` (other gains or limits); pass a
     fresh or reset one.
+
+    ``delay_s``: the command computed from the sample at t_k acts from t_k + delay_s, rounded
+    to a whole physics step (0: at once, the zero-order hold of the control period).
+    ``latency_s``: the offboard's latency compensation, predicting that far ahead (rounded to
+    whole control periods; 0: off). See the module's docstring.
     """
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+    for label, value in (("delay_s", delay_s), ("latency_s", latency_s)):
+        if not (math.isfinite(value) and 0.0 <= value <= MAX_DELAY_S):
+            raise ValueError(f"{label} must be between 0 and {MAX_DELAY_S} s, got {value}")
     if not physics_hz >= rate_hz:
         raise ValueError(
             f"physics_hz ({physics_hz}) must be at least the control rate rate_hz ({rate_hz}): "
@@ -212,6 +237,14 @@ def simulate(
     identity_q = np.array([0.0, 0.0, 0.0, 1.0])
     zero3 = np.zeros(3)
     cmd_thrust, cmd_torque = 0.0, zero3
+    delay_steps = round(delay_s * physics_hz)
+    steps_per_period = physics_hz / rate_hz
+    on_the_way: deque[tuple[int, float, np.ndarray]] = deque()  # (acting step, thrust, torque)
+    step_now = 0  # the plant's step while delayed (whole steps since t = 0)
+    n_ahead = round(latency_s * rate_hz)
+    nominal = ctrl.vehicle if n_ahead else None
+    zero_cmd = (0.0, (0.0, 0.0, 0.0))
+    in_flight = deque([zero_cmd] * (n_ahead + 1), maxlen=n_ahead + 1) if n_ahead else None
     for k in range(n):
         tr = quad.truth()
         sample = sensors.sample(tr)
@@ -230,7 +263,11 @@ def simulate(
                 gyro, v_dot, w_dot = est.w_body, est.v_dot_body, est.w_dot_body
             if w_dot is not None:
                 w_dot_est[k] = w_dot
-            cmd = ctrl.update(t, State(sample.p_ned, v_b, q_m, gyro, v_dot, w_dot), ref)
+            if in_flight is None:
+                cmd = ctrl.update(t, State(sample.p_ned, v_b, q_m, gyro, v_dot, w_dot), ref)
+            else:
+                cmd = _update_ahead(ctrl, mission, in_flight, dt, nominal, t, sample.p_ned,
+                                    sample.v_ned, q_m, gyro)  # fmt: skip
             cmd_thrust, cmd_torque = cmd.thrust_n, cmd.torque_nm
             ctrl_sat[k] = cmd.saturated
             active[k] = True
@@ -238,7 +275,12 @@ def simulate(
         else:
             cmd_thrust, cmd_torque = 0.0, zero3
             q_d[k] = identity_q
-        quad.set_command(cmd_thrust, cmd_torque)
+        if in_flight is not None:
+            in_flight.append((float(cmd_thrust), tuple(float(x) for x in cmd_torque)))
+        if delay_steps == 0:
+            quad.set_command(cmd_thrust, cmd_torque)
+        else:
+            on_the_way.append((round(k * steps_per_period) + delay_steps, cmd_thrust, cmd_torque))
         t_log[k] = t
         p[k], v[k], q[k], w[k] = tr.p_ned, tr.v_ned, tr.q, tr.w_body
         p_ref[k], v_ref[k], yaw_ref[k] = ref.p, ref.v, ref.yaw
@@ -247,12 +289,38 @@ def simulate(
         if load is not None:
             load[k] = tr.load_p_ned
         w_dot_true[k] = tr.w_dot_body
-        if k < n - 1:
+        if k == n - 1:
+            break
+        if delay_steps == 0:
             quad.advance(dt)
+            continue
+        step_next = round((k + 1) * steps_per_period)
+        while on_the_way and on_the_way[0][0] <= step_next:
+            acting, thrust_n, torque_nm = on_the_way.popleft()
+            quad.advance((acting - step_now) / physics_hz)
+            step_now = acting
+            quad.set_command(thrust_n, torque_nm)
+        quad.advance((step_next - step_now) / physics_hz)
+        step_now = step_next
     t_max = truth_vehicle.motor_thrust_max_n
     motor_sat = np.any((motors <= 0.0) | (motors >= t_max), axis=1)
     return FlightLog(t_log, p, v, q, w, p_ref, v_ref, yaw_ref, q_d, thrust, torque, motors,
                      motor_sat, ctrl_sat, active, load, w_dot_true, w_dot_est)  # fmt: skip
+
+
+def _update_ahead(ctrl, mission, in_flight, period_s, vehicle, t, p_ned, v_ned, q, w_body):
+    """The offboard's latency compensation (``OffboardRunner._update_ahead``): control the state
+    predicted where the commands on their way will have taken the vehicle when this one acts,
+    for the reference of that time. ``in_flight`` holds the last commands sent, oldest first:
+    the oldest acts now, the others are on their way."""
+    applied, *commands = in_flight
+    p, v, q_a, w = predict_state(
+        (tuple(p_ned.tolist()), tuple(v_ned.tolist()), tuple(q.tolist()), tuple(w_body.tolist())),
+        commands, period_s, vehicle, applied,
+    )  # fmt: skip
+    t_ahead = t + len(commands) * period_s
+    ahead = State(p, v_body_from_ned(np.array(q_a), np.array(v)), q_a, w)
+    return ctrl.update(t_ahead, ahead, mission.reference(t_ahead))
 
 
 def metrics_of(log: FlightLog, mission: Mission, transient_s: float = TRANSIENT_S) -> FlightMetrics:
@@ -273,10 +341,14 @@ def run_case(
     rate_hz: float = 100.0,
     physics_hz: float = 1000.0,
     estimator: Estimator | str | None = DEFAULT_ESTIMATOR,
+    delay_s: float = 0.0,
+    latency_s: float = 0.0,
+    limits: Limits | None = None,
 ) -> CaseResult:
     """Fly one case of a suite and score it. ``estimator``: a name (``ekf``, the default, ``px4``,
     ``fd``, ``truth``; a fresh one is built for the flight), an Estimator, or None for the raw
-    sensors (v_dot from the accelerometer, w_dot from the controller's model)."""
+    sensors (v_dot from the accelerometer, w_dot from the controller's model). ``delay_s`` and
+    ``latency_s`` as in ``simulate``; ``limits`` replaces the controller's default Limits."""
     truth_vehicle = truth_vehicle or load_vehicle_model()
     if isinstance(estimator, str):
         from tools.estimator_report import build_estimator
@@ -290,9 +362,13 @@ def run_case(
         params["t_end_s"] = t_end_s
     mission = get_mission(mission_name, **params)
     noise = SensorNoise.from_vehicle(truth_vehicle) if case.noise else SensorNoise.none()
+    controller = None
+    if limits is not None:
+        controller = LyapunovController(nominal_vehicle, rate_hz=rate_hz, limits=limits)
     t0 = time.perf_counter()
     log = simulate(mission, truth_vehicle, nominal_vehicle, case.plant_perturbations(), noise,
-                   seed, rate_hz, physics_hz, estimator)  # fmt: skip
+                   seed, rate_hz, physics_hz, estimator, controller, delay_s,
+                   latency_s)  # fmt: skip
     wall = time.perf_counter() - t0
     return CaseResult(case, mission, log, metrics_of(log, mission), wall)
 
@@ -341,6 +417,29 @@ def _positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def _delay_ms(text: str) -> float:
+    """A delay in ms on the command line, returned in s."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of ms, got {text!r}") from None
+    if not (math.isfinite(value) and 0.0 <= value <= 1e3 * MAX_DELAY_S):
+        raise argparse.ArgumentTypeError(
+            f"expected between 0 and {1e3 * MAX_DELAY_S:g} ms, got {text!r}"
+        )
+    return value * 1e-3
+
+
+def _gate(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a speed in m/s, got {text!r}") from None
+    if math.isnan(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a speed > 0 m/s or inf, got {text!r}")
     return value
 
 
@@ -394,6 +493,33 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         metavar="FILE",
         help="NOMINAL vehicle file for the controller (default offboard/vehicles/ardrone2.toml)",
+    )
+    ap.add_argument(
+        "--delay-ms",
+        dest="delay_s",
+        type=_delay_ms,
+        default=0.0,
+        metavar="MS",
+        help="sample-to-actuation delay: the command computed from a sensor sample acts MS "
+        "later on the plant (rounded to the physics step; default 0: at once)",
+    )
+    ap.add_argument(
+        "--latency-ms",
+        dest="latency_s",
+        type=_delay_ms,
+        default=0.0,
+        metavar="MS",
+        help="latency compensation as offboard --latency-ms: the controller flies the state "
+        "predicted MS ahead (rounded to control periods) through the commands on their way "
+        "(default 0: off)",
+    )
+    ap.add_argument(
+        "--eta-gate",
+        type=_gate,
+        default=Limits().eta_gate_m_s,
+        metavar="M_S",
+        help="the position integral (Eq. 7) runs only while |e_v| is below M_S (default "
+        f"{Limits().eta_gate_m_s:g} m/s; inf: always, the paper's law as written)",
     )
     ap.add_argument("--json", type=Path, metavar="FILE", help="write the metrics as JSON")
     ap.add_argument(
@@ -458,14 +584,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.error(f"--duration: {exc}")
     from tools.estimator_report import build_estimator
 
+    limits = None
+    if args.eta_gate != Limits().eta_gate_m_s:
+        limits = Limits(eta_gate_m_s=args.eta_gate)
     if args.estimator_report and args.estimator == TRUTH_ESTIMATOR:
         ap.error("--estimator-report needs a real estimator in the loop, not truth")
+    if args.estimator_report and (args.delay_s or args.latency_s or limits is not None):
+        ap.error("--estimator-report flies without --delay-ms, --latency-ms and --eta-gate")
     results = []
     for case in cases:
         try:
             estimator = build_estimator(args.estimator, truth, nominal, args.rate_hz)
             result = run_case(case, args.mission, args.duration, truth, nominal, args.seed,
-                              args.rate_hz, args.physics_hz, estimator)  # fmt: skip
+                              args.rate_hz, args.physics_hz, estimator, args.delay_s,
+                              args.latency_s, limits)  # fmt: skip
         except ValueError as exc:
             ap.error(f"case {case.name}: {exc}")
         results.append(result)
@@ -474,7 +606,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         doc = {
             "settings": {"mission": args.mission, "rate_hz": args.rate_hz,
                          "physics_hz": args.physics_hz, "seed": args.seed,
-                         "transient_s": TRANSIENT_S, "estimator": args.estimator},
+                         "transient_s": TRANSIENT_S, "estimator": args.estimator,
+                         "delay_s": args.delay_s, "latency_s": args.latency_s,
+                         "eta_gate_m_s": None if math.isinf(args.eta_gate) else args.eta_gate},
             "cases": [r.to_dict() for r in results],
         }  # fmt: skip
         args.json.write_text(json.dumps(doc, indent=2) + "\n")
