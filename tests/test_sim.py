@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import subprocess
 import sys
@@ -10,38 +11,64 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from offboard.missions import figure8_mission, hover_mission, with_landing
-from plant_sitl.dynamics import Perturbations
+from offboard.control import LyapunovController
+from offboard.control.types import Command
+from offboard.missions import figure8_mission, get_mission, hover_mission, with_landing
+from plant_sitl.dynamics import Perturbations, Quadrotor
+from plant_sitl.vehicle import load_vehicle_model
 from tools.plots import plot_case
-from tools.sim import PAPER_SUITE, get_case, main, run_case, simulate
+from tools.sim import PAPER_SUITE, CaseResult, get_case, main, metrics_of, run_case, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# The issue's bounds, a bit looser; RMSE after the 3 s transient, settle within 10 cm.
+# RMSE bounds (m) from 3 s after the figure-8's start, EKF in the loop, seed 0: what
+# `quad-sim --suite paper` prints today plus a 5 % margin, rounded up to 0.1 mm. In-process
+# flights are deterministic (test_same_seed_same_flight_other_seed_other_noise), so the margin is
+# only for other builds of numpy/scipy; a change that moves a figure by more fails here, and the
+# README's figures then need re-measuring.
 BOUNDS_M = {
-    "nominal": 0.006,
-    "noise": 0.010,
-    "inertia+30": 0.006,
-    "inertia-30": 0.006,
-    "slung50": 0.020,
+    "nominal": 4.8e-3,  # today 4.56 mm
+    "noise": 5.7e-3,  # today 5.37 mm
+    "inertia+30": 4.9e-3,  # today 4.59 mm
+    "inertia-30": 4.8e-3,  # today 4.55 mm
+    "slung21": 6.8e-3,  # today 6.44 mm
+    "slung49": 12.1e-3,  # today 11.45 mm
+    "slung50": 12.3e-3,  # today 11.64 mm
+    "slung50_takeoff": 47.6e-3,  # today 45.27 mm
+    "mixer_bias": 4.4e-3,  # today 4.12 mm
+    "combined": 12.1e-3,  # today 11.51 mm
+    "drag": 18.8e-3,  # today 17.86 mm
 }
-SETTLE_MAX_S = 3.0
+SETTLE_MAX_S = 3.0  # the paper's transient; today 1.00-1.09 s
+SETTLE_MAX_TAKEOFF_S = 4.7  # slung50_takeoff (the load lifts at the figure-8's start): today 4.41 s
+
+
+def settle_bound_s(name: str) -> float:
+    """Largest accepted settling time of a suite case."""
+    return SETTLE_MAX_TAKEOFF_S if name == "slung50_takeoff" else SETTLE_MAX_S
+
+
+@functools.cache
+def flown(name: str) -> CaseResult:
+    """The case of the paper suite flown as ``quad-sim --suite paper`` flies it (EKF, seed 0),
+    once per test session: test_estimators_flight and test_mav_loop score the same flights."""
+    return run_case(get_case(name))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(BOUNDS_M))
 def test_paper_case_tracks_within_bounds(name):
-    result = run_case(get_case(name))
+    result = flown(name)
     m = result.metrics
     assert m.rmse_m <= BOUNDS_M[name], f"{name}: RMSE {1e3 * m.rmse_m:.2f} mm"
-    assert m.settle_s is not None and m.settle_s <= SETTLE_MAX_S, f"{name}: settle {m.settle_s}"
+    assert m.settle_s is not None and m.settle_s <= settle_bound_s(name), f"settle {m.settle_s}"
     assert np.all(np.isfinite(result.log.thrust_n))
 
 
 def test_suite_is_well_formed():
     names = [c.name for c in PAPER_SUITE]
     assert len(set(names)) == len(names)
-    assert set(BOUNDS_M) <= set(names)
+    assert set(BOUNDS_M) == set(names)  # every case has a bound
     for case in PAPER_SUITE:
         assert isinstance(case.plant_perturbations(), Perturbations)
     assert get_case("slung50").plant_perturbations().slung_load_kg == 0.05
@@ -79,6 +106,77 @@ def test_same_seed_same_flight_other_seed_other_noise():
     np.testing.assert_array_equal(a.log.p_ned, b.log.p_ned)
     np.testing.assert_array_equal(a.log.torque_nm, b.log.torque_nm)
     assert not np.array_equal(a.log.torque_nm, c.log.torque_nm)
+
+
+def _short_paper_flight(**kwargs):
+    """The paper's mission up to 5 s into the figure-8 (scored from 13 s), raw sensors."""
+    mission = get_mission("paper", t_end_s=15.0)
+    log = simulate(mission, **kwargs)
+    return log, metrics_of(log, mission)
+
+
+class _OnePeriodLate:
+    """A controller whose every command is the one it computed at the previous sample."""
+
+    def __init__(self) -> None:
+        self.ctrl = LyapunovController()
+        self.previous = Command(0.0, np.zeros(3))
+
+    def update(self, t, state, ref):
+        previous, self.previous = self.previous, self.ctrl.update(t, state, ref)
+        return previous
+
+    def diagnostics(self):
+        return self.ctrl.diagnostics()
+
+
+def test_zero_delay_flies_as_before_and_one_period_is_the_previous_command():
+    mission = get_mission("paper", t_end_s=11.0)
+    before = simulate(mission)
+    for delay_s in (0.0, 0.0004):  # 0.4 ms rounds to no physics step at 1 kHz
+        log = simulate(mission, delay_s=delay_s, latency_s=0.0)
+        for name in ("p_ned", "q", "thrust_n", "torque_nm", "motor_target_n"):
+            np.testing.assert_array_equal(getattr(log, name), getattr(before, name), name)
+    # 10 ms at 100 Hz: the plant flies exactly what a controller one sample late would give it
+    late = simulate(mission, delay_s=0.010)
+    shifted = simulate(mission, controller=_OnePeriodLate())  # type: ignore[arg-type]
+    np.testing.assert_array_equal(late.p_ned, shifted.p_ned)
+    np.testing.assert_array_equal(late.q, shifted.q)
+    np.testing.assert_array_equal(late.motor_target_n, shifted.motor_target_n)
+    assert not np.array_equal(late.p_ned, before.p_ned)
+
+
+def test_a_delayed_command_acts_from_its_sample_plus_the_delay():
+    """15 ms at 100 Hz (1 kHz physics): from t_k the plant holds the command of sample k - 2,
+    which started acting 5 ms before t_k."""
+    mission = get_mission("paper", t_end_s=11.0)
+    log = simulate(mission, delay_s=0.015)
+    quad = Quadrotor(load_vehicle_model(), Perturbations())
+    for k in range(2, len(log.t_s)):
+        quad.set_command(log.thrust_n[k - 2], log.torque_nm[k - 2])
+        np.testing.assert_array_equal(log.motor_target_n[k], quad.motor_targets_n)
+    log_half = simulate(get_mission("paper", t_end_s=11.0), delay_s=0.0148)  # 14.8 -> 15 ms
+    np.testing.assert_array_equal(log_half.p_ned, log.p_ned)
+
+
+def test_a_large_delay_degrades_tracking_and_the_predictor_restores_it():
+    _, undelayed = _short_paper_flight()
+    _, delayed = _short_paper_flight(delay_s=0.040)
+    _, compensated = _short_paper_flight(delay_s=0.040, latency_s=0.040)
+    # today 10.4 mm, 0.60 m (the loop is unstable beyond about 25 ms) and 10.7 mm
+    assert undelayed.rmse_m < 0.012
+    assert delayed.rmse_m > 10 * undelayed.rmse_m and delayed.max_tilt_deg > 45.0
+    assert compensated.rmse_m < 1.1 * undelayed.rmse_m, compensated
+
+
+def test_cli_delay_options(tmp_path, capsys):
+    out = tmp_path / "m.json"
+    assert main(["--mission", "hover", "--duration", "10", "--delay-ms", "20", "--latency-ms",
+                 "20", "--eta-gate", "inf", "--json", str(out), "--no-plots"]) == 0  # fmt: skip
+    settings = json.loads(out.read_text())["settings"]
+    assert settings["delay_s"] == 0.02 and settings["latency_s"] == 0.02
+    assert settings["eta_gate_m_s"] is None
+    assert "nominal" in capsys.readouterr().out
 
 
 def test_plots_are_written(tmp_path):
@@ -125,6 +223,12 @@ def test_cli_smoke_writes_json(tmp_path):
         (["--rate-hz", "500", "--physics-hz", "200"], "at least the control rate"),
         (["--json", "/proc/quad-sim/m.json"], "--json: cannot create directory"),
         (["--json", "/"], "is a directory"),
+        (["--delay-ms", "-1"], "expected between 0 and 500 ms"),
+        (["--delay-ms", "nan"], "expected between 0 and 500 ms"),
+        (["--latency-ms", "600"], "expected between 0 and 500 ms"),
+        (["--latency-ms", "soon"], "expected a number of ms"),
+        (["--eta-gate", "0"], "expected a speed > 0 m/s or inf"),
+        (["--delay-ms", "20", "--estimator-report"], "flies without --delay-ms"),
     ],
 )
 def test_cli_rejects_bad_input_with_exit_2(argv, message, capsys):
