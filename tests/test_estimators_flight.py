@@ -9,18 +9,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_sim import BOUNDS_M, SETTLE_MAX_S
+from test_sim import BOUNDS_M, flown, settle_bound_s
 
-from offboard.vehicle import load_vehicle
-from plant_sitl.vehicle import load_vehicle_model
 from tools.estimator_report import (
-    build_estimator,
     estimator_report,
     format_report,
     lag_of,
     plot_report,
 )
-from tools.sim import get_case, main, run_case
+from tools.sim import DEFAULT_ESTIMATOR, get_case, main, run_case
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,12 +37,24 @@ def test_lag_of_finds_a_known_delay():
     assert lag_of(truth, truth, 0.01, 0.1) == pytest.approx(0.0, abs=1e-4)
 
 
+# The EKF's angular-acceleration RMSE as a fraction of the PX4-style filter's, per axis (x, y, z)
+# and of the 3-D norm: what `quad-sim --case noise --estimator-report` prints today plus a 5 %
+# margin (deterministic flights, as in test_sim). The issue asked for at most half.
+NOISE_RATIO_MAX = (0.068, 0.082, 0.176)  # today 0.0644, 0.0774, 0.1668
+NOISE_NORM_RATIO_MAX = 0.085  # today 0.0805 (0.129 against 1.608 rad/s²)
+COMBINED_RATIO_MAX = (0.111, 0.126, 0.187)  # today 0.1054, 0.1200, 0.1775
+COMBINED_NORM_RATIO_MAX = 0.127  # today 0.1202 (0.149 against 1.239 rad/s²)
+EKF_LAG_MAX_S = 0.001  # today below 0.1 ms on every axis, in both cases
+
+
 def test_ekf_has_at_most_half_the_px4_error_and_no_more_lag(noisy_report):
     ekf, px4 = noisy_report.get("ekf"), noisy_report.get("px4")
-    # the issue asks for half; a factor 2 of margin on top
-    assert np.all(ekf.rmse_rad_s2 <= 0.25 * px4.rmse_rad_s2), format_report(noisy_report)
+    ratio = ekf.rmse_rad_s2 / px4.rmse_rad_s2
+    assert np.all(ratio <= NOISE_RATIO_MAX), (ratio, format_report(noisy_report))
+    norm_ratio = ekf.rmse_norm_rad_s2 / px4.rmse_norm_rad_s2
+    assert norm_ratio <= NOISE_NORM_RATIO_MAX, format_report(noisy_report)
     assert np.all(ekf.lag_s <= px4.lag_s), format_report(noisy_report)
-    assert np.all(np.abs(ekf.lag_s) <= 0.005), format_report(noisy_report)
+    assert np.all(np.abs(ekf.lag_s) <= EKF_LAG_MAX_S), format_report(noisy_report)
     assert noisy_report.get("fd").rmse_norm_rad_s2 > ekf.rmse_norm_rad_s2
     c = ekf.counters
     assert c.samples > 2500 and c.gaps == 0 and c.out_of_order == 0 and c.bad_attitude == 0
@@ -70,18 +79,22 @@ def test_ekf_keeps_its_lead_when_everything_is_perturbed():
     # correction absorb what the nominal model misses
     report = estimator_report("ekf", "combined")
     ekf, px4 = report.get("ekf"), report.get("px4")
-    assert np.all(ekf.rmse_rad_s2 <= 0.25 * px4.rmse_rad_s2), format_report(report)
-    assert np.all(np.abs(ekf.lag_s) <= 0.005), format_report(report)
+    ratio = ekf.rmse_rad_s2 / px4.rmse_rad_s2
+    assert np.all(ratio <= COMBINED_RATIO_MAX), (ratio, format_report(report))
+    norm_ratio = ekf.rmse_norm_rad_s2 / px4.rmse_norm_rad_s2
+    assert norm_ratio <= COMBINED_NORM_RATIO_MAX, format_report(report)
+    assert np.all(np.abs(ekf.lag_s) <= EKF_LAG_MAX_S), format_report(report)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(BOUNDS_M))
 def test_paper_suite_passes_with_the_ekf(name):
-    estimator = build_estimator("ekf", load_vehicle_model(), load_vehicle(), 100.0)
-    result = run_case(get_case(name), estimator=estimator)
+    # the flights of test_sim (run_case's default estimator is the EKF), flown once
+    assert DEFAULT_ESTIMATOR == "ekf"
+    result = flown(name)
     m = result.metrics
     assert m.rmse_m <= BOUNDS_M[name], f"{name}: RMSE {1e3 * m.rmse_m:.2f} mm"
-    assert m.settle_s is not None and m.settle_s <= SETTLE_MAX_S
+    assert m.settle_s is not None and m.settle_s <= settle_bound_s(name)
     assert np.isfinite(result.log.w_dot_est_body[result.log.active]).all()
 
 
