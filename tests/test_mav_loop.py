@@ -10,11 +10,12 @@ import time
 import numpy as np
 import pytest
 from pymavlink import mavutil
+from test_sim import flown
 
 from offboard.missions import get_mission
 from plant_sitl.vehicle import load_vehicle_model
 from tools.demo import fly_loopback, plant_links, read_csv, score_run
-from tools.sim import get_case, run_case
+from tools.sim import get_case
 
 mavlink = mavutil.mavlink
 ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
@@ -56,8 +57,12 @@ def test_paper_scenario_in_lockstep_tracks_like_in_process(tmp_path):
     mission = get_mission("paper")
     case = get_case("nominal")
     loop = score_run(run, mission, case, load_vehicle_model().motor_thrust_max_n)
-    ref = run_case(case)  # the same estimator as the offboard's default (EKF)
-    assert loop.metrics.rmse_m <= 1.5 * ref.metrics.rmse_m, (loop.metrics, ref.metrics)
+    ref = flown("nominal")  # in-process, the same estimator as the offboard's default (EKF)
+    # lockstep flights repeat exactly (test_lockstep_flights_repeat_exactly_in_mission_time), so
+    # `quad-demo`'s figure is held like the in-process ones: today's value plus 5 %
+    assert loop.metrics.rmse_m <= 4.8e-3, loop.metrics  # today 4.560 mm
+    # and it flies as the in-process loop does: today 4.560 against 4.559 mm (0.02 %)
+    assert abs(loop.metrics.rmse_m - ref.metrics.rmse_m) <= 0.01 * ref.metrics.rmse_m
     truth = read_csv(run.truth_log)
     assert truth["armed"][-1] == 0 and abs(truth["z_m"][-1]) < 0.01  # landed and disarmed
     kinds = {"in": set(), "out": set()}
