@@ -3,7 +3,9 @@
 ``plant-sitl`` and ``offboard`` run as separate processes on free loopback ports, optionally
 with a :class:`tools.linkproxy.LinkProxy` on the offboard link, and a ``during`` callback runs
 in a thread while they fly (to send hostile traffic, cut the link or kill a process). Both
-processes are always stopped and reaped.
+processes are always stopped and reaped. What the callback raises (a failed assertion included)
+is raised again by :func:`fly_with_faults` once both are stopped, with the callback's traceback;
+a callback still running when the flight is over is an error too.
 """
 
 from __future__ import annotations
@@ -69,6 +71,31 @@ class Flight:
         return False
 
 
+class FaultCallbackError(RuntimeError):
+    """The ``during`` callback of :func:`fly_with_faults` did not finish."""
+
+
+def _capturing(during: Callable[[Flight], None], failures: list[BaseException]):
+    """``during`` as a thread target that keeps what it raises in ``failures``."""
+
+    def run(flight: Flight) -> None:
+        try:
+            during(flight)
+        except BaseException as exc:  # handed to the caller, which raises it again
+            failures.append(exc)
+
+    return run
+
+
+def _tail(path: Path, lines: int = 12) -> str:
+    """The last lines of a process's console output, for an error message."""
+    try:
+        text = path.read_text(errors="replace").splitlines()[-lines:]
+    except OSError:
+        return ""
+    return f"--- {path.name} (last {len(text)} lines) ---\n" + "".join(f"{t}\n" for t in text)
+
+
 def fly_with_faults(
     workdir: str | Path,
     mission: str,
@@ -82,7 +109,11 @@ def fly_with_faults(
     timeout_s: float = 120.0,
 ) -> LoopbackRun:
     """Fly ``mission`` in real time; with ``to_offboard``/``to_vehicle`` faults the offboard
-    link goes through a seeded proxy. Returns the run's exit codes and files."""
+    link goes through a seeded proxy. Returns the run's exit codes and files.
+
+    ``during`` runs in a thread from the start; an exception it raises is re-raised here
+    (original traceback, plus a note) after both processes are stopped, and a ``during`` still
+    running ``timeout_s`` after the offboard ended raises :class:`FaultCallbackError`."""
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     p_plant, p_off, p_gcs_bind, p_gcs, p_proxy = free_udp_ports(5)
@@ -108,6 +139,7 @@ def fly_with_faults(
     outs = [open(workdir / n, "w") for n in ("plant.out", "offboard.out")]  # noqa: SIM115
     plant = offboard = None
     worker = None
+    failures: list[BaseException] = []
     try:
         plant = subprocess.Popen(plant_cmd, stdout=outs[0], stderr=subprocess.STDOUT,
                                  stdin=subprocess.DEVNULL)  # fmt: skip
@@ -115,7 +147,8 @@ def fly_with_faults(
                                     stdin=subprocess.DEVNULL)  # fmt: skip
         if during is not None:
             flight = Flight(ports, proxy, plant, offboard, workdir)
-            worker = threading.Thread(target=during, args=(flight,), daemon=True)
+            worker = threading.Thread(target=_capturing(during, failures), args=(flight,),
+                                      daemon=True)  # fmt: skip
             worker.start()
         try:
             offboard_rc = offboard.wait(timeout=timeout_s)
@@ -135,6 +168,16 @@ def fly_with_faults(
         if proxy is not None:
             (workdir / "proxy.txt").write_text(proxy.summary() + "\n")
             proxy.close()
+    if failures:  # both processes are stopped and reaped by now
+        exc = failures[0]
+        where = f"(raised in the during callback {during!r} of fly_with_faults; logs in {workdir})"
+        exc.add_note(f"{where}\n{_tail(workdir / 'plant.out')}{_tail(workdir / 'offboard.out')}")
+        raise exc.with_traceback(exc.__traceback__)
+    if worker is not None and worker.is_alive():
+        raise FaultCallbackError(
+            f"the during callback {during!r} was still running {timeout_s:g} s after the "
+            "offboard ended"
+        )
     return LoopbackRun(
         plant_rc, offboard_rc, workdir / "truth.csv", workdir / "flown.csv",
         workdir / "flight.tlog", workdir / "plant.out", workdir / "offboard.out",
