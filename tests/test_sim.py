@@ -179,6 +179,15 @@ def test_cli_delay_options(tmp_path, capsys):
     assert "nominal" in capsys.readouterr().out
 
 
+def test_design_report_prints_the_figures_no_flight_measures(capsys):
+    assert main(["--design-report"]) == 0
+    text = capsys.readouterr().out
+    assert "slowest pole per axis: x -0.127 rad/s (7.9 s), y -0.127 rad/s (7.9 s), z -0.183" in text
+    assert "J3 = -3.782e+14 (FAILS)" in text and "R_p <= 57.9" in text and ">= 1.28e+06" in text
+    assert "motor limit 3 N = 2.45 times it" in text and "4.9 %" in text
+    assert "0.589 m/s" in text and "2.33 s before the figure-8" in text
+
+
 def test_plots_are_written(tmp_path):
     result = run_case(get_case("slung21"), "hover", t_end_s=10.0)
     paths = plot_case(result, tmp_path / "plots")
