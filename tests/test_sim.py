@@ -163,7 +163,7 @@ def test_a_large_delay_degrades_tracking_and_the_predictor_restores_it():
     _, undelayed = _short_paper_flight()
     _, delayed = _short_paper_flight(delay_s=0.040)
     _, compensated = _short_paper_flight(delay_s=0.040, latency_s=0.040)
-    # today 10.4 mm, 0.60 m (the loop is unstable beyond about 25 ms) and 10.7 mm
+    # today 10.4 mm, 0.60 m (the loop goes unstable between 25 and 30 ms) and 10.7 mm
     assert undelayed.rmse_m < 0.012
     assert delayed.rmse_m > 10 * undelayed.rmse_m and delayed.max_tilt_deg > 45.0
     assert compensated.rmse_m < 1.1 * undelayed.rmse_m, compensated
