@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import re
+import signal
 import socket
 import threading
 import time
@@ -64,6 +65,23 @@ def _signed_frames(tlog_path, kind: str, count: int) -> list[bytes]:
     return frames
 
 
+def _offboard_dropped(offboard_out) -> dict[str, int]:
+    """The offboard's exit line of what it refused, by reason."""
+    found = re.findall(r"^offboard: dropped (.*)$", offboard_out.read_text(), re.MULTILINE)
+    assert len(found) == 1, offboard_out.read_text()
+    return {k: int(v) for k, v in (p.rsplit(" ", 1) for p in found[0].split(", "))}
+
+
+def _udp_no_ports() -> int | None:
+    """Linux's count of UDP datagrams no socket would take (None where it is not readable)."""
+    try:
+        with open("/proc/net/snmp") as f:
+            rows = [ln.split() for ln in f if ln.startswith("Udp:")]
+        return int(dict(zip(rows[0][1:], rows[1][1:], strict=True))["NoPorts"])
+    except (OSError, IndexError, KeyError, ValueError):
+        return None
+
+
 def test_signed_flight_ignores_forgeries_replays_unsigned_commands_and_a_flood(tmp_path):
     key = tmp_path / "key"
     write_key(key)
@@ -79,6 +97,7 @@ def test_signed_flight_ignores_forgeries_replays_unsigned_commands_and_a_flood(t
         )
         unsigned_disarm = disarm.pack(mavlink.MAVLink(None, srcSystem=1, srcComponent=191))
         replays = _signed_frames(f.workdir / "flight.tlog", "SET_ACTUATOR_CONTROL_TARGET", 20)
+        sent["no_ports_before"] = _udp_no_ports()
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
             for _ in range(20):
                 sock.sendto(as_offboard.bad_signature(), plant)  # far-future forgeries
@@ -90,6 +109,7 @@ def test_signed_flight_ignores_forgeries_replays_unsigned_commands_and_a_flood(t
         sent["replays"] = len(replays)
         sent["flood_plant"] = sum(flood(plant, rate_pps=3000, duration_s=1.0, seed=3).values())
         sent["flood_offboard"] = sum(flood(off, rate_pps=3000, duration_s=1.0, seed=4).values())
+        sent["no_ports_after"] = _udp_no_ports()
 
     run = fly_with_faults(tmp_path, "hover", HOVER, plant_args=["--signing-key", str(key)],
                           offboard_args=["--signing-key", str(key)], during=attack,
@@ -99,6 +119,17 @@ def test_signed_flight_ignores_forgeries_replays_unsigned_commands_and_a_flood(t
     dropped = _dropped(run.plant_out)
     assert dropped["forged"] >= 20 and dropped["unsigned"] >= 20, dropped
     assert dropped["replayed"] >= sent["replays"] > 0, dropped
+    assert sent["flood_plant"] > 1500 and sent["flood_offboard"] > 1500, sent  # they happened
+    # each datagram sent to the plant was refused and counted by it, or dropped by the kernel
+    # on its full receive queue ("queue full"): more, when junk holds several frames
+    assert sum(dropped.values()) >= sent["flood_plant"] + 40 + sent["replays"], (dropped, sent)
+    # the offboard's socket is connected to the vehicle: the kernel dropped its 20 forgeries
+    # and its flood (no socket takes them) before its parser or guard saw any
+    refused = _offboard_dropped(run.offboard_out)
+    assert [refused[k] for k in ("bad", "unsigned", "forged", "replayed")] == [0] * 4, refused
+    if sent["no_ports_before"] is not None:  # system-wide: others' traffic only adds to it
+        no_ports = sent["no_ports_after"] - sent["no_ports_before"]
+        assert no_ports >= 20 + sent["flood_offboard"], (no_ports, sent)
     assert "Link 0 dropped" in run.plant_out.read_text()  # the rate-limited STATUSTEXT
     assert _hold_error_m(run, HOVER) < 0.05
     truth = read_csv(run.truth_log)
@@ -219,6 +250,7 @@ def test_logs_are_whole_after_the_other_process_is_killed(tmp_path, victim):
 
     run = fly_with_faults(tmp_path, "hover", HOVER, during=kill, timeout_s=60)
     assert killed_at
+    assert (run.plant_rc if victim == "plant" else run.offboard_rc) == -signal.SIGKILL, victim
     truth, flown = read_csv(run.truth_log), read_csv(run.flight_log)
     for path in (run.truth_log, run.flight_log):
         lines = path.read_text().splitlines()
