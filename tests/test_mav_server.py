@@ -274,3 +274,50 @@ def test_every_frame_of_a_multi_frame_datagram_is_handled_without_new_traffic():
             assert link.recv_msg() is None and not link.buffered
         finally:
             link.close()
+
+
+def test_a_stalled_vehicle_slips_its_schedule_instead_of_bursting(tmp_path):
+    """SIGSTOP the plant for about 0.15 s (what a loaded host does to it, in one piece): on SIGCONT its
+    clock resumes where it stopped instead of running the missed ticks off in a burst, so its
+    vehicle time never gets ahead of the wall time since it resumed (plus MAX_LAG_S), and the
+    slip is counted."""
+    import json
+    import signal
+    import subprocess
+
+    bind, port = free_udp_ports(2)
+    stats = tmp_path / "stats.json"
+    out = open(tmp_path / "plant.out", "w")  # noqa: SIM115
+    proc = subprocess.Popen(
+        python_module_command("plant_sitl", [
+            "--mavlink", f"udpin:127.0.0.1:{bind}@127.0.0.1:{port}", "--stats", str(stats),
+            "--rate", "HIGHRES_IMU=100"]),
+        stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    try:
+        assert conn.wait_heartbeat(timeout=10) is not None
+        # well into the run loop (its wall-clock schedule set)
+        before_us = recv(conn, "HIGHRES_IMU", 20, lambda m: m.time_usec >= 300_000).time_usec
+        proc.send_signal(signal.SIGSTOP)
+        time.sleep(0.1)
+        # the last sample sent before the stop
+        while (msg := conn.recv_match(type="HIGHRES_IMU", blocking=True, timeout=0.02)) is not None:
+            before_us = max(before_us, msg.time_usec)
+        resumed = time.monotonic()
+        proc.send_signal(signal.SIGCONT)
+        after_us, last_read = before_us, resumed
+        while time.monotonic() - resumed < 0.3:
+            msg = conn.recv_match(type="HIGHRES_IMU", blocking=True, timeout=0.05)
+            if msg is not None:
+                after_us, last_read = max(after_us, msg.time_usec), time.monotonic()
+        # every sample read was sent by then: a burst would put the vehicle 0.12 s further on
+        ahead_s = (after_us - before_us) * 1e-6 - (last_read - resumed)
+        assert after_us > before_us and ahead_s <= 0.03, ahead_s  # MAX_LAG_S + 28 ms of margin
+    finally:
+        conn.close()
+        stop_process(proc, timeout_s=5.0)
+        out.close()
+    report = json.loads(stats.read_text())
+    assert report["slips"] >= 1 and report["slipped_s"] >= 0.09, report
+    assert "slips" in (tmp_path / "plant.out").read_text()
