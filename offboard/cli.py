@@ -18,6 +18,7 @@ from offboard.missions import MISSIONS, get_mission
 from offboard.runner import FlightError, OffboardConfig, OffboardRunner
 from offboard.signing import load_key
 from offboard.vehicle import load_vehicle
+from quadlink.sched import DEFAULT_NICE, set_nice
 
 
 def _param(text: str) -> tuple[str, float]:
@@ -94,6 +95,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="MAVLink 2 signing: 32-byte secret shared with the vehicle (quad-keygen FILE)",
     )
+    p.add_argument(
+        "--nice",
+        type=int,
+        default=DEFAULT_NICE,
+        help=f"scheduling priority asked for, -20..19 (default {DEFAULT_NICE}: the control loop "
+        "answers on time on a loaded host; needs root or CAP_SYS_NICE, else it says so and "
+        "flies on)",
+    )
     return p
 
 
@@ -146,9 +155,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             telemetry_timeout_s=args.telemetry_timeout,
             latency_s=None if args.latency_ms is None else args.latency_ms / 1000.0,
         )
+        priority = set_nice(args.nice)
     except (ValueError, FileNotFoundError, TypeError) as exc:
         print(f"offboard: {exc}", file=sys.stderr)
         return 2
+    print(f"offboard: {priority}", file=sys.stderr, flush=True)
     with contextlib.ExitStack() as stack:
         try:
             log_file = stack.enter_context(DurableLog(args.log)) if args.log else None

@@ -19,6 +19,7 @@ from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.server import DEFAULT_LINKS, DEFAULT_RATES_HZ, STREAMS, ServerConfig, VehicleServer
 from plant_sitl.signing import load_key
 from plant_sitl.vehicle import load_vehicle_model
+from quadlink.sched import DEFAULT_NICE, set_nice
 
 
 def _rate(text: str) -> tuple[str, float]:
@@ -120,6 +121,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="JSON of timing figures at exit (latency, jitter, lockstep speed, CPU time)",
     )
+    p.add_argument(
+        "--nice",
+        type=int,
+        default=DEFAULT_NICE,
+        help=f"scheduling priority asked for, -20..19 (default {DEFAULT_NICE}: the vehicle's "
+        "clock keeps time on a loaded host; needs root or CAP_SYS_NICE, else it says so and "
+        "runs on)",
+    )
     return p
 
 
@@ -163,6 +172,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             duration_s=args.duration,
             signing_key=load_key(args.signing_key) if args.signing_key else None,
         )
+        priority = set_nice(args.nice)
         quad = Quadrotor(vehicle, perturbations, physics_hz=args.physics_hz)
         sensors = SensorModel(sensor_noise(vehicle.sensors, args.noise, args.bias), args.seed)
     except (ValueError, FileNotFoundError) as exc:
@@ -186,7 +196,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(sig, lambda *_: server.stop())
         mode = "lockstep" if args.lockstep else f"{args.speed:g}x real time"
         print(
-            f"plant-sitl: {vehicle.name} on {', '.join(config.links)} ({mode})",
+            f"plant-sitl: {vehicle.name} on {', '.join(config.links)} ({mode}; {priority})",
             file=sys.stderr,
             flush=True,
         )

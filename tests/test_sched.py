@@ -1,0 +1,45 @@
+"""The scheduling priority the vehicle and the offboard ask for (quadlink.sched)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from quadlink.sched import set_nice
+
+
+def _in_child(code: str) -> str:
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip()
+
+
+def test_the_value_asked_for_is_set_and_said():
+    line = _in_child(
+        "import os; from quadlink.sched import set_nice; "
+        "said = set_nice(5); print(os.getpriority(os.PRIO_PROCESS, 0), said)"
+    )
+    assert line == "5 scheduling priority nice 5"
+
+
+@pytest.mark.skipif(not hasattr(os, "setuid") or os.geteuid() != 0, reason="needs root to drop")
+def test_a_refused_priority_is_said_and_the_process_runs_on():
+    line = _in_child(
+        "import os; os.setuid(65534); from quadlink.sched import set_nice; "
+        "said = set_nice(-10); print(os.getpriority(os.PRIO_PROCESS, 0), '|', said)"
+    )
+    value, said = line.split(" | ")
+    assert value == "0" and "nice -10 not permitted" in said and "CAP_SYS_NICE" in said
+
+
+def test_out_of_range_is_refused_and_both_processes_exit_2():
+    with pytest.raises(ValueError, match="between -20 and 19"):
+        set_nice(20)
+    for module in ("plant_sitl", "offboard"):
+        out = subprocess.run([sys.executable, "-m", module, "--nice", "-21"], capture_output=True,
+                             text=True, timeout=60)  # fmt: skip
+        assert out.returncode == 2 and "between -20 and 19" in out.stderr, out.stderr
