@@ -85,8 +85,16 @@ def test_json_reports_configured_stream_rates_within_20_percent(spawn, ports):
     )  # fmt: skip
     assert out.returncode == 0, out.stderr
     snap = json.loads(out.stdout)
+    imu = snap["messages"]["HIGHRES_IMU"]
+    # the vehicle's real-time factor over the capture: 1 on a quiet host, less on a loaded one
+    # whose plant slips its schedule; the wall rates scale with it, the rates by the vehicle's
+    # own clock are the configured ones
+    rtf = imu["rate_hz"] / imu["sender_rate_hz"]
+    assert 0.2 < rtf < 1.1, imu
     for name, hz in rates.items():
-        assert snap["messages"][name]["rate_hz"] == pytest.approx(hz, rel=0.2), name
+        msg = snap["messages"][name]
+        assert msg["sender_rate_hz"] == pytest.approx(hz, rel=0.02), (name, msg)
+        assert msg["rate_hz"] == pytest.approx(hz * rtf, rel=0.2), (name, msg, rtf)
     assert snap["vehicles"]["1/1"]["mode"] == "POSCTL"
     assert snap["link"]["lost"] == 0
 

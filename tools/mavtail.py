@@ -127,6 +127,18 @@ class _TypeStats:
     recent: deque = field(default_factory=deque)
     latest: dict = field(default_factory=dict)
     source: str = ""
+    first_stamp_s: float = math.nan
+    last_stamp_s: float = math.nan
+    stamped: int = 0
+
+
+def sender_stamp_s(msg) -> float | None:
+    """The sender's own time stamp of ``msg`` (``time_usec`` or ``time_boot_ms``), if any."""
+    if (us := getattr(msg, "time_usec", None)) is not None:
+        return us * 1e-6
+    if (ms := getattr(msg, "time_boot_ms", None)) is not None:
+        return ms * 1e-3
+    return None
 
 
 class TelemetryTail:
@@ -177,6 +189,21 @@ class TelemetryTail:
             st.recent.popleft()
         st.latest = readable(msg)
         st.source = f"{src[0]}/{src[1]}"
+        stamp = sender_stamp_s(msg)
+        if stamp is not None and stamp > 0:
+            if st.stamped == 0:
+                st.first_stamp_s = stamp
+            st.last_stamp_s = stamp
+            st.stamped += 1
+
+    def sender_rate_hz(self, kind: str) -> float | None:
+        """Rate of ``kind`` over the capture by the sender's own clock (None: not stamped).
+        Equal to the wall rate when the vehicle keeps real time; a simulator running slower or
+        faster than real time (its schedule slipping on a loaded host, ``--speed``) sends at
+        its configured rate in its own time, and the two differ by its real-time factor."""
+        st = self.types[kind]
+        span = st.last_stamp_s - st.first_stamp_s
+        return (st.stamped - 1) / span if st.stamped > 1 and span > 0 else None
 
     def rate_hz(self, kind: str, now_s: float, whole_capture: bool) -> float:
         """Rate of ``kind``: over the whole capture (``--once``) or the sliding window."""
@@ -193,6 +220,7 @@ class TelemetryTail:
         return {
             "messages": {
                 k: {"count": st.count, "rate_hz": round(self.rate_hz(k, now_s, whole_capture), 2),
+                    "sender_rate_hz": _rounded(self.sender_rate_hz(k)),
                     "source": st.source, "latest": st.latest}
                 for k, st in sorted(self.types.items())
             },
@@ -205,6 +233,10 @@ class TelemetryTail:
                      "loss_pct": round(100.0 * self.lost / total, 2) if total else 0.0,
                      "bad_crc": self.bad_crc, "bad_data": self.bad_data},
         }  # fmt: skip
+
+
+def _rounded(value: float | None) -> float | None:
+    return None if value is None else round(value, 2)
 
 
 def format_snapshot(snap: dict, url: str) -> str:
