@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import signal
 import subprocess
 import sys
@@ -12,9 +13,9 @@ import pytest
 from pymavlink import mavutil
 from test_sim import flown
 
-from offboard.missions import get_mission
+from offboard.missions import get_mission, with_landing
 from plant_sitl.vehicle import load_vehicle_model
-from tools.demo import fly_loopback, plant_links, read_csv, score_run
+from tools.demo import check_flown_reference, fly_loopback, plant_links, read_csv, score_run
 from tools.sim import get_case
 
 mavlink = mavutil.mavlink
@@ -79,6 +80,12 @@ def test_short_real_time_hover_holds_within_5_cm(tmp_path):
     assert run.offboard_rc == 0, run.output()
     truth, flown = read_csv(run.truth_log), read_csv(run.flight_log)
     mission = get_mission("hover", **HOVER)
+    # it is scored against the reference it logged: that is the mission asked for, landing
+    # included, to the log's 9 digits (and the check tells a mission 1 mm higher apart)
+    assert check_flown_reference(flown, with_landing(mission), math.inf) == flown["t_s"].size
+    higher = get_mission("hover", **{**HOVER, "altitude_m": HOVER["altitude_m"] + 1e-3})
+    with pytest.raises(ValueError, match=r"ref_v?z_m"):
+        check_flown_reference(flown, with_landing(higher), math.inf)
     hold = (flown["t_mission_s"] >= mission.t_track_s) & (flown["t_mission_s"] <= mission.t_end_s)
     stamps = np.round(flown["t_s"][hold] * 1e6)
     idx = np.searchsorted(np.round(truth["t_s"] * 1e6), stamps)
@@ -193,5 +200,6 @@ def test_lockstep_flights_repeat_exactly_in_mission_time(tmp_path):
         run = fly_loopback(tmp_path / str(k), "hover", params, ["--lockstep"], timeout_s=60)
         assert run.offboard_rc == 0, run.output()
         flown.append(read_csv(run.flight_log))
+        check_flown_reference(flown[-1], with_landing(get_mission("hover", **params)), math.inf)
     for name in ("t_mission_s", "thrust_n", "tau_x_nm", "tau_y_nm", "tau_z_nm", "est_z_m"):
         np.testing.assert_array_equal(flown[0][name], flown[1][name], err_msg=name)

@@ -183,12 +183,52 @@ def flight_log_from_logs(
     )
 
 
+REFERENCE_COLUMNS = ("ref_x_m", "ref_y_m", "ref_z_m", "ref_vx_m_s", "ref_vy_m_s", "ref_vz_m_s",
+                     "ref_yaw_rad")  # fmt: skip
+"""The reference the offboard logs (``offboard.runner.LOG_COLUMNS``): position, velocity, yaw."""
+LOG_RTOL = 1e-8
+"""The offboard's log has 9 significant digits (``%.9g``): a value read back is within 5e-9 of
+the one computed, relative (twice that is allowed)."""
+LOG_ATOL = 1e-12
+
+
+def check_flown_reference(
+    flown: dict[str, np.ndarray], mission: Mission, t_until_s: float | None = None
+) -> int:
+    """Raise ValueError unless the reference the offboard logged is ``mission``'s (position,
+    velocity and yaw at each logged mission time up to ``t_until_s``, default the mission's end)
+    to the precision of the log; returns how many rows were checked.
+
+    The logged mission times are whole microseconds (the offboard takes them from the samples'
+    integer stamps), so rounding them to the microsecond gives back the times the offboard
+    evaluated its reference at. A run scored against its own log would otherwise score a wrong
+    mission (other parameters, a shifted clock, a wrong yaw) as if it were the right one."""
+    t_until = mission.t_end_s if t_until_s is None else t_until_s
+    t_m = np.round(flown["t_mission_s"] * 1e6) * 1e-6
+    rows = np.flatnonzero(t_m <= t_until + 1e-9)
+    if rows.size == 0:
+        raise ValueError(f"the flight log has no row up to mission time {t_until:g} s")
+    refs = [mission.reference(float(t_m[i])) for i in rows]
+    expected = np.array([[*r.p, *r.v, r.yaw] for r in refs], dtype=float)
+    logged = np.column_stack([flown[c][rows] for c in REFERENCE_COLUMNS])
+    off = np.abs(logged - expected) > LOG_ATOL + LOG_RTOL * np.abs(expected)
+    if np.any(off):
+        i, j = np.argwhere(off)[0]
+        raise ValueError(
+            f"the flight log's reference is not that of mission {mission.name!r}: at mission time "
+            f"{t_m[rows[i]]:.6f} s {REFERENCE_COLUMNS[j]} is {logged[i, j]:.9g}, the mission "
+            f"gives {expected[i, j]:.9g} ({int(off.sum())} values of {off.size} differ)"
+        )
+    return int(rows.size)
+
+
 def score_run(run: LoopbackRun, mission: Mission, case: Case, motor_thrust_max_n: float,
               transient_s: float = TRANSIENT_S) -> CaseResult:  # fmt: skip
-    """Metrics of a loopback flight, from the truth log against the flown reference."""
-    log = flight_log_from_logs(
-        read_csv(run.truth_log), read_csv(run.flight_log), mission.t_end_s, motor_thrust_max_n
-    )
+    """Metrics of a loopback flight, from the truth log against the flown reference, once that
+    reference is checked to be ``mission``'s (:func:`check_flown_reference`: ValueError if not)."""
+    flown = read_csv(run.flight_log)
+    check_flown_reference(flown, mission)
+    log = flight_log_from_logs(read_csv(run.truth_log), flown, mission.t_end_s, motor_thrust_max_n)
     return CaseResult(case, mission, log, metrics_of(log, mission, transient_s), run.wall_s)
 
 
@@ -255,7 +295,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     perturb = {"mass_scale": args.mass_scale, "inertia_scale": args.inertia_scale,
                "slung_load_kg": args.slung_load}  # fmt: skip
     case = Case("loopback", "plant-sitl + offboard over UDP", perturb, noise=args.noise)
-    result = score_run(run, mission, case, load_vehicle_model().motor_thrust_max_n)
+    try:
+        result = score_run(run, mission, case, load_vehicle_model().motor_thrust_max_n)
+    except ValueError as exc:
+        print(f"quad-demo: cannot score the flight: {exc}", file=sys.stderr)
+        return 1
     print(format_table([result]))
     print(f"wall {run.wall_s:.1f} s for {mission.t_end_s:.1f} s of flight (landing excluded, "
           "x_realtime counts the start-up of both processes)")  # fmt: skip
