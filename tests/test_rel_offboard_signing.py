@@ -119,7 +119,8 @@ def test_offboard_waiting_for_its_vehicle_refuses_forged_unsigned_and_stale_hear
     key = write_key(key_path)
     offboard = spawn("offboard", [
         f"--connect=udpin:127.0.0.1:{ports[1]}", "--signing-key", str(key_path), *HOVER,
-        "--heartbeat-timeout", "90", "--log", str(tmp_path / "flown.csv")], "offboard")  # fmt: skip
+        "--heartbeat-timeout", "90", "--telemetry-timeout", "10",
+        "--log", str(tmp_path / "flown.csv")], "offboard")  # fmt: skip
     _wait_for_text(offboard, "waiting for a vehicle heartbeat", 60)  # its socket is bound
     off = ("127.0.0.1", ports[1])
     forger = _Sender(os.urandom(32), link_id=0, timestamp=FAR_FUTURE)
