@@ -280,8 +280,7 @@ def test_a_stalled_vehicle_slips_its_schedule_instead_of_bursting(tmp_path):
     """SIGSTOP the plant for about 0.15 s (what a loaded host does to it, in one piece): on
     SIGCONT its clock resumes where it stopped instead of running the missed ticks off in a
     burst, so its vehicle time never gets ahead of the wall time since it resumed (plus
-    MAX_LAG_S), and the
-    slip is counted."""
+    MAX_LAG_S), and the slip is counted."""
     import json
     import signal
     import subprocess
