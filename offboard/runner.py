@@ -88,6 +88,11 @@ COMMAND_WITHOUT_SAMPLES_S = 0.1
 rather than with the next sample's actuator target."""
 
 
+PROBE_SETTLE_S = 0.2
+"""Vehicle time of streaming before the latency probe starts (``OffboardRunner._settled``);
+with 20 replies at 100 Hz it is done before the 0.5 s pre-arm stream is."""
+
+
 class FlightError(RuntimeError):
     """The flight could not go on; the message says why."""
 
@@ -226,6 +231,13 @@ class OffboardRunner:
         zero = (0.0, (0.0, 0.0, 0.0))
         self._in_flight = deque([zero] * (n_ahead + 1), maxlen=n_ahead + 1) if n_ahead > 0 else None
         self.latency_compensated_s = n_ahead / self.config.rate_hz
+
+    def _settled(self, stamp_us: int) -> bool:
+        """True once the stream has run PROBE_SETTLE_S: the delay is measured on a loop past
+        its first calls (imports, allocations, the stream set-up), which on a slow or loaded
+        host answer tens of milliseconds late and would be compensated for the whole flight."""
+        since = self._stream_since_us
+        return since is not None and (stamp_us - since) * 1e-6 >= PROBE_SETTLE_S
 
     def _latency_known(self, stamp_us: int) -> bool:
         """True once the latency is set: given, or measured (``offboard.latency``) over at most
@@ -424,7 +436,7 @@ class OffboardRunner:
         controls = actuator_controls_from_command(
             cmd.thrust_n, cmd.torque_nm, self.vehicle.thrust_max_n, self.vehicle.torque_max_nm
         )
-        if self._probe is not None and not self._probe.finished:
+        if self._probe is not None and not self._probe.finished and self._settled(tel.stamp_us):
             # just before the target, so that it is handled when the target is (lockstep too)
             self.link.send_timesync(0, LatencyProbe.ts1_for(tel.stamp_us))
         self.link.send_actuator_target(tel.stamp_us, controls)

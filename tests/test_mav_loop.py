@@ -203,3 +203,20 @@ def test_lockstep_flights_repeat_exactly_in_mission_time(tmp_path):
         check_flown_reference(flown[-1], with_landing(get_mission("hover", **params)), math.inf)
     for name in ("t_mission_s", "thrust_n", "tau_x_nm", "tau_y_nm", "tau_z_nm", "est_z_m"):
         np.testing.assert_array_equal(flown[0][name], flown[1][name], err_msg=name)
+    # the latency probe runs on a settled loop: its 20 requests leave from 0.2 s of streaming
+    # on (offboard.runner.PROBE_SETTLE_S; a process's first calls answer late on a loaded host)
+    tlog = mavutil.mavlink_connection(str(run.tlog))
+    first_target_us, probes = None, []
+    try:
+        while (
+            msg := tlog.recv_match(type=["SET_ACTUATOR_CONTROL_TARGET", "TIMESYNC"])
+        ) is not None:
+            if msg.get_srcComponent() != 191:
+                continue
+            if msg.get_type() == "TIMESYNC":
+                probes.append(msg.ts1 // 1000)
+            elif first_target_us is None:
+                first_target_us = msg.time_usec
+    finally:
+        tlog.close()
+    assert len(probes) == 20 and min(probes) - first_target_us >= 200_000, probes  # 0.2 s
