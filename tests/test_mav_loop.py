@@ -16,6 +16,7 @@ from test_sim import flown
 from offboard.missions import get_mission, with_landing
 from plant_sitl.vehicle import load_vehicle_model
 from tools.demo import check_flown_reference, fly_loopback, plant_links, read_csv, score_run
+from tools.netutil import START_UP_WAIT_S
 from tools.sim import get_case
 
 mavlink = mavutil.mavlink
@@ -52,7 +53,7 @@ def test_offboard_offers_the_estimators_but_not_truth():
 
 @pytest.mark.slow
 def test_paper_scenario_in_lockstep_tracks_like_in_process(tmp_path):
-    run = fly_loopback(tmp_path, "paper", plant_args=["--lockstep"], timeout_s=240)
+    run = fly_loopback(tmp_path, "paper", plant_args=["--lockstep"], timeout_s=600)
     assert run.offboard_rc == 0, run.output()
     assert run.plant_rc == 0, run.output()
     mission = get_mission("paper")
@@ -76,7 +77,7 @@ def test_paper_scenario_in_lockstep_tracks_like_in_process(tmp_path):
 
 
 def test_short_real_time_hover_holds_within_5_cm(tmp_path):
-    run = fly_loopback(tmp_path, "hover", HOVER, plant_args=["--speed", "1"], timeout_s=60)
+    run = fly_loopback(tmp_path, "hover", HOVER, plant_args=["--speed", "1"], timeout_s=300)
     assert run.offboard_rc == 0, run.output()
     truth, flown = read_csv(run.truth_log), read_csv(run.flight_log)
     mission = get_mission("hover", **HOVER)
@@ -111,7 +112,13 @@ def _start_pair(spawn, ports, tmp_path, mission_args, plant_extra=()):
     plant = spawn("plant_sitl", plant_args, "plant")
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports[3]}", source_system=255)
     offboard = spawn(
-        "offboard", [f"--connect=udpin:127.0.0.1:{ports[1]}", *mission_args], "offboard"
+        "offboard",
+        [
+            f"--connect=udpin:127.0.0.1:{ports[1]}",
+            f"--heartbeat-timeout={START_UP_WAIT_S:g}",
+            *mission_args,
+        ],
+        "offboard",
     )
     return plant, offboard, gcs
 
@@ -197,7 +204,7 @@ def test_lockstep_flights_repeat_exactly_in_mission_time(tmp_path):
     params = {"altitude_m": 0.5, "hold_s": 1.0, "t_takeoff_s": 0.2, "climb_s": 1.0}
     flown = []
     for k in range(2):
-        run = fly_loopback(tmp_path / str(k), "hover", params, ["--lockstep"], timeout_s=60)
+        run = fly_loopback(tmp_path / str(k), "hover", params, ["--lockstep"], timeout_s=300)
         assert run.offboard_rc == 0, run.output()
         flown.append(read_csv(run.flight_log))
         check_flown_reference(flown[-1], with_landing(get_mission("hover", **params)), math.inf)

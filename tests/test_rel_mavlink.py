@@ -88,7 +88,7 @@ def test_signed_flight_ignores_forgeries_replays_unsigned_commands_and_a_flood(t
     sent: dict[str, int] = {}
 
     def attack(f: Flight) -> None:
-        assert f.wait_airborne(0.3, 30)
+        assert f.wait_airborne(0.3, 120)
         plant, off = ("127.0.0.1", f.ports.plant), ("127.0.0.1", f.ports.offboard)
         as_offboard = FrameFactory(seed=1, source_system=1, source_component=191)
         as_plant = FrameFactory(seed=2, source_system=1, source_component=1)
@@ -113,7 +113,7 @@ def test_signed_flight_ignores_forgeries_replays_unsigned_commands_and_a_flood(t
 
     run = fly_with_faults(tmp_path, "hover", HOVER, plant_args=["--signing-key", str(key)],
                           offboard_args=["--signing-key", str(key)], during=attack,
-                          timeout_s=60)  # fmt: skip
+                          timeout_s=300)  # fmt: skip
     out = run.offboard_out.read_text() + run.plant_out.read_text()
     assert run.offboard_rc == 0, out
     dropped = _dropped(run.plant_out)
@@ -179,7 +179,7 @@ def test_figure8_over_a_lossy_delayed_link_still_tracks(tmp_path):
     over it, so the claim holds whatever the machine adds."""
     faults = LinkFaults(loss=0.05, delay_s=0.010, jitter_s=0.0025)
     run = fly_with_faults(tmp_path, "figure8", FIG8, to_offboard=faults, to_vehicle=faults,
-                          seed=11, timeout_s=120)  # fmt: skip
+                          seed=11, timeout_s=300)  # fmt: skip
     assert run.offboard_rc == 0, run.output()
     said = re.search(r"sample-to-actuation delay ([\d.]+) ms .*predicting (\d+) ms ahead",
                      run.offboard_out.read_text())  # fmt: skip
@@ -202,7 +202,7 @@ def test_figure8_over_20_ms_each_way_tracks_with_latency_compensation(tmp_path):
     (offboard.predictor) and tracks."""
     faults = LinkFaults(loss=0.05, delay_s=0.020, jitter_s=0.005)
     run = fly_with_faults(tmp_path, "figure8", FIG8, to_offboard=faults, to_vehicle=faults,
-                          seed=11, timeout_s=90)  # fmt: skip
+                          seed=11, timeout_s=300)  # fmt: skip
     assert run.offboard_rc == 0, run.output()
     said = re.search(r"sample-to-actuation delay ([\d.]+) ms .*predicting (\d+) ms ahead",
                      run.offboard_out.read_text())  # fmt: skip
@@ -217,16 +217,16 @@ def test_figure8_over_20_ms_each_way_tracks_with_latency_compensation(tmp_path):
 
 def test_total_outage_engages_the_failsafe_and_the_offboard_reports_it(tmp_path):
     def cut(f: Flight) -> None:
-        assert f.wait_airborne(0.4, 30)
+        assert f.wait_airborne(0.4, 120)
         f.proxy.set_outage(True)
         time.sleep(2.0)
         f.proxy.set_outage(False)
         # the failsafe lands in vehicle time, which runs slower than the wall on a loaded
         # host (the plant's schedule slips): wait for the landing, not for a wall-clock guess
-        assert f.wait_disarmed(60)
+        assert f.wait_disarmed(120)
 
     run = fly_with_faults(tmp_path, "hover", HOVER, to_offboard=LinkFaults(),
-                          to_vehicle=LinkFaults(), during=cut, timeout_s=60)  # fmt: skip
+                          to_vehicle=LinkFaults(), during=cut, timeout_s=300)  # fmt: skip
     assert run.offboard_rc == 1
     assert "no telemetry from the vehicle" in run.offboard_out.read_text()
     plant_text = run.plant_out.read_text()
@@ -241,14 +241,14 @@ def test_logs_are_whole_after_the_other_process_is_killed(tmp_path, victim):
     killed_at: dict[str, float] = {}
 
     def kill(f: Flight) -> None:
-        assert f.wait_airborne(0.4, 30)
+        assert f.wait_airborne(0.4, 120)
         proc = f.plant if victim == "plant" else f.offboard
         proc.kill()  # SIGKILL: no chance to flush anything
         killed_at["t"] = time.monotonic()
         if victim == "offboard":
-            assert f.wait_disarmed(20)  # the failsafe lands the vehicle
+            assert f.wait_disarmed(120)  # the failsafe lands the vehicle
 
-    run = fly_with_faults(tmp_path, "hover", HOVER, during=kill, timeout_s=60)
+    run = fly_with_faults(tmp_path, "hover", HOVER, during=kill, timeout_s=300)
     assert killed_at
     assert (run.plant_rc if victim == "plant" else run.offboard_rc) == -signal.SIGKILL, victim
     truth, flown = read_csv(run.truth_log), read_csv(run.flight_log)

@@ -42,7 +42,7 @@ def _paper_flight(flood_pps: float | None, signed: bool, at: str = "plant") -> F
     kinds = tuple(k for k in KINDS if signed or k != "bad_signature")
 
     def junk(f: Flight) -> None:
-        if not f.wait_airborne(0.2, 30):
+        if not f.wait_airborne(0.2, 120):
             return
         t0 = time.perf_counter()
         target = ("127.0.0.1", f.ports.plant if at == "plant" else f.ports.offboard)

@@ -22,7 +22,7 @@ import numpy as np
 from offboard.missions import MISSIONS, Mission, get_mission
 from plant_sitl.vehicle import load_vehicle_model
 from tools.metrics import TRANSIENT_S
-from tools.netutil import free_udp_ports, python_module_command, stop_process
+from tools.netutil import START_UP_WAIT_S, free_udp_ports, python_module_command, stop_process
 from tools.sim import Case, CaseResult, FlightLog, format_table, metrics_of
 
 
@@ -89,7 +89,7 @@ def fly_loopback(
         "offboard",
         [f"--connect=udpin:127.0.0.1:{ports[1]}", f"--mission={mission}", *params,
          "--log", str(workdir / "flown.csv"), "--tlog", str(workdir / "flight.tlog"),
-         *offboard_args],
+         f"--heartbeat-timeout={START_UP_WAIT_S:g}", *offboard_args],
     )  # fmt: skip
     t0 = time.perf_counter()
     plant = start_plant(workdir, ports, plant_args)

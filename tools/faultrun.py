@@ -20,7 +20,7 @@ from pathlib import Path
 
 from tools.demo import LoopbackRun, read_csv
 from tools.linkproxy import LinkFaults, LinkProxy
-from tools.netutil import free_udp_ports, python_module_command, stop_process
+from tools.netutil import START_UP_WAIT_S, free_udp_ports, python_module_command, stop_process
 
 
 @dataclass
@@ -134,7 +134,7 @@ def fly_with_faults(
     off_cmd = python_module_command("offboard", [
         f"--connect=udpin:127.0.0.1:{p_off}", f"--mission={mission}", *params,
         "--log", str(workdir / "flown.csv"), "--tlog", str(workdir / "flight.tlog"),
-        *offboard_args])  # fmt: skip
+        f"--heartbeat-timeout={START_UP_WAIT_S:g}", *offboard_args])  # fmt: skip
     t0 = time.perf_counter()
     outs = [open(workdir / n, "w") for n in ("plant.out", "offboard.out")]  # noqa: SIM115
     plant = offboard = None

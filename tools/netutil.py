@@ -10,6 +10,11 @@ import subprocess
 import sys
 from collections.abc import Sequence
 
+START_UP_WAIT_S = 120.0
+"""How long a harness lets an offboard it starts beside a plant wait for the plant's first
+heartbeat (``--heartbeat-timeout``): both start together, and on a slow or loaded host the
+plant's start-up (its imports alone) can take longer than the offboard's default 10 s."""
+
 
 def free_udp_ports(count: int, host: str = "127.0.0.1") -> list[int]:
     """``count`` distinct UDP ports that are free on ``host`` right now (the OS picks them)."""
