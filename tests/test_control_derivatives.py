@@ -57,8 +57,9 @@ class Flight:
     AXIS_A = np.array([0.0, 0.0, 1.0])
     AXIS_B = np.array([1.0, -0.6, 0.3]) / np.linalg.norm([1.0, -0.6, 0.3])
 
-    def __init__(self, ref: Signal, err: Signal, eta0=(0.05, -0.1, 0.02)):
+    def __init__(self, ref: Signal, err: Signal, eta0=(0.05, -0.1, 0.02), theta3_min=THETA3_MIN):
         self.ref, self.err, self.eta0 = ref, err, np.array(eta0)
+        self.theta3_min = theta3_min  # the limit position_control is called with
         self.alpha = [(0.7, 0.8, 0.0)]  # about e3, plus a constant 0.3 rad
         self.beta = [(0.5, 1.4, 0.3)]  # about AXIS_B, plus a constant 0.2 rad
 
@@ -108,6 +109,10 @@ FIGURE = Signal(
 # 2 m/s², and a smaller error keeps u* within the tilt limit.
 DIVE = Signal([[(0.1, 1.2, 0.0)], [(0.06, 0.8, 1.0)], [(0.05, 2.0, 0.2)]], acc=(0.0, 0.0, 8.6))
 ERR_DIVE = Signal([[(0.04, 1.1, 0.3)], [(-0.03, 0.7, 1.2)], [(0.05, 1.9, -0.8)]])
+# Nearly free fall with a lower limit theta3_min = 0.5 m/s² (a Limits option): |theta| and the
+# root s of Eq. 33 are below 1 m/s².
+FREEFALL = Signal(DIVE.terms, acc=(0.0, 0.0, 9.6))
+ERR_FREEFALL = Signal([[(a / 4, w, p) for a, w, p in axis] for axis in ERR_DIVE.terms])
 
 
 def _gain_sets():
@@ -121,14 +126,18 @@ def _gain_sets():
 
 
 GAINS = _gain_sets()
-FLIGHTS = {"figure": Flight(FIGURE, ERR), "dive": Flight(DIVE, ERR_DIVE)}
+FLIGHTS = {
+    "figure": Flight(FIGURE, ERR),
+    "dive": Flight(DIVE, ERR_DIVE),
+    "freefall": Flight(FREEFALL, ERR_FREEFALL, theta3_min=0.5),
+}
 
 
 def _position(flight: Flight, gains, t: float, tilt_max: float = TILT_MAX):
     K_p, K_v, K_eta = gains
     return position_control(
         K_p, K_v, K_eta, **flight.inputs(t), mass_kg=MASS_KG, thrust_max_n=T_MAX_N,
-        tilt_max_rad=tilt_max, theta3_min=THETA3_MIN,
+        tilt_max_rad=tilt_max, theta3_min=flight.theta3_min,
     )  # fmt: skip
 
 
@@ -148,7 +157,7 @@ def test_the_flight_is_consistent():
         np.testing.assert_allclose(R.T @ R_dot, _skew(w), atol=1e-7)
         np.testing.assert_allclose((fl.rates(t + H)[0] - fl.rates(t - H)[0]) / (2 * H), w_dot,
                                    atol=1e-7)  # fmt: skip
-        for sig in (FIGURE, ERR, DIVE, ERR_DIVE):
+        for sig in (FIGURE, ERR, DIVE, ERR_DIVE, FREEFALL, ERR_FREEFALL):
             for n in range(-1, 4):
                 fd = (sig(t + H, n) - sig(t - H, n)) / (2 * H)
                 np.testing.assert_allclose(fd, sig(t, n + 1), atol=1e-6)
@@ -156,15 +165,15 @@ def test_the_flight_is_consistent():
 
 
 @pytest.mark.parametrize("gains", ["paper", "dense"])
-@pytest.mark.parametrize("ref", ["figure", "dive"])
+@pytest.mark.parametrize("ref", list(FLIGHTS))
 def test_u_t_and_theta_derivatives_match_differences(gains, ref):
     fl = FLIGHTS[ref]
     K = GAINS[gains]
     for t in TIMES:
         out = _position(fl, K, t)
         assert not out.tilt_saturated  # the clip's factor is held constant: tested below
-        held = out.theta[2] == THETA3_MIN
-        assert held == (ref == "dive")
+        held = out.theta[2] == fl.theta3_min
+        assert held == (ref != "figure")
         d1, d2 = _fd(lambda s: _position(fl, K, s).u_t, t)
         np.testing.assert_allclose(out.u_t_d, d1, rtol=1e-6, atol=1e-6)
         np.testing.assert_allclose(out.u_t_dd, d2, rtol=1e-5, atol=2e-5)
@@ -174,7 +183,7 @@ def test_u_t_and_theta_derivatives_match_differences(gains, ref):
         np.testing.assert_allclose(out.theta_d, d1, rtol=1e-6, atol=1e-6)
         np.testing.assert_allclose(out.theta_dd, d2, rtol=1e-5, atol=2e-5)
         # the terms are not negligible: a wrong sign would be far outside the tolerances
-        assert np.linalg.norm(out.u_t_d[:2]) > 0.1 and np.linalg.norm(out.u_t_dd[:2]) > 0.1
+        assert np.linalg.norm(out.u_t_d[:2]) > 0.02 and np.linalg.norm(out.u_t_dd[:2]) > 0.02
 
 
 @pytest.mark.parametrize("gains", ["paper", "dense"])
@@ -191,10 +200,13 @@ def test_the_rotation_terms_of_u_star_rate_are_needed(gains):
 
 
 @pytest.mark.parametrize("gains", ["paper", "dense"])
-def test_values_match_eqs_10_27_33(gains):
+@pytest.mark.parametrize("ref", list(FLIGHTS))
+def test_values_match_eqs_10_27_33(gains, ref):
     """u* = R^T a_fb, a_fb = -(K_p e_p + K_v R e_v + K_eta eta); u_t = (u1, u2, s), s the + root
-    of Eq. 33; T = m (s - u3); theta = g e3 - p_d''."""
-    fl = Flight(FIGURE, ERR)
+    of Eq. 33; T = m (s - u3); theta = g e3 - p_d'' with theta_3 >= theta3_min. The dive asks for
+    less than 1 N and the free fall for s < 1 m/s²: neither is a limit."""
+    fl = FLIGHTS[ref]
+    thrusts, roots = [], []
     for t in TIMES:
         inp = fl.inputs(t)
         out = _position(fl, GAINS[gains], t)
@@ -202,12 +214,19 @@ def test_values_match_eqs_10_27_33(gains):
         K_p, K_v, K_eta = (np.reshape(k, (3, 3)) for k in GAINS[gains])
         u = R.T @ -(K_p @ inp["e_p"] + K_v @ inp["e_v_ned"] + K_eta @ inp["eta"])
         theta = np.array([0.0, 0.0, GRAVITY_M_S2]) - inp["a_d"]
+        theta[2] = max(theta[2], fl.theta3_min)
         np.testing.assert_allclose(out.theta, theta, rtol=1e-13)
         s = math.sqrt(theta @ theta - u[0] ** 2 - u[1] ** 2)
         np.testing.assert_allclose(out.u_t, [u[0], u[1], s], rtol=1e-12, atol=1e-12)
         assert np.linalg.norm(out.u_t) == pytest.approx(np.linalg.norm(theta), rel=1e-12)
         assert out.thrust_n == pytest.approx(MASS_KG * (s - u[2]), rel=1e-12)
-        assert not (out.tilt_saturated or out.thrust_saturated)
+        assert not out.tilt_saturated and out.thrust_saturated is False
+        thrusts.append(out.thrust_n)
+        roots.append(s)
+    if ref == "dive":
+        assert min(thrusts) < 1.0
+    if ref == "freefall":
+        assert max(roots) < 1.0
 
 
 def _offset(err: Signal, dx: float, dy: float) -> Signal:
