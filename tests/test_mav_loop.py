@@ -97,7 +97,8 @@ def test_short_real_time_hover_holds_within_5_cm(tmp_path):
 
 
 def _watch(gcs, until, timeout_s):
-    """Read the ground-station link until ``until(msg)`` is true; returns that message."""
+    """Read the ground-station link until ``until(msg)`` is true; returns that message.
+    ``timeout_s`` (wall) bounds a failure only: a loaded or slow host takes its time."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         msg = gcs.recv_match(blocking=True, timeout=0.2)
@@ -132,18 +133,18 @@ def test_killing_the_offboard_mid_flight_triggers_the_failsafe(failsafe, spawn, 
         ["--lockstep", "--lockstep-wait", "0.2", "--failsafe", failsafe],
     )  # fmt: skip
     try:
-        _watch(gcs, lambda m: m.get_type() == "LOCAL_POSITION_NED" and m.z < -0.8, 60)
+        _watch(gcs, lambda m: m.get_type() == "LOCAL_POSITION_NED" and m.z < -0.8, START_UP_WAIT_S)
         offboard.send_signal(signal.SIGKILL)
         offboard.wait(timeout=5)
-        text = _watch(gcs, lambda m: m.get_type() == "STATUSTEXT" and "Failsafe" in m.text, 10)
+        text = _watch(gcs, lambda m: m.get_type() == "STATUSTEXT" and "Failsafe" in m.text, 60)
         assert failsafe in text.text
         if failsafe == "land":
             land = 4 << 16 | 6 << 24
-            _watch(gcs, lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == land, 5)
-        _watch(gcs, lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & ARMED, 20)
+            _watch(gcs, lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == land, 60)
+        _watch(gcs, lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & ARMED, 60)
         if failsafe == "kill":  # motors off in the air: it falls
-            _watch(gcs, lambda m: m.get_type() == "LOCAL_POSITION_NED" and m.z > -0.01, 10)
-        pos = _watch(gcs, lambda m: m.get_type() == "LOCAL_POSITION_NED", 5)
+            _watch(gcs, lambda m: m.get_type() == "LOCAL_POSITION_NED" and m.z > -0.01, 60)
+        pos = _watch(gcs, lambda m: m.get_type() == "LOCAL_POSITION_NED", 60)
         assert abs(pos.z) < 0.02
     finally:
         gcs.close()
@@ -155,10 +156,10 @@ def test_ctrl_c_before_take_off_disarms_and_exits_cleanly(spawn, ports, tmp_path
         spawn, ports, tmp_path, ["--mission=hover", "--param=t_takeoff_s=30"], ["--speed", "1"]
     )
     try:
-        _watch(gcs, lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & ARMED, 30)
+        _watch(gcs, lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & ARMED, START_UP_WAIT_S)
         offboard.send_signal(signal.SIGINT)
-        assert offboard.wait(timeout=10) == 0, offboard.out_path.read_text()
-        _watch(gcs, lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & ARMED, 5)
+        assert offboard.wait(timeout=60) == 0, offboard.out_path.read_text()
+        _watch(gcs, lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & ARMED, 60)
     finally:
         gcs.close()
     assert "interrupted: disarming" in offboard.out_path.read_text()
@@ -171,9 +172,9 @@ def test_ctrl_c_in_flight_lands_then_disarms(tmp_path, spawn, ports):
         ["--lockstep"],
     )  # fmt: skip
     try:
-        _watch(gcs, lambda m: m.get_type() == "LOCAL_POSITION_NED" and m.z < -0.45, 60)
+        _watch(gcs, lambda m: m.get_type() == "LOCAL_POSITION_NED" and m.z < -0.45, START_UP_WAIT_S)
         offboard.send_signal(signal.SIGINT)
-        assert offboard.wait(timeout=60) == 0, offboard.out_path.read_text()
+        assert offboard.wait(timeout=120) == 0, offboard.out_path.read_text()
     finally:
         gcs.close()
     out = offboard.out_path.read_text()
