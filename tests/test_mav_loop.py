@@ -28,7 +28,7 @@ def test_offboard_exits_with_clear_error_when_no_vehicle_answers(ports):
     proc = subprocess.run(
         [sys.executable, "-m", "offboard", f"--connect=udpin:127.0.0.1:{ports[0]}",
          "--heartbeat-timeout", "1"],
-        capture_output=True, text=True, timeout=30,
+        capture_output=True, text=True, timeout=180,  # a failure bound (slow start-up)
     )  # fmt: skip
     assert proc.returncode == 1
     assert "no vehicle heartbeat" in proc.stderr and "within 1 s" in proc.stderr
@@ -37,7 +37,7 @@ def test_offboard_exits_with_clear_error_when_no_vehicle_answers(ports):
 def test_offboard_rejects_unknown_mission_parameter():
     proc = subprocess.run(
         [sys.executable, "-m", "offboard", "--mission", "hover", "--param", "altitude=3"],
-        capture_output=True, text=True, timeout=30,
+        capture_output=True, text=True, timeout=180,  # a failure bound (slow start-up)
     )  # fmt: skip
     assert proc.returncode == 2 and "no parameter(s) altitude" in proc.stderr
 
@@ -45,7 +45,7 @@ def test_offboard_rejects_unknown_mission_parameter():
 def test_offboard_offers_the_estimators_but_not_truth():
     proc = subprocess.run(
         [sys.executable, "-m", "offboard", "--estimator", "truth"],
-        capture_output=True, text=True, timeout=30,
+        capture_output=True, text=True, timeout=180,  # a failure bound (slow start-up)
     )  # fmt: skip
     assert proc.returncode == 2 and "invalid choice: 'truth'" in proc.stderr
     assert "ekf" in proc.stderr and "px4" in proc.stderr and "fd" in proc.stderr
@@ -184,7 +184,7 @@ def test_ctrl_c_in_flight_lands_then_disarms(tmp_path, spawn, ports):
 def test_bad_link_url_is_a_clear_error():
     proc = subprocess.run(
         [sys.executable, "-m", "plant_sitl", "--mavlink", "udpin:127.0.0.1:99999"],
-        capture_output=True, text=True, timeout=30,
+        capture_output=True, text=True, timeout=180,  # a failure bound (slow start-up)
     )  # fmt: skip
     assert proc.returncode == 2 and "cannot open MAVLink link" in proc.stderr
 

@@ -81,7 +81,7 @@ def test_json_reports_configured_stream_rates_within_20_percent(spawn, ports):
     out = subprocess.run(
         [sys.executable, "-m", "tools.mavtail", f"udpout:127.0.0.1:{ports[0]}", "--once",
          "--json", "--duration", "3"],
-        capture_output=True, text=True, timeout=30,
+        capture_output=True, text=True, timeout=180,  # a failure bound (slow start-up)
     )  # fmt: skip
     assert out.returncode == 0, out.stderr
     snap = json.loads(out.stdout)
@@ -103,6 +103,6 @@ def test_no_traffic_is_an_error(ports):
     out = subprocess.run(
         [sys.executable, "-m", "tools.mavtail", f"udpin:127.0.0.1:{ports[0]}", "--once",
          "--duration", "0.5"],
-        capture_output=True, text=True, timeout=30,
+        capture_output=True, text=True, timeout=180,  # a failure bound (slow start-up)
     )  # fmt: skip
     assert out.returncode == 1 and "no MAVLink traffic" in out.stderr

@@ -89,7 +89,7 @@ def test_mavtail_with_the_key_sees_the_vehicle_and_with_another_sees_nothing(
         return subprocess.run(
             [sys.executable, "-m", "tools.mavtail", f"udpin:127.0.0.1:{ports[1]}", "--once",
              "--json", "--duration", "1.5", "--signing-key", str(key_file)],
-            capture_output=True, text=True, timeout=30,
+            capture_output=True, text=True, timeout=180,  # a failure bound (slow start-up)
         )  # fmt: skip
 
     good = tail(key)

@@ -25,6 +25,7 @@ from tools.demo import score_run
 from tools.faultrun import Flight, fly_with_faults
 from tools.hostile import KINDS, flood
 from tools.keygen import write_key
+from tools.linkproxy import LinkFaults
 from tools.sim import get_case
 
 Figures = dict[str, float]
@@ -103,6 +104,41 @@ def bench_flood_jitter() -> Figures:
     }
 
 
+LOSSY_FIG8 = {"t_takeoff_s": 0.5, "t_figure8_s": 6.0, "laps": 0.4, "extra_s": 0.5}
+"""The short figure-8 of the lossy-link test (tests/test_rel_mavlink.py)."""
+
+
+def _lossy_flight(latency: str) -> Figures:
+    faults = LinkFaults(loss=0.05, delay_s=0.020, jitter_s=0.005)
+    with tempfile.TemporaryDirectory() as tmp:
+        run = fly_with_faults(tmp, "figure8", LOSSY_FIG8, offboard_args=["--latency-ms", latency],
+                              to_offboard=faults, to_vehicle=faults, seed=11,
+                              timeout_s=300)  # fmt: skip
+        said = re.search(r"sample-to-actuation delay ([\d.]+) ms", run.offboard_out.read_text())
+        try:  # a diverging flight may end in the failsafe: score what was flown all the same
+            result = score_run(run, get_mission("figure8", **LOSSY_FIG8), get_case("nominal"),
+                               load_vehicle_model().motor_thrust_max_n)  # fmt: skip
+        except (ValueError, KeyError, IndexError, FileNotFoundError) as exc:
+            raise RuntimeError(f"lossy-link flight left nothing to score ({exc}):\n"
+                               f"{run.output()}") from exc  # fmt: skip
+    tag = "compensated" if latency == "auto" else "uncompensated"
+    return {
+        f"{tag}_offboard_exit": float(run.offboard_rc),
+        f"{tag}_measured_delay_ms": float(said.group(1)) if said else float("nan"),
+        f"{tag}_rmse_mm": 1e3 * result.metrics.rmse_m,
+        f"{tag}_max_err_mm": 1e3 * result.metrics.max_err_m,
+        f"{tag}_max_tilt_deg": result.metrics.max_tilt_deg,
+    }
+
+
+def bench_lossy_link() -> Figures:
+    """The short figure-8 over a seeded lossy link (5 % loss, 20 ms ± 5 ms each way), with
+    the default latency compensation (measured with TIMESYNC before arming) and without it
+    (``--latency-ms 0``): the README's two-process latency figures."""
+    return {**_lossy_flight("auto"), **_lossy_flight("0")}
+
+
 BENCHMARKS: list[tuple[str, Callable[[], Figures]]] = [
     ("reliability_flood", bench_flood_jitter),
+    ("reliability_lossy_link", bench_lossy_link),
 ]
