@@ -192,7 +192,10 @@ def test_figure8_over_a_lossy_delayed_link_still_tracks(tmp_path):
     proxy = (tmp_path / "proxy.txt").read_text()
     lost = [int(x) for x in re.findall(r"lost (\d+)", proxy)]
     assert min(lost) > 20, proxy
-    assert result.metrics.rmse_m < 0.05, result.metrics
+    # today 7.3-8.4 mm over the flights measured (quiet and with both cores busy); real-time
+    # flights vary with the host's scheduling, hence more margin than the in-process bounds' 5 %
+    # (without compensation: 1.03 m, `quad-bench --only reliability_lossy_link`)
+    assert result.metrics.rmse_m < 0.020, result.metrics
 
 
 def test_figure8_over_20_ms_each_way_tracks_with_latency_compensation(tmp_path):
@@ -211,7 +214,10 @@ def test_figure8_over_20_ms_each_way_tracks_with_latency_compensation(tmp_path):
     assert 20.0 <= float(said.group(1)) <= 60.0 and int(said.group(2)) >= 20, said.group(0)
     result = score_run(run, get_mission("figure8", **FIG8), get_case("nominal"),
                        load_vehicle_model().motor_thrust_max_n)  # fmt: skip
-    assert result.metrics.rmse_m < 0.05, result.metrics
+    # today 7.3-8.4 mm over the flights measured (quiet and with both cores busy); real-time
+    # flights vary with the host's scheduling, hence more margin than the in-process bounds' 5 %
+    # (without compensation: 1.03 m, `quad-bench --only reliability_lossy_link`)
+    assert result.metrics.rmse_m < 0.020, result.metrics
     assert result.metrics.max_tilt_deg < 30.0, result.metrics
 
 
