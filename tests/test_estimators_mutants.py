@@ -7,6 +7,7 @@ functions and validations one by one."""
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -134,7 +135,7 @@ class ReferenceEkf:
         self.x, self.P = np.zeros(9), np.eye(9)
         self.b, self.Pb = np.zeros(3), 0.0
         self.u_act = np.zeros(4)
-        self.gyro_ok = self.accel_ok = False
+        self.gyro_ok = self.accel_ok = self.fault = False
         self.gyro_gated = self.accel_gated = 0
         self.t_last = None
         self.q, self.v = np.array([0.0, 0, 0, 1]), np.zeros(3)
@@ -217,6 +218,22 @@ class ReferenceEkf:
         self.Pb = (1 - K) * self.Pb
 
     def update(self, t, gyro, accel, q, v, tau, thrust):
+        """One sample; a step whose results are not all finite (estimate or covariance) is a
+        fault: one reset counted, both filters restart from the next good sample, a non-finite
+        motor state is zeroed, and the previous estimate is returned."""
+        last = self.out
+        with np.errstate(all="ignore"):
+            out = self._step(t, gyro, accel, q, v, tau, thrust)
+        self.fault = not (all(np.all(np.isfinite(a)) for a in out) and np.all(np.isfinite(self.P)))
+        if self.fault:
+            self.counts["resets"] += 1
+            self.gyro_ok = self.accel_ok = False
+            if not np.all(np.isfinite(self.u_act)):
+                self.u_act = np.zeros(4)
+            self.out = last
+        return self.out
+
+    def _step(self, t, gyro, accel, q, v, tau, thrust):
         ok = lambda a, lim: a if np.all(np.isfinite(a)) and np.max(np.abs(a)) <= lim else None  # noqa: E731
         gyro, accel = ok(np.asarray(gyro), math.radians(4000)), ok(np.asarray(accel), 32 * 9.80665)
         if self.t_last is not None and t <= self.t_last:
@@ -263,18 +280,35 @@ class ReferenceEkf:
         return self.out
 
 
+def _compare(est, ref, sample, k):
+    e = est.update(*sample)
+    w, w_dot, v_dot = ref.update(*sample)
+    if not ref.fault:  # after a fault the filter's state is not used again: it restarts
+        np.testing.assert_allclose(est.state, ref.x, rtol=1e-9, atol=1e-12, err_msg=f"x, {k}")
+        np.testing.assert_allclose(est.covariance, ref.P, rtol=1e-9, atol=1e-15,
+                                   err_msg=f"P, {k}")  # fmt: skip
+    np.testing.assert_allclose(e.w_body, w, rtol=1e-9, atol=1e-12, err_msg=f"w, {k}")
+    np.testing.assert_allclose(e.w_dot_body, w_dot, rtol=1e-9, atol=1e-9, err_msg=f"{k}")
+    np.testing.assert_allclose(e.v_dot_body, v_dot, rtol=1e-9, atol=1e-9, err_msg=f"{k}")
+    c = est.counters
+    assert {name: getattr(c, name) for name in ref.counts} == ref.counts, k
+    return e
+
+
 def _samples():
     """Regular samples with a moving command (clipped by the motor limits at times), then every
     irregularity the filter handles: a 2.5-period step (sub-steps), a spike, two spikes in a row
     (reset), an accelerometer spike and two in a row, NaN gyro and NaN accelerometer samples, a
-    repeated stamp, a bad attitude, a gap that re-anchors, one longer than MAX_PREDICT_S."""
+    repeated stamp, a bad attitude, a gap that re-anchors followed by a spike, one longer than
+    MAX_PREDICT_S, three readings in a row beyond any IMU's range (refused, never gated)."""
     t = 0.0
     events = {
         20: "long_step", 30: "spike", 40: "spike", 41: "spike", 50: "accel_spike",
         60: "accel_spike", 61: "accel_spike", 70: "nan_gyro", 75: "nan_accel", 80: "repeat",
-        85: "bad_q", 90: "gap", 100: "huge_gap", 105: "gap_nan_gyro",
+        85: "bad_q", 90: "gap", 91: "spike", 100: "huge_gap", 105: "gap_nan_gyro",
+        110: "beyond", 111: "beyond", 112: "beyond",
     }  # fmt: skip
-    for k in range(115):
+    for k in range(120):
         ev = events.get(k)
         dt = {"long_step": 0.025, "gap": 0.08, "huge_gap": 5.0, "gap_nan_gyro": 0.07}.get(ev, 0.01)
         t = t + (dt if k else 0.0) + 1e-4 * math.sin(3.0 * k)
@@ -291,6 +325,8 @@ def _samples():
             accel = accel + np.array([0.0, 4.0, 0.0])
         if ev == "nan_accel":
             accel = np.array([0.0, math.inf, 0.0])
+        if ev == "beyond":
+            gyro, accel = np.array([0.0, 100.0, 0.0]), np.array([400.0, 0.0, 0.0])
         q = np.array([0.1 * math.sin(t), 0.05, 0.02 * math.cos(t), 1.0])
         if ev == "bad_q":
             q = np.zeros(4)
@@ -307,18 +343,8 @@ def test_ekf_step_by_step_equals_the_equations(mixer):
     est = EkfEstimator(J_TILTED, MASS, RATE_HZ, TUNING, TAU_M, mixer)
     ref = ReferenceEkf(J_TILTED, TUNING, mixer)
     for k, sample in enumerate(_samples()):
-        e = est.update(*sample)
-        w, w_dot, v_dot = ref.update(*sample)
+        e = _compare(est, ref, sample, k)
         assert e.t_s == sample[0] or ref.counts["out_of_order"]
-        np.testing.assert_allclose(est.state, ref.x, rtol=1e-9, atol=1e-12, err_msg=f"x, {k}")
-        np.testing.assert_allclose(est.covariance, ref.P, rtol=1e-9, atol=1e-15,
-                                   err_msg=f"P, {k}")  # fmt: skip
-        np.testing.assert_allclose(e.w_body, w, rtol=1e-9, atol=1e-12, err_msg=f"w, {k}")
-        np.testing.assert_allclose(e.w_dot_body, w_dot, rtol=1e-9, atol=1e-9, err_msg=f"{k}")
-        np.testing.assert_allclose(e.v_dot_body, v_dot, rtol=1e-9, atol=1e-9, err_msg=f"{k}")
-        c = est.counters
-        got = {name: getattr(c, name) for name in ref.counts}
-        assert got == ref.counts, k
     # every branch was taken
     n = ref.counts
     assert n["resets"] >= 4 and n["rejected_gyro"] >= 5 and n["rejected_accel"] >= 6
@@ -332,15 +358,66 @@ def test_first_samples_without_gyro_or_accelerometer():
     ref = ReferenceEkf(J_TILTED, TUNING, MIXER)
     q, v, tau = np.array([0.0, 0, 0, 1]), np.zeros(3), np.array([0.01, 0.0, -0.001])
     nan3 = np.array([math.nan, 0.0, 0.0])
-    for k, (gyro, accel) in enumerate([(nan3, nan3), (nan3, [0, 0, -9.0]), ([0.1, 0, 0], nan3),
-                                       ([0.1, 0, 0], [0, 0, -9.5])]):  # fmt: skip
-        e = est.update(0.01 * k, gyro, accel, q, v, tau, 3.0 + k)
-        w, w_dot, v_dot = ref.update(0.01 * k, np.asarray(gyro, float), np.asarray(accel, float),
-                                     q, v, tau, 3.0 + k)  # fmt: skip
-        np.testing.assert_allclose(e.w_body, w, atol=1e-12)
-        np.testing.assert_allclose(e.w_dot_body, w_dot, rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose(e.v_dot_body, v_dot, rtol=1e-9, atol=1e-9)
+    cases = [(nan3, nan3), (nan3, nan3), (nan3, [0, 0, -9.0]), ([0.1, 0, 0], nan3),
+             ([0.1, 0, 0], [0, 0, -9.5])]  # fmt: skip
+    for k, (gyro, accel) in enumerate(cases):
+        sample = (0.01 * k, np.asarray(gyro, float), np.asarray(accel, float), q, v, tau, 3.0 + k)
+        _compare(est, ref, sample, k)
     c = est.counters
-    got = (c.rejected_gyro, c.rejected_accel, c.resets)
-    assert got == (ref.counts["rejected_gyro"], ref.counts["rejected_accel"], ref.counts["resets"])
-    assert c.rejected_gyro == 2 and c.rejected_accel >= 2
+    assert c.rejected_gyro == 3 and c.rejected_accel >= 3
+
+
+def _fault_samples():
+    """Spinning at 10 rad/s with a torque command, then: a body velocity whose product with w
+    overflows (only v_dot is not finite), an absurd torque (the covariance overflows), and
+    +-1.7e308 N·m in a row (the lagged torque itself overflows)."""
+    q = np.array([0.02, -0.01, 0.03, 1.0])
+    for k in range(40):
+        t = 0.01 * k
+        gyro = np.array([10.0 + 0.1 * math.sin(5 * t), 0.5, -0.3 + 0.2 * t])
+        v_body = np.array([1e308 if k == 10 else 1.0, 1e308 if k == 10 else -0.5, 0.3])
+        torque = np.array([0.004 * math.cos(3 * t), -0.003, 0.001])
+        if k == 15:
+            torque = np.array([1e300, 1e300, -1e300])
+        if k in (20, 21):
+            torque = np.array([1.7e308 * (-1) ** k, 0.0, 0.0])
+        yield t, gyro, np.array([0.1, -0.1, -9.6]), q, v_body, torque, 4.9
+
+
+@pytest.mark.parametrize("mixer", [MIXER, None], ids=["mixer", "no_mixer"])
+def test_faults_return_the_last_estimate_count_one_reset_and_recover(mixer):
+    """No warning, no exception, no NaN: a sample whose results are not finite returns the
+    previous estimate (the same object), counts one reset, and the filter restarts from the next
+    sample (update()'s docstring); a non-finite motor state is zeroed (k = 21 without a mixer),
+    a finite one kept."""
+    est = EkfEstimator(J_TILTED, MASS, RATE_HZ, TUNING, TAU_M, mixer)
+    ref = ReferenceEkf(J_TILTED, TUNING, mixer)
+    prev, faults = None, []
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for k, sample in enumerate(_fault_samples()):
+            resets = est.counters.resets
+            e = _compare(est, ref, sample, k)
+            assert (e is prev) == ref.fault, k
+            if ref.fault:
+                faults.append(k)
+                assert est.counters.resets == resets + 1
+            prev = e
+    # the mixer clips the absurd torques; without it the lagged torque stays absurd for a while
+    assert faults == ([10, 15, 17, 19, 20, 21] if mixer is None else [10])
+    assert abs(e.w_body[0] - 10.0) < 0.1 and np.all(np.isfinite(e.w_dot_body))
+
+
+def test_a_step_of_exactly_reanchor_after_s_is_filtered_not_reanchored():
+    """ "A step longer than reanchor_after_s" re-anchors (EkfTuning): one of exactly that long
+    is an ordinary (sub-stepped) prediction and update."""
+    tuning = EkfTuning(0.007, 0.04, reanchor_after_s=0.05)
+    est = EkfEstimator(J_TILTED, MASS, RATE_HZ, tuning, TAU_M, MIXER)
+    ref = ReferenceEkf(J_TILTED, tuning, MIXER)
+    q, v, tau = np.array([0.0, 0, 0, 1]), np.zeros(3), np.array([0.01, 0.0, -0.001])
+    for k, t in enumerate((0.0, 0.05, 0.125)):  # steps of 0.05 and 0.075 s
+        _compare(est, ref, (t, [0.2, -0.1, 0.05 * k], [0.0, 0.0, -9.7], q, v, tau, 5.0), k)
+        if k == 1:
+            assert est.covariance[0, 3] != 0.0  # filtered: the w-d correlation is kept
+    assert est.covariance[0, 3] == 0.0  # re-anchored
+    assert est.counters.gaps == 2
