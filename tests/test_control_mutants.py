@@ -20,6 +20,7 @@ from offboard.control import (
     lqr_gains,
 )
 from offboard.control.attitude import attitude_control, quaternion_error
+from offboard.control.controller import _lift
 from offboard.control.desired import desired_attitude
 from offboard.control.position import position_control
 from offboard.vehicle import GRAVITY_M_S2, PAPER_VEHICLE
@@ -189,7 +190,8 @@ def test_update_is_the_composition_of_the_laws(given):
     for k in range(10):
         t = 0.01 * k
         ref = Reference(
-            p=[0.1 * t, 0.0, -1.0], v=[0.1, 0.02, -0.01], a=rng.normal(scale=0.1, size=3),
+            p=[0.1 * t, -0.05 + 0.02 * t, -1.0], v=[0.1, 0.02, -0.01],
+            a=rng.normal(scale=0.1, size=3),
             jerk=rng.normal(scale=0.1, size=3), snap=rng.normal(scale=0.3, size=3),
             yaw=0.2 + 0.01 * t, yaw_rate=0.01, yaw_acc=0.01 * rng.normal(),
         )  # fmt: skip
@@ -354,6 +356,19 @@ def test_measured_quaternion_sign_flip_mid_flight_changes_nothing():
     np.testing.assert_allclose(a.diagnostics().e_qi, b.diagnostics().e_qi, rtol=1e-12)
 
 
+def test_lift_picks_the_sign_continuous_with_the_previous_quaternion():
+    """Path lifting (DESIGN.md item 9) on its own: q or -q, whichever has q . prev >= 0, for
+    quaternions with every component large in turn."""
+    rng = np.random.default_rng(9)
+    for _ in range(200):
+        q, prev = rng.normal(size=4), rng.normal(size=4)
+        out = np.array(_lift(tuple(q), tuple(prev)))
+        np.testing.assert_array_equal(out, q if q @ prev >= 0 else -q)
+        assert out @ prev >= 0
+    q = (0.1, 0.2, 0.3, 0.9)
+    assert _lift(q, None) == q
+
+
 def test_measured_quaternion_is_normalised_and_only_a_zero_one_is_rejected():
     q = Rotation.from_rotvec([0.1, -0.2, 0.3]).as_quat()
     ref = Reference(p=[0, 0, -1])
@@ -434,6 +449,17 @@ def test_a_step_that_cannot_be_computed_is_a_counted_fault():
 def test_rate_must_be_a_positive_number(rate):
     with pytest.raises(ValueError, match="rate_hz"):
         LyapunovController(rate_hz=rate)
+
+
+def test_any_positive_rate_is_accepted():
+    """Slow rates too: the rate only bounds one integration step (max_dt_periods periods)."""
+    for rate in (0.5, 1.0, 1e4):
+        ctrl = LyapunovController(rate_hz=rate)
+        assert ctrl.rate_hz == rate
+        e_p = np.array([0.01, 0.0, 0.0])
+        _hold(ctrl, [0.0, 100.0], p=e_p + P0)
+        dt = min(100.0, 5.0 / rate)
+        np.testing.assert_allclose(ctrl.diagnostics().eta, dt * e_p, rtol=1e-12)
 
 
 def test_defaults_before_the_first_step():
