@@ -18,7 +18,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from offboard.control import PAPER_GAINS, lqr_gains
-from offboard.control.desired import desired_attitude
+from offboard.control.desired import desired_attitude, frame_with_rates, normalize_with_rates
 from offboard.control.position import GRAVITY_M_S2, position_control
 
 MASS_KG = 0.5
@@ -303,3 +303,28 @@ def test_omega_d_is_the_rate_of_R_d_along_the_flight(ref):
         np.testing.assert_allclose((chain(t + H)[1] - chain(t - H)[1]) / (2 * H), w_d_dot,
                                    atol=1e-5)  # fmt: skip
         assert np.linalg.norm(w_d) > 0.1 and np.linalg.norm(w_d_dot) > 0.1
+
+
+def test_frame_with_rates_for_any_h():
+    """frame_with_rates on its own, with an h that is not horizontal and moves (the controller's
+    two uses, e1 and d_psi, have h_3 = 0, which hides the z terms): R e3 = n, R orthonormal,
+    R^T R' = [w x] and w' = dw/dt by differences."""
+    a = Signal([[(0.7, 1.1, 0.2)], [(0.5, 0.8, 1.0)], [(0.3, 1.6, -0.5)]], c=(0.2, -0.3, 1.0))
+    hv = Signal([[(0.4, 0.9, 0.0)], [(0.3, 1.7, 0.4)], [(0.5, 1.2, 1.1)]], c=(1.0, 0.2, 0.6))
+
+    def frame(t):
+        n, n_d, n_dd = normalize_with_rates(tuple(a(t)), tuple(a(t, 1)), tuple(a(t, 2)))
+        R, w, w_dot = frame_with_rates(n, n_d, n_dd, tuple(hv(t)), tuple(hv(t, 1)),
+                                       tuple(hv(t, 2)))  # fmt: skip
+        return np.reshape(R, (3, 3)), np.array(w), np.array(w_dot), np.array(n)
+
+    for t in TIMES:
+        R, w, w_dot, n = frame(t)
+        np.testing.assert_allclose(R @ [0, 0, 1], n, atol=1e-12)
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+        y = R[:, 1]
+        assert abs(y @ hv(t)) < 1e-12  # y = n x h / |n x h| is perpendicular to h
+        W = R.T @ (frame(t + H)[0] - frame(t - H)[0]) / (2 * H)
+        np.testing.assert_allclose([W[2, 1], W[0, 2], W[1, 0]], w, atol=1e-6)
+        np.testing.assert_allclose((frame(t + H)[1] - frame(t - H)[1]) / (2 * H), w_dot, atol=1e-5)
+        assert np.linalg.norm(w) > 0.1

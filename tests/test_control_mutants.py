@@ -63,7 +63,7 @@ def attitude_reference(K_xq, K_xw, K_eqi, J, q, q_d, w, w_d, w_d_dot, e_qi, q4e_
     x_w = Sigma @ e_w
     Sigma_dot = (-0.5 * e_q @ e_w) * np.eye(3) + skew(0.5 * x_w)
     tau_li = -(K_xq @ e_q + K_xw @ x_w + K_eqi @ e_qi)
-    q4e_safe = q4e if abs(q4e) >= q4e_min else math.copysign(q4e_min, q4e)
+    q4e_safe = q4e if abs(q4e) >= q4e_min else (q4e_min if q4e >= 0 else -q4e_min)
     Sigma_safe = q4e_safe * np.eye(3) + skew(e_q)
     Jm = np.diag(J)
     ff = -np.cross(w, Rt @ w_d) + Rt @ w_d_dot
@@ -97,6 +97,27 @@ def test_attitude_control_is_eq_47_with_dense_gains(trial):
     assert q4e == pytest.approx(out.q4e, abs=1e-12)
     np.testing.assert_allclose(out.e_q, e_q, atol=1e-12)
     np.testing.assert_allclose(out.e_w, e_w, atol=1e-12)
+    np.testing.assert_allclose(out.torque_nm, tau, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("q4e_target", [0.0, 0.1, -0.1])
+def test_attitude_control_at_the_q4e_bound(q4e_target):
+    """Sigma^-1 uses |q4e| >= q4e_min with q4e's sign, q4e = 0 counting as positive; exactly at
+    the bound nothing changes."""
+    rng = np.random.default_rng(8)
+    K_xq, K_xw, K_eqi = dense(rng, 5.0), dense(rng, 2.0), dense(rng, 10.0)
+    # q_d^T q = q4e_target exactly: q_d = (0, 0, 0, 1), q = (sqrt(1 - c²), 0, 0, c)
+    q = np.array([math.sqrt(1.0 - q4e_target**2), 0.0, 0.0, q4e_target])
+    q_d = np.array([0.0, 0.0, 0.0, 1.0])
+    w, w_d, w_d_dot = np.array([0.3, -0.2, 0.1]), np.array([0.1, 0.2, -0.3]), np.zeros(3)
+    e_qi = np.array([0.01, -0.02, 0.005])
+    out = attitude_control(
+        t9(K_xq), t9(K_xw), t9(K_eqi), tuple(J_DIAG), tuple(q), tuple(q_d),
+        t9(Rotation.from_quat(q).as_matrix()), t9(np.eye(3)), tuple(w), tuple(w_d),
+        tuple(w_d_dot), tuple(e_qi), 0.1,
+    )  # fmt: skip
+    assert out.q4e == q4e_target
+    tau = attitude_reference(K_xq, K_xw, K_eqi, J_DIAG, q, q_d, w, w_d, w_d_dot, e_qi, 0.1)[0]
     np.testing.assert_allclose(out.torque_nm, tau, rtol=1e-9, atol=1e-12)
 
 

@@ -112,9 +112,10 @@ def test_inertia_and_mass_are_checked():
         EkfEstimator(np.full((3, 3), np.nan), MASS, RATE_HZ, TUNING)
     skewed = J_TILTED.copy()
     skewed[0, 1] += 1e-3
-    with pytest.raises(ValueError, match="symmetric positive definite"):
+    spd = r"^J must be symmetric positive definite: pass the nominal vehicle's J$"
+    with pytest.raises(ValueError, match=spd):
         EkfEstimator(skewed, MASS, RATE_HZ, TUNING)
-    with pytest.raises(ValueError, match="symmetric positive definite"):
+    with pytest.raises(ValueError, match=spd):
         EkfEstimator(np.diag([0.003, 0.0, 0.005]), MASS, RATE_HZ, TUNING)
     for bad in (0.0, -0.5, math.nan, math.inf):
         with pytest.raises(ValueError, match="mass_kg must be finite and > 0"):
@@ -128,9 +129,9 @@ def test_inertia_and_mass_are_checked():
 class ReferenceEkf:
     """The EKF of ekf.py's docstrings written out in numpy (mixer and lag from actuators.py)."""
 
-    def __init__(self, J, tuning, mixer):
-        self.J, self.J_inv, self.t = J, np.linalg.inv(J), tuning
-        self.mixer, self.lag = Mixer(mixer), MotorLag(TAU_M)
+    def __init__(self, J, tuning, mixer, tau_m=TAU_M, rate_hz=RATE_HZ):
+        self.J, self.J_inv, self.t, self.rate_hz = J, np.linalg.inv(J), tuning, rate_hz
+        self.mixer, self.lag = Mixer(mixer), MotorLag(tau_m)
         self.r, self.ra = tuning.gyro_noise_rad_s**2, tuning.accel_noise_m_s2**2
         self.x, self.P = np.zeros(9), np.eye(9)
         self.b, self.Pb = np.zeros(3), 0.0
@@ -160,7 +161,7 @@ class ReferenceEkf:
         self.Pb, self.accel_ok, self.accel_gated = self.ra, True, 0
 
     def predict(self, dt, u_cmd):
-        n = max(1, math.ceil(dt * RATE_HZ - 1e-9))
+        n = max(1, math.ceil(dt * self.rate_hz - 1e-9))
         h = dt / n
         q, I3, Z3 = self.t.q_d, np.eye(3), np.zeros((3, 3))
         Q = np.block([
@@ -240,7 +241,7 @@ class ReferenceEkf:
             self.counts["out_of_order"] += 1
             return self.out
         dt = 0.0 if self.t_last is None else t - self.t_last
-        if dt > 1.5 / RATE_HZ:
+        if dt > 1.5 / self.rate_hz:
             self.counts["gaps"] += 1
         self.t_last = t
         self.counts["samples"] += 1
@@ -421,3 +422,27 @@ def test_a_step_of_exactly_reanchor_after_s_is_filtered_not_reanchored():
             assert est.covariance[0, 3] != 0.0  # filtered: the w-d correlation is kept
     assert est.covariance[0, 3] == 0.0  # re-anchored
     assert est.counters.gaps == 2
+
+
+def test_defaults_no_lag_no_mixer_and_the_state_before_any_sample():
+    est = EkfEstimator(J_TILTED, MASS, RATE_HZ, TUNING)
+    np.testing.assert_array_equal(est.state, np.zeros(9))
+    assert est.covariance.shape == (9, 9)
+    ref = ReferenceEkf(J_TILTED, TUNING, None, tau_m=0.0)
+    q, v = np.array([0.0, 0, 0, 1]), np.array([0.5, 0.0, -0.1])
+    for k in range(6):
+        tau = np.array([0.01 * k, -0.005, 0.002])  # a step each sample: a lag would show
+        sample = (0.01 * k, [0.2, -0.1 + 0.01 * k, 0.05], [0.0, 0.1, -9.7], q, v, tau, 3.0 + k)
+        _compare(est, ref, sample, k)
+
+
+def test_a_slow_imu_with_one_second_steps():
+    """At 1 Hz a regular step is h = 1 s: the process noise and F are set for it as for any h."""
+    est = EkfEstimator(J_TILTED, MASS, 1.0, TUNING, TAU_M, MIXER)
+    ref = ReferenceEkf(J_TILTED, TUNING, MIXER, rate_hz=1.0)
+    q, v, tau = np.array([0.0, 0, 0, 1]), np.zeros(3), np.array([0.001, 0.0, -0.0005])
+    tuning_gap = TUNING.reanchor_after_s
+    assert tuning_gap < 1.0  # every step re-anchors; Q and F still shape d and k
+    for k in range(4):
+        _compare(est, ref, (float(k), [0.2, -0.1, 0.05], [0.0, 0.0, -9.7], q, v, tau, 5.0), k)
+    assert est.covariance[3, 3] > TUNING.model_error_rad_s2**2  # grew by q_d h per step
