@@ -5,10 +5,12 @@ or one documented behaviour (integrator gates and bounds, clips, flags, path lif
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
+from scipy.linalg import solve_continuous_are
 from scipy.spatial.transform import Rotation
 
 from offboard.control import (
@@ -18,10 +20,13 @@ from offboard.control import (
     Reference,
     State,
     lqr_gains,
+    stability_conditions,
+    vec,
 )
 from offboard.control.attitude import attitude_control, quaternion_error
 from offboard.control.controller import _lift
 from offboard.control.desired import desired_attitude
+from offboard.control.gains import attitude_system, position_system
 from offboard.control.position import position_control
 from offboard.vehicle import GRAVITY_M_S2, PAPER_VEHICLE
 
@@ -497,3 +502,145 @@ def test_defaults_before_the_first_step():
     assert ctrl.rate_hz == 100.0 and ctrl.limits == Limits()
     g = lqr_gains(Gains())
     np.testing.assert_allclose(ctrl.lqr.K_p, g.K_p)
+
+
+# --- gains and the stability conditions (Eq. 60) ---------------------------------------------
+
+
+def test_the_two_lti_systems_are_eqs_11_and_62():
+    I, Z = np.eye(3), np.zeros((3, 3))
+    A, B = position_system()  # x_p' = x_v, x_v' = u, x_eta' = x_p
+    np.testing.assert_array_equal(A, np.block([[Z, I, Z], [Z, Z, Z], [I, Z, Z]]))
+    np.testing.assert_array_equal(B, np.vstack([Z, I, Z]))
+    A, B = attitude_system()  # x_q' = x_w / 2 (Eq. 39 linearised), x_w' = tau_l, e_qi' = x_q
+    np.testing.assert_array_equal(A, np.block([[Z, 0.5 * I, Z], [Z, Z, Z], [I, Z, Z]]))
+    np.testing.assert_array_equal(B, np.vstack([Z, I, Z]))
+
+
+def test_both_riccati_solutions_are_returned():
+    g = Gains(Q_q=(1e5, 2e5, 3e5), Q_w=(1e3, 2e3, 5e3), Q_qi=(1e4, 2e4, 3e4), R_q=7.0)
+    out = lqr_gains(g)
+    A, B = attitude_system()
+    P = solve_continuous_are(A, B, np.diag([*g.Q_q, *g.Q_w, *g.Q_qi]), g.R_q * np.eye(3))
+    np.testing.assert_allclose(out.P_att, P, rtol=1e-8)
+    np.testing.assert_allclose(np.hstack([out.K_xq, out.K_xw, out.K_eqi]), B.T @ P / g.R_q,
+                               rtol=1e-8, atol=1e-9)  # fmt: skip
+    assert out.K_eta.shape == out.K_eqi.shape == (3, 3)
+
+
+def test_weights_may_be_zero_or_small_but_not_negative():
+    Gains(Q_eta=(0.0, 0.0, 0.0), Q_p=(0.5, 0.5, 0.5), Q_qi=(0.0, 1e-3, 0.2))
+    for bad in ((-1.0, 1.0, 1.0), (1.0, -1e-9, 1.0), (1.0, 1.0, math.inf), (1.0, 1.0)):
+        with pytest.raises(ValueError, match="gain weight Q_p must be 3 finite values >= 0"):
+            Gains(Q_p=bad)
+
+
+def _scaled(g: Gains, s: float) -> Gains:
+    """Every weight times s: the gains (hence the controller) are the same, P scales by s."""
+    return Gains(**{k: tuple(s * x for x in v) if isinstance(v, tuple) else s * v
+                    for k, v in dataclasses.asdict(g).items()})  # fmt: skip
+
+
+def stability_reference(g: Gains, theta_max: float):
+    """Eq. 60 from stability.py's docstring, with P from scipy: Upsilon_i = 4 sqrt(2) sqrt(3)
+    |P_k|_2 theta_max for P_k = P2, P4, P5 (k = 2, 4, 5), worst case q4e² = 1."""
+    A, B = position_system()
+    P = solve_continuous_are(A, B, np.diag([*g.Q_p, *g.Q_v, *g.Q_eta]), g.R_p * np.eye(3))
+    blocks = (P[:3, 3:6], P[3:6, 3:6], P[3:6, 6:])
+    u1, u2, u3 = (4 * math.sqrt(2) * math.sqrt(2 + 1) * np.linalg.norm(b, 2) * theta_max
+                  for b in blocks)  # fmt: skip
+    lp, lv, le, lq, lw = (min(x) for x in (g.Q_p, g.Q_v, g.Q_eta, g.Q_q, g.Q_w))
+    J1 = le * lq - u3**2 / 4
+    J2 = lv * J1 - le * u2**2 / 4
+    J3 = lp * J2 - lv * le * u1**2 / 4
+    holds = bool(J1 > 0 and J2 > 0 and J3 > 0 and lq > 0 and lw > 0)
+    return (J1, J2, J3), (u1, u2, u3), lq, lw, holds
+
+
+GAIN_CASES = {
+    "paper": Gains(),
+    "small_R_p": Gains(R_p=1.0),
+    # axis 0 weighs most: the P blocks' largest entries are in their first row and column
+    "uneven": Gains(Q_p=(9e3, 2e3, 1e3), Q_v=(6e3, 1e3, 2e3), Q_eta=(300.0, 50.0, 80.0), R_p=0.5),
+    "no_rate_weight": Gains(R_p=1.0, Q_w=(0.0, 5e4, 2e4)),
+    "tiny": _scaled(Gains(R_p=1.0), 1e-5),  # J1, J2, J3 in (0, 1), min Q_w = 0.2
+    "tinier": _scaled(Gains(R_p=1.0), 1e-6),  # and min Q_q = 0.65
+}
+
+
+@pytest.mark.parametrize("case", list(GAIN_CASES))
+@pytest.mark.parametrize("theta_max", [9.81, 4.0])
+def test_stability_conditions_are_eq_60(case, theta_max):
+    g = GAIN_CASES[case]
+    r = stability_conditions(g, theta_max_m_s2=theta_max)
+    J, upsilon, lq, lw, holds = stability_reference(g, theta_max)
+    np.testing.assert_allclose([r.J1, r.J2, r.J3], J, rtol=1e-6)
+    np.testing.assert_allclose(r.upsilon, upsilon, rtol=1e-7)
+    assert (r.lambda_min_Q_q, r.lambda_min_Q_w) == (lq, lw)
+    assert r.holds is holds
+    expected = {"paper": False, "small_R_p": True, "no_rate_weight": False, "tiny": True,
+                "tinier": True}  # fmt: skip
+    if case in expected and theta_max == 9.81:
+        assert holds is expected[case]
+
+
+def test_stability_verdict_reads_each_condition():
+    bad, good = stability_conditions(), stability_conditions(Gains(R_p=1.0))
+    signs = ", ".join(f"{n} = {v:.4g} ({'ok' if v > 0 else 'FAILS'})"
+                      for n, v in (("J1", bad.J1), ("J2", bad.J2), ("J3", bad.J3)))  # fmt: skip
+    assert signs.endswith("(FAILS)") and signs.count("(ok)") == 2
+    assert bad.verdict() == (
+        f"Eq. 60 does not hold: the combined-system proof does not cover these gains ({signs}); "
+        "the cascade is still ISS (Theorem 2), but retune following Sec. 4's procedure (Q_eta, "
+        "Q_q, R_p for J1, then Q_v for J2, then Q_p for J3; a smaller R_p or a larger Q_q "
+        "shrinks the Upsilon terms)"
+    )
+    signs = ", ".join(f"{n} = {v:.4g} (ok)" for n, v in (("J1", good.J1), ("J2", good.J2),
+                                                          ("J3", good.J3)))  # fmt: skip
+    assert good.verdict() == (
+        f"Eq. 60 holds: exponential stability of the combined system is proved ({signs})"
+    )
+
+
+# --- the small-vector algebra ------------------------------------------------------------------
+
+
+def test_vec_functions_match_numpy():
+    rng = np.random.default_rng(13)
+    for _ in range(10):
+        a, b, c = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+        A, B = rng.normal(size=(3, 3)), rng.normal(size=(3, 3))
+        k = float(rng.normal())
+        ta, tb, tA, tB = tuple(a), tuple(b), t9(A), t9(B)
+        np.testing.assert_allclose(vec.add(ta, tb), a + b, rtol=1e-15)
+        np.testing.assert_allclose(vec.sub(ta, tb), a - b, rtol=1e-15)
+        np.testing.assert_allclose(vec.scale(k, ta), k * a, rtol=1e-15)
+        assert vec.dot(ta, tb) == pytest.approx(a @ b, rel=1e-12)
+        np.testing.assert_allclose(vec.cross(ta, tb), np.cross(a, b), rtol=1e-12, atol=1e-15)
+        assert vec.norm(ta) == pytest.approx(np.linalg.norm(a), rel=1e-15)
+        np.testing.assert_allclose(vec.matvec(tA, ta), A @ a, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(vec.mattvec(tA, ta), A.T @ a, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(np.reshape(vec.matmul(tA, tB), (3, 3)), A @ B, rtol=1e-12,
+                                   atol=1e-15)  # fmt: skip
+        np.testing.assert_allclose(np.reshape(vec.mattmul(tA, tB), (3, 3)), A.T @ B, rtol=1e-12,
+                                   atol=1e-15)  # fmt: skip
+        np.testing.assert_array_equal(np.reshape(vec.from_columns(ta, tb, tuple(c)), (3, 3)),
+                                      np.column_stack([a, b, c]))  # fmt: skip
+
+
+@pytest.mark.parametrize("axis", range(4))
+def test_quat_from_rotation_takes_every_branch(axis):
+    """Shepperd's method picks the largest of the trace and the diagonal: rotations by 170 deg
+    about x, y, z and a small one exercise all four branches."""
+    rotvec = np.zeros(3)
+    if axis < 3:
+        rotvec[axis] = math.radians(170.0)
+        rotvec += [0.05, -0.03, 0.02]
+    else:
+        rotvec = np.array([0.1, -0.2, 0.15])
+    rot = Rotation.from_rotvec(rotvec)
+    q = np.array(vec.quat_from_rotation(t9(rot.as_matrix())))
+    assert abs(abs(q @ rot.as_quat()) - 1.0) < 1e-12
+    assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-15)
+    np.testing.assert_allclose(np.reshape(vec.rotation_from_quat(tuple(q)), (3, 3)),
+                               rot.as_matrix(), atol=1e-12)  # fmt: skip
