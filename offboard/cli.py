@@ -11,14 +11,14 @@ import sys
 import time
 from collections.abc import Sequence
 
-from offboard.durable import DurableLog
 from offboard.estimation import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, offboard_estimator
 from offboard.link import LinkError, VehicleLink
 from offboard.missions import MISSIONS, get_mission
 from offboard.runner import FlightError, OffboardConfig, OffboardRunner
-from offboard.signing import load_key
 from offboard.vehicle import load_vehicle
+from quadlink.durable import DurableLog
 from quadlink.sched import DEFAULT_NICE, set_nice
+from quadlink.signing import load_key
 
 
 def _param(text: str) -> tuple[str, float]:
@@ -129,7 +129,7 @@ def _terminate(*_) -> None:
 
 def _rejections(link: VehicleLink, runner: OffboardRunner) -> str:
     """What the offboard refused during the flight, for the exit message."""
-    parts = [f"bad {link.bad_frames}"]
+    parts = [f"bad {link.rx.bad_frames}, wrong target {link.rx.wrong_target}"]
     if link.guard is not None:
         g = link.guard
         parts.append(f"unsigned {g.unsigned}, forged {g.forged}, replayed {g.replayed}")

@@ -7,103 +7,18 @@ Everything MAVLink-shaped stops here: the rest of the offboard sees SI values in
 
 from __future__ import annotations
 
-import math
 import os
 import select
-import struct
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLink 1
-
-from pymavlink import mavutil
-
-from offboard.durable import DurableLog
-from offboard.frames import screen_datagram
-from offboard.signing import SignatureGuard
-
-mavlink = mavutil.mavlink
-
-PX4_MAIN_MODE_MANUAL = 1
-PX4_MAIN_MODE_POSCTL = 3
-PX4_MAIN_MODE_AUTO = 4
-PX4_MAIN_MODE_OFFBOARD = 6
-PX4_SUB_MODE_AUTO_LOITER = 3
-PX4_SUB_MODE_AUTO_LAND = 6
-
-_PX4_MODE_NAMES = {
-    (1, 0): "MANUAL",
-    (2, 0): "ALTCTL",
-    (3, 0): "POSCTL",
-    (4, 2): "AUTO.TAKEOFF",
-    (4, 3): "AUTO.LOITER",
-    (4, 4): "AUTO.MISSION",
-    (4, 5): "AUTO.RTL",
-    (4, 6): "AUTO.LAND",
-    (5, 0): "ACRO",
-    (6, 0): "OFFBOARD",
-    (7, 0): "STABILIZED",
-}
-
-
-def q_xyzw_from_mavlink(q_wxyz: Sequence[float]) -> np.ndarray:
-    """MAVLink's ATTITUDE_QUATERNION ``q1..q4 = [w, x, y, z]`` to the project's ``[x, y, z, w]``."""
-    w, x, y, z = (float(c) for c in q_wxyz)
-    return np.array([x, y, z, w])
-
-
-def q_mavlink_from_xyzw(q_xyzw: Sequence[float]) -> list[float]:
-    """The project's scalar-last ``[x, y, z, w]`` to MAVLink's scalar-first ``[w, x, y, z]``."""
-    x, y, z, w = (float(c) for c in q_xyzw)
-    return [w, x, y, z]
-
-
-def actuator_controls_from_command(
-    thrust_n: float, torque_nm: Sequence[float], thrust_max_n: float, torque_max_nm: Sequence[float]
-) -> list[float]:
-    """SET_ACTUATOR_CONTROL_TARGET ``controls`` (group 0) for a thrust and body torque.
-
-    ``controls[0..2]`` = torque / torque_max in [-1, 1], ``controls[3]`` = thrust / thrust_max in
-    [0, 1], ``controls[4..7]`` = 0 (DESIGN.md, MAVLink mapping). Values beyond the range are
-    clipped; a non-finite input raises ValueError."""
-    tau = np.asarray(torque_nm, dtype=float).reshape(3)
-    tau_max = np.asarray(torque_max_nm, dtype=float).reshape(3)
-    if not (math.isfinite(thrust_n) and np.all(np.isfinite(tau))):
-        raise ValueError(f"actuator command is not finite: thrust {thrust_n}, torque {tau}")
-    if thrust_max_n <= 0 or np.any(tau_max <= 0):
-        raise ValueError("thrust_max_n and torque_max_nm must be > 0 (check the vehicle file)")
-    u_tau = np.clip(tau / tau_max, -1.0, 1.0)
-    u_t = min(max(thrust_n / thrust_max_n, 0.0), 1.0)
-    return [float(u_tau[0]), float(u_tau[1]), float(u_tau[2]), u_t, 0.0, 0.0, 0.0, 0.0]
-
-
-def command_from_actuator_controls(
-    controls: Sequence[float], thrust_max_n: float, torque_max_nm: Sequence[float]
-) -> tuple[float, np.ndarray]:
-    """Inverse of :func:`actuator_controls_from_command`: ``(thrust_n, torque_nm)``."""
-    c = np.asarray(controls, dtype=float).reshape(-1)
-    if c.shape[0] < 4:
-        raise ValueError(f"controls must have at least 4 elements, got {c.shape[0]}")
-    return float(c[3]) * float(thrust_max_n), c[:3] * np.asarray(torque_max_nm, dtype=float)
-
-
-def px4_custom_mode(main_mode: int, sub_mode: int = 0) -> int:
-    """PX4's HEARTBEAT ``custom_mode``: main mode in byte 2, sub mode in byte 3."""
-    return (int(main_mode) & 0xFF) << 16 | (int(sub_mode) & 0xFF) << 24
-
-
-def px4_modes_from_custom_mode(custom_mode: int) -> tuple[int, int]:
-    """``(main_mode, sub_mode)`` of a PX4 ``custom_mode``."""
-    return (int(custom_mode) >> 16) & 0xFF, (int(custom_mode) >> 24) & 0xFF
-
-
-def px4_mode_name(custom_mode: int) -> str:
-    """Readable PX4 mode name ("OFFBOARD", "AUTO.LAND", ...) of a ``custom_mode``."""
-    main, sub = px4_modes_from_custom_mode(custom_mode)
-    return _PX4_MODE_NAMES.get((main, sub), _PX4_MODE_NAMES.get((main, 0), f"MODE({main},{sub})"))
+from quadlink.mav import RxCounts, mavlink, mavutil, recv_datagram
+from quadlink.quat import q_xyzw_from_mavlink
+from quadlink.signing import SignatureGuard
+from quadlink.tlog import TlogWriter
 
 
 @dataclass(frozen=True)
@@ -176,64 +91,6 @@ class LinkError(RuntimeError):
     """The MAVLink endpoint could not be opened or did not answer."""
 
 
-class TlogWriter:
-    """A ``.tlog`` (big-endian µs wall-clock stamp + raw packet, as mavlogdump.py reads) of both
-    directions of a link; whole frames, on disk within 0.1 s (``offboard.durable``)."""
-
-    def __init__(self, path: str | os.PathLike) -> None:
-        self._file = DurableLog(path)
-
-    def write(self, msgbuf: bytes) -> None:
-        """Append one packet stamped with the wall clock."""
-        usec = int(time.time() * 1e6) & ~3
-        self._file.write(struct.pack(">Q", usec) + bytes(msgbuf))
-
-    def close(self) -> None:
-        """Flush and close the file."""
-        self._file.close()
-
-
-def recv_datagram(conn) -> list | None:
-    """The messages of the next datagram of a pymavlink connection (BAD_DATA for what was
-    refused), or None when nothing is waiting; on a stream link (TCP, serial) the next message.
-
-    On UDP each datagram is parsed whole and on its own: a partial frame at its end is dropped,
-    so a truncated frame cannot swallow the start of the next (genuine) datagram, and nothing
-    of a datagram is left in the parser for a caller waiting on the socket to miss. A ``udpin``
-    link answers a sender only once it sent a valid (and, with signing, authentic) frame: junk
-    from many ports cannot make it send everything to all of them."""
-    if not isinstance(conn, mavutil.mavudp):
-        msg = conn.recv_msg()
-        return None if msg is None else [msg]
-    mav = conn.mav
-    try:
-        data, addr = conn.port.recvfrom(65535)
-    except (BlockingIOError, InterruptedError, ConnectionRefusedError):
-        return None
-    reason = screen_datagram(data, mav.signing.secret_key is not None)
-    if reason is not None:
-        return [mavlink.MAVLink_bad_data(bytearray(data), reason)]
-    mav.buf, mav.buf_index = bytearray(), 0
-    mav.expected_length = mavlink.HEADER_LEN_V1 + 2
-    msgs = []
-    msg = mav.parse_char(data)
-    while msg is not None:
-        msgs.append(msg)
-        msg = mav.parse_char(b"")
-    mav.buf, mav.buf_index = bytearray(), 0
-    if not msgs:
-        return [mavlink.MAVLink_bad_data(bytearray(data), "no whole frame")]
-    first = msgs[0].get_type()
-    if first != "BAD_DATA" and not first.startswith("UNKNOWN_"):
-        conn.last_address = addr  # who sent the last valid datagram (as pymavlink's recv)
-        if conn.udp_server:
-            conn.clients.add(addr)  # answered from now on (as pymavlink's own recv does)
-            conn.clients_last_alive[addr] = time.time()
-    for msg in msgs:
-        conn.post_message(msg)
-    return msgs
-
-
 class VehicleLink:
     """A pymavlink connection to one vehicle: receive, send commands, send actuator targets."""
 
@@ -257,8 +114,9 @@ class VehicleLink:
         self.url = url
         self.target_system = 0
         self.target_component = 0
+        self.source_system = source_system
         self.guard = None if signing_key is None else SignatureGuard(self.conn, signing_key)
-        self.bad_frames = 0
+        self.rx = RxCounts()
         self.vehicle_address: tuple[str, int] | None = None
         self._tlog = TlogWriter(tlog_path) if tlog_path is not None else None
         if self._tlog is not None:
@@ -291,15 +149,11 @@ class VehicleLink:
         udp = isinstance(self.conn, mavutil.mavudp)
         drain_until = time.monotonic() + max(timeout_s, MIN_DRAIN_S)
         while not udp or time.monotonic() < drain_until:
-            msgs = recv_datagram(self.conn)
+            msgs = recv_datagram(self.conn, self.guard, self.source_system)
             if msgs is None:
                 return
             for msg in msgs:
-                if msg.get_type() == "BAD_DATA":
-                    if self.guard is not None and msg.reason == "unsigned":
-                        self.guard.unsigned += 1
-                    elif msg.reason != "Invalid signature":  # the guard counted those
-                        self.bad_frames += 1
+                if not self.rx.count(msg, self.guard):
                     continue
                 if self._tlog is not None:
                     self._tlog.write(msg.get_msgbuf())

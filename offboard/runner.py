@@ -23,19 +23,14 @@ import numpy as np
 from estimators.kinematics import v_body_from_ned, v_dot_body_from_imu
 from offboard.control import Command, LyapunovController, Reference, State
 from offboard.latency import LatencyProbe
-from offboard.link import (
-    PX4_MAIN_MODE_OFFBOARD,
-    Telemetry,
-    TelemetryAssembler,
-    VehicleLink,
-    actuator_controls_from_command,
-    mavlink,
-    px4_mode_name,
-    px4_modes_from_custom_mode,
-)
+from offboard.link import Telemetry, TelemetryAssembler, VehicleLink
 from offboard.missions import Mission, with_landing
 from offboard.predictor import predict_state
 from offboard.vehicle import NominalVehicle
+from quadlink import px4
+from quadlink.actuators import controls_from_thrust_torque
+from quadlink.logs import FLIGHT_LOG_COLUMNS
+from quadlink.mav import mavlink
 
 if TYPE_CHECKING:
     from estimators.common import Estimator
@@ -46,42 +41,6 @@ STREAM_IDS = (
     mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
 )
 """The streams the offboard flies on; it sets each to the control rate."""
-
-LOG_COLUMNS = [
-    "t_s",
-    "t_mission_s",
-    "active",
-    "ref_x_m",
-    "ref_y_m",
-    "ref_z_m",
-    "ref_vx_m_s",
-    "ref_vy_m_s",
-    "ref_vz_m_s",
-    "ref_yaw_rad",
-    "est_x_m",
-    "est_y_m",
-    "est_z_m",
-    "est_vx_body_m_s",
-    "est_vy_body_m_s",
-    "est_vz_body_m_s",
-    "est_qx",
-    "est_qy",
-    "est_qz",
-    "est_qw",
-    "est_wx_rad_s",
-    "est_wy_rad_s",
-    "est_wz_rad_s",
-    "qd_x",
-    "qd_y",
-    "qd_z",
-    "qd_w",
-    "thrust_n",
-    "tau_x_nm",
-    "tau_y_nm",
-    "tau_z_nm",
-    "saturated",
-]
-
 
 COMMAND_WITHOUT_SAMPLES_S = 0.1
 """Wall time without samples after which commands (and their retries) are sent from the loop
@@ -205,7 +164,7 @@ class OffboardRunner:
         self._writer = None
         if log_file is not None:
             self._writer = csv.writer(log_file)
-            self._writer.writerow(LOG_COLUMNS)
+            self._writer.writerow(FLIGHT_LOG_COLUMNS)
         self._queue: list[_Pending] = []
         self._pending: _Pending | None = None
         self._last_stamp_us = -1
@@ -329,12 +288,12 @@ class OffboardRunner:
 
     def _on_heartbeat(self, msg) -> None:
         armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-        main, _ = px4_modes_from_custom_mode(msg.custom_mode)
+        main, _ = px4.modes_from_custom_mode(msg.custom_mode)
         flying = self._t0_s is not None and not self._disarm_requested
         if flying and self._armed and not armed:
             raise FlightError("the vehicle disarmed during the flight (failsafe or another client)")
-        if flying and self._offboard_requested and main != PX4_MAIN_MODE_OFFBOARD:
-            now = px4_mode_name(msg.custom_mode)
+        if flying and self._offboard_requested and main != px4.MAIN_OFFBOARD:
+            now = px4.mode_name(msg.custom_mode)
             raise FlightError(f"the vehicle left OFFBOARD during the flight (now {now})")
         if self._disarm_requested and not armed:
             self._done = True
@@ -354,7 +313,7 @@ class OffboardRunner:
         self._offboard_requested = True
         self._queue_command(
             mavlink.MAV_CMD_DO_SET_MODE,
-            (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_OFFBOARD, 0),
+            (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, px4.MAIN_OFFBOARD, 0),
             "OFFBOARD mode",
         )
         self._queue_command(
@@ -433,7 +392,7 @@ class OffboardRunner:
         else:
             state = None
             cmd = Command(0.0, np.zeros(3), False)
-        controls = actuator_controls_from_command(
+        controls = controls_from_thrust_torque(
             cmd.thrust_n, cmd.torque_nm, self.vehicle.thrust_max_n, self.vehicle.torque_max_nm
         )
         if self._probe is not None and not self._probe.finished and self._settled(tel.stamp_us):
@@ -495,7 +454,7 @@ class OffboardRunner:
         hb = self.link.wait_heartbeat(cfg.heartbeat_timeout_s)
         self._say(
             f"vehicle {self.link.target_system}/{self.link.target_component} found "
-            f"(autopilot {hb.autopilot}, mode {px4_mode_name(hb.custom_mode)})"
+            f"(autopilot {hb.autopilot}, mode {px4.mode_name(hb.custom_mode)})"
         )
         self._configure()
         last_sample_wall = time.monotonic()

@@ -13,13 +13,13 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from plant_sitl.durable import DurableLog
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.server import DEFAULT_LINKS, DEFAULT_RATES_HZ, STREAMS, ServerConfig, VehicleServer
-from plant_sitl.signing import load_key
 from plant_sitl.vehicle import load_vehicle_model
+from quadlink.durable import DurableLog
 from quadlink.sched import DEFAULT_NICE, set_nice
+from quadlink.signing import load_key
 
 
 def _rate(text: str) -> tuple[str, float]:

@@ -13,44 +13,37 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import platform
 import select
 import socket
 import struct
 import sys
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TextIO
 
 import numpy as np
 
-os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLink 1
-
-from pymavlink import mavutil
-
 from plant_sitl.failsafe import BuiltinAutopilot
-from plant_sitl.frames import frame_length, screen_datagram, target_system
 from plant_sitl.rotation import rotation_matrix
-from plant_sitl.signing import SignatureGuard
+from quadlink import px4
+from quadlink.actuators import controls_from_thrust_torque, thrust_torque_from_controls
+from quadlink.logs import TRUTH_LOG_COLUMNS
+from quadlink.mav import RxCounts, mavlink, mavutil, parse_datagram
+from quadlink.quat import q_mavlink_from_xyzw
+from quadlink.signing import SignatureGuard
 
-mavlink = mavutil.mavlink
-
-PX4_MAIN_MANUAL = 1
-PX4_MAIN_POSCTL = 3
-PX4_MAIN_AUTO = 4
-PX4_MAIN_OFFBOARD = 6
-PX4_SUB_AUTO_LOITER = 3
-PX4_SUB_AUTO_LAND = 6
-
-MODE_NAMES: dict[tuple[int, int], str] = {
-    (PX4_MAIN_MANUAL, 0): "MANUAL",
-    (PX4_MAIN_POSCTL, 0): "POSCTL",
-    (PX4_MAIN_AUTO, PX4_SUB_AUTO_LOITER): "AUTO.LOITER",
-    (PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND): "AUTO.LAND",
-    (PX4_MAIN_OFFBOARD, 0): "OFFBOARD",
-}
+FLOWN_MODES: frozenset[tuple[int, int]] = frozenset(
+    {
+        (px4.MAIN_MANUAL, 0),
+        (px4.MAIN_POSCTL, 0),
+        (px4.MAIN_AUTO, px4.SUB_AUTO_LOITER),
+        (px4.MAIN_AUTO, px4.SUB_AUTO_LAND),
+        (px4.MAIN_OFFBOARD, 0),
+    }
+)
 """The PX4 modes this vehicle flies; a request for any other is refused."""
 
 CAPABILITY_SET_ACTUATOR_TARGET = 1024
@@ -110,10 +103,6 @@ def enable_kernel_rx_stamps(sock: socket.socket) -> bool:
     return True
 
 
-SIGNING_REJECTION = "Invalid signature"
-"""pymavlink's BAD_DATA reason for a frame its signing check refused (the guard counts them)."""
-
-
 REJECTION_REPORT_S = 1.0
 """At most one STATUSTEXT about rejected traffic per this much simulated time."""
 
@@ -153,48 +142,6 @@ DEFAULT_RATES_HZ: dict[str, float] = {
 }
 """Default stream rates of every link (the control rate for the three the offboard flies on)."""
 
-TRUTH_LOG_COLUMNS = (
-    "t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,qx,qy,qz,qw,wx_rad_s,wy_rad_s,wz_rad_s,"
-    "thrust_n,tau_x_nm,tau_y_nm,tau_z_nm,m1_n,m2_n,m3_n,m4_n,armed,on_ground"
-)
-"""Truth log header: true state (NED, FRD, simulated time), the applied command, the clipped
-motor set-points (N) and the flags."""
-
-
-def thrust_torque_from_controls(
-    controls: Sequence[float], thrust_max_n: float, torque_max_nm: Sequence[float]
-) -> tuple[float, np.ndarray]:
-    """The plant's reading of SET_ACTUATOR_CONTROL_TARGET group 0 (DESIGN.md, MAVLink mapping):
-    ``(thrust_n, torque_nm)`` = ``(controls[3] T_max, controls[0..2] tau_max)``.
-
-    Raises ValueError when a value is not finite or out of range (torques in [-1, 1], thrust in
-    [0, 1]): such a target is refused, never clipped into a command."""
-    c = [float(x) for x in controls]
-    if len(c) < 4 or not all(math.isfinite(x) for x in c[:4]):
-        raise ValueError(f"controls[0..3] must be 4 finite numbers, got {c[:4]}")
-    if not all(-1.0 <= x <= 1.0 for x in c[:3]):
-        raise ValueError(f"torque controls[0..2] must lie in [-1, 1], got {c[:3]}")
-    if not 0.0 <= c[3] <= 1.0:
-        raise ValueError(f"thrust controls[3] must lie in [0, 1], got {c[3]}")
-    tau_max = np.asarray(torque_max_nm, dtype=float).reshape(3)
-    return c[3] * float(thrust_max_n), np.array(c[:3]) * tau_max
-
-
-def controls_from_thrust_torque(
-    thrust_n: float, torque_nm: Sequence[float], thrust_max_n: float, torque_max_nm: Sequence[float]
-) -> list[float]:
-    """Inverse of :func:`thrust_torque_from_controls` (for ACTUATOR_CONTROL_TARGET telemetry)."""
-    tau = np.asarray(torque_nm, dtype=float).reshape(3) / np.asarray(torque_max_nm, dtype=float)
-    return [float(tau[0]), float(tau[1]), float(tau[2]), float(thrust_n) / float(thrust_max_n)] + [
-        0.0
-    ] * 4
-
-
-def q_wxyz_from_xyzw(q_xyzw: Sequence[float]) -> list[float]:
-    """The plant's scalar-last quaternion to MAVLink's ``q1..q4 = [w, x, y, z]``."""
-    x, y, z, w = (float(c) for c in q_xyzw)
-    return [w, x, y, z]
-
 
 def euler_from_q(q_xyzw: Sequence[float]) -> tuple[float, float, float]:
     """Z-Y-X (roll, pitch, yaw) in rad of a scalar-last quaternion, for the ATTITUDE message."""
@@ -203,16 +150,6 @@ def euler_from_q(q_xyzw: Sequence[float]) -> tuple[float, float, float]:
     pitch = -math.asin(max(-1.0, min(1.0, R[2, 0])))
     yaw = math.atan2(R[1, 0], R[0, 0])
     return roll, pitch, yaw
-
-
-def px4_custom_mode(main_mode: int, sub_mode: int = 0) -> int:
-    """PX4's HEARTBEAT ``custom_mode``: main mode in byte 2, sub mode in byte 3."""
-    return (int(main_mode) & 0xFF) << 16 | (int(sub_mode) & 0xFF) << 24
-
-
-def px4_modes_from_custom_mode(custom_mode: int) -> tuple[int, int]:
-    """``(main_mode, sub_mode)`` of a PX4 ``custom_mode``."""
-    return (int(custom_mode) >> 16) & 0xFF, (int(custom_mode) >> 24) & 0xFF
 
 
 def geodetic_from_ned(p_ned: Sequence[float]) -> tuple[float, float, float]:
@@ -253,8 +190,6 @@ class LinkStats:
     targets_applied: int = 0
     targets_ignored: int = 0
     targets_refused: int = 0
-    bad_frames: int = 0
-    wrong_target: int = 0
     queue_full: int = 0
 
 
@@ -327,7 +262,8 @@ class Link:
             with contextlib.suppress(OSError):  # the kernel caps it at net.core.rmem_max
                 self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
         self.rx_wall_s = 0.0
-        self._more_frames = False
+        self.rx = RxCounts()
+        self._pending: deque = deque()
         self.tick_us = tick_us
         self.interval_us: dict[int, int] = {}
         self.next_due_us: dict[int, int] = {}
@@ -347,78 +283,35 @@ class Link:
     @property
     def buffered(self) -> bool:
         """True when frames of an already received datagram may still wait in the parser."""
-        return self._more_frames
+        return bool(self._pending)
 
     def recv_msg(self, deadline_s: float = math.inf):
         """The next acceptable message, or None when nothing (more) is waiting or the
         ``time.perf_counter()`` deadline has passed.
 
-        What is refused is counted here (``stats``; the signature guard counts its own) and
-        skipped without building anything, so junk costs a receive and a screen. On UDP each
-        datagram is parsed on its own: whatever partial frame a datagram leaves in the parser is
-        dropped when the next one arrives, so a truncated frame cannot swallow the start of the
-        next (genuine) datagram. A sender is answered (added to the link's clients) only once it
-        sent a valid, and with signing authentic, frame: junk from many ports cannot make the
-        vehicle stream to all of them."""
+        On UDP each datagram goes through ``quadlink.mav.parse_datagram`` on its own (screen,
+        addressee, signature, then the parser); what it refuses is counted here (``rx``; the
+        signature guard counts its own) and skipped, so junk costs a receive and a screen."""
         conn = self.conn
         if not isinstance(conn, mavutil.mavudp):
             while time.perf_counter() <= deadline_s:
                 self.rx_wall_s = time.time()
                 msg = conn.recv_msg()
-                if msg is None or self._accepted(msg):
+                if msg is None or self.rx.count(msg, self.guard):
                     return msg
             return None
-        mav = conn.mav
         while True:
-            if self._more_frames:  # the rest of the last datagram
-                msg = mav.parse_char(b"")
-                if msg is None:
-                    self._more_frames = False
-                elif self._accepted(msg):
-                    conn.post_message(msg)
+            while self._pending:  # the rest of the last datagram
+                msg = self._pending.popleft()
+                if self.rx.count(msg, self.guard):
                     return msg
-                continue
             if time.perf_counter() > deadline_s:
                 return None
             try:
                 data, addr = self._recv(conn.port)
             except (BlockingIOError, InterruptedError, ConnectionRefusedError):
                 return None
-            if self._screen(data) is not None:
-                continue
-            if target_system(data) not in (None, 0, self.system_id):
-                self.stats.wrong_target += 1
-                continue
-            if (
-                self.guard is not None
-                and data[0] == 0xFD
-                and data[2] & 0x01
-                and len(data) == frame_length(data)  # one whole signed frame: check it first
-                and not self.guard.authentic(data)
-            ):
-                continue
-            mav.buf, mav.buf_index = bytearray(), 0
-            mav.expected_length = mavlink.HEADER_LEN_V1 + 2
-            msg = mav.parse_char(data)
-            self._more_frames = mav.buf_len() > 0
-            if msg is not None and self._accepted(msg):
-                if conn.udp_server:
-                    conn.clients.add(addr)  # answered from now on (as pymavlink's recv does)
-                    conn.clients_last_alive[addr] = time.time()
-                conn.post_message(msg)
-                return msg
-
-    def _accepted(self, msg) -> bool:
-        """False (and counted) for what the parser refused or does not know."""
-        kind = msg.get_type()
-        if kind == "BAD_DATA":
-            if msg.reason != SIGNING_REJECTION:  # the guard counts those
-                self.stats.bad_frames += 1
-            return False
-        if kind.startswith("UNKNOWN_"):
-            self.stats.bad_frames += 1
-            return False
-        return True
+            self._pending.extend(parse_datagram(conn, data, addr, self.guard, self.system_id))
 
     def _recv(self, sock: socket.socket) -> tuple[bytes, object]:
         """One datagram and its sender; sets ``rx_wall_s`` to when it reached the socket (the
@@ -442,19 +335,9 @@ class Link:
             self.rx_wall_s = time.time()
         return data, addr
 
-    def _screen(self, data: bytes) -> str | None:
-        """Why a datagram cannot start with a whole acceptable frame (None: parse it), counted;
-        see ``plant_sitl.frames``."""
-        reason = screen_datagram(data, self.guard is not None)
-        if reason == "unsigned":
-            self.guard.unsigned += 1
-        elif reason is not None:
-            self.stats.bad_frames += 1
-        return reason
-
     def rejected(self) -> dict[str, int]:
         """Counts of refused traffic by reason."""
-        out = {"bad": self.stats.bad_frames, "wrong target": self.stats.wrong_target}
+        out = {"bad": self.rx.bad_frames, "wrong target": self.rx.wrong_target}
         if self._kernel_stamps:  # datagrams the kernel dropped on a full receive queue
             out["queue full"] = self.stats.queue_full
         if self.guard is not None:
@@ -629,10 +512,10 @@ class VehicleServer:
         ]
         self.truth_log = truth_log
         if truth_log is not None:
-            truth_log.write(TRUTH_LOG_COLUMNS + "\n")
+            truth_log.write(",".join(TRUTH_LOG_COLUMNS) + "\n")
         self.now_us = 0
         self.armed = False
-        self.mode = (PX4_MAIN_POSCTL, 0)
+        self.mode = (px4.MAIN_POSCTL, 0)
         self.failsafe_active = False
         self.last_target_us: int | None = None
         self.thrust_n = 0.0
@@ -656,12 +539,12 @@ class VehicleServer:
     @property
     def mode_name(self) -> str:
         """Readable PX4 mode name."""
-        return MODE_NAMES[self.mode]
+        return px4.MODE_NAMES[self.mode]
 
     @property
     def custom_mode(self) -> int:
         """HEARTBEAT custom_mode of the current mode."""
-        return px4_custom_mode(*self.mode)
+        return px4.custom_mode(*self.mode)
 
     @property
     def on_ground(self) -> bool:
@@ -701,9 +584,9 @@ class VehicleServer:
         if mode == self.mode:
             return
         self.mode = mode
-        if mode[0] != PX4_MAIN_OFFBOARD:
+        if mode[0] != px4.MAIN_OFFBOARD:
             est = self._sensor_sample()
-            self.autopilot.engage(mode == (PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND), est.p_ned, est.q)
+            self.autopilot.engage(mode == (px4.MAIN_AUTO, px4.SUB_AUTO_LAND), est.p_ned, est.q)
         self.statustext(mavlink.MAV_SEVERITY_INFO, f"Mode {self.mode_name}: {why}")
         self._send_heartbeats()
 
@@ -728,25 +611,25 @@ class VehicleServer:
             return "Arming denied: failsafe active"
         if not self.on_ground:
             return "Arming denied: not on the ground"
-        if self.mode == (PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND):
+        if self.mode == (px4.MAIN_AUTO, px4.SUB_AUTO_LAND):
             return "Arming denied: mode AUTO.LAND"
-        if self.mode[0] == PX4_MAIN_OFFBOARD and not self.offboard_signal_ok():
+        if self.mode[0] == px4.MAIN_OFFBOARD and not self.offboard_signal_ok():
             return "Arming denied: no offboard actuator target"
         return None
 
     def _mode_refusal(self, mode: tuple[int, int]) -> str | None:
-        if mode not in MODE_NAMES:
+        if mode not in FLOWN_MODES:
             return f"Mode ({mode[0]},{mode[1]}) not supported"
-        if mode[0] == PX4_MAIN_OFFBOARD and not self.offboard_signal_ok():
+        if mode[0] == px4.MAIN_OFFBOARD and not self.offboard_signal_ok():
             return "Offboard denied: stream actuator targets first"
-        if self.failsafe_active and mode != (PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND):
+        if self.failsafe_active and mode != (px4.MAIN_AUTO, px4.SUB_AUTO_LAND):
             return "Mode change denied: failsafe active"
         return None
 
     def _command_long(self, link: Link, msg) -> None:
         cmd = msg.command
         if msg.target_system not in (0, self.config.system_id):
-            link.stats.wrong_target += 1
+            link.rx.wrong_target += 1
             return
         if not all(math.isfinite(p) for p in (msg.param1, msg.param2, msg.param3)):
             self._report_rejection(f"Command {cmd} denied: param1-3 must be finite")
@@ -769,10 +652,10 @@ class VehicleServer:
             if not int(msg.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 self._deny(link, msg, cmd, "Mode denied: only PX4 custom modes")
                 return
-            mode = (int(msg.param2), int(msg.param3) if int(msg.param2) == PX4_MAIN_AUTO else 0)
+            mode = (int(msg.param2), int(msg.param3) if int(msg.param2) == px4.MAIN_AUTO else 0)
             self._request_mode(link, msg, cmd, mode)
         elif cmd == mavlink.MAV_CMD_NAV_LAND:
-            self._request_mode(link, msg, cmd, (PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND))
+            self._request_mode(link, msg, cmd, (px4.MAIN_AUTO, px4.SUB_AUTO_LAND))
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             self._set_message_interval(link, msg, int(msg.param1), msg.param2)
         elif cmd == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
@@ -821,7 +704,7 @@ class VehicleServer:
 
     def _actuator_target(self, link: Link, msg) -> None:
         if msg.target_system not in (0, self.config.system_id):
-            link.stats.wrong_target += 1
+            link.rx.wrong_target += 1
             return
         if msg.time_usec == link.last_imu_stamp_us:
             self.timing.target_arrived(link.rx_wall_s, link.last_imu_wall_s)
@@ -848,7 +731,7 @@ class VehicleServer:
                 self.statustext(mavlink.MAV_SEVERITY_WARNING, f"Actuator target refused: {exc}")
             return
         self.last_target_us = self.now_us
-        if self.armed and self.mode[0] == PX4_MAIN_OFFBOARD and not self.failsafe_active:
+        if self.armed and self.mode[0] == px4.MAIN_OFFBOARD and not self.failsafe_active:
             self.thrust_n, self.torque_nm = thrust_n, torque_nm
             self._apply_motors()
             link.stats.targets_applied += 1
@@ -865,8 +748,8 @@ class VehicleServer:
             self._command_long(link, msg)
         elif kind == "SET_MODE":
             if msg.target_system in (0, self.config.system_id):
-                main, sub = px4_modes_from_custom_mode(msg.custom_mode)
-                self._request_mode(link, msg, None, (main, sub if main == PX4_MAIN_AUTO else 0))
+                main, sub = px4.modes_from_custom_mode(msg.custom_mode)
+                self._request_mode(link, msg, None, (main, sub if main == px4.MAIN_AUTO else 0))
         elif kind == "TIMESYNC":
             if msg.tc1 == 0:  # a request: answer with the vehicle clock in ns, as PX4 does
                 link.conn.mav.timesync_send(self.now_us * 1000, msg.ts1)
@@ -890,7 +773,7 @@ class VehicleServer:
     def _landed_state(self) -> int:
         if self.on_ground:
             return mavlink.MAV_LANDED_STATE_ON_GROUND
-        if self.mode == (PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND):
+        if self.mode == (px4.MAIN_AUTO, px4.SUB_AUTO_LAND):
             return mavlink.MAV_LANDED_STATE_LANDING
         return mavlink.MAV_LANDED_STATE_IN_AIR
 
@@ -941,7 +824,7 @@ class VehicleServer:
                 link.awaiting_stamp_us = self.now_us
         elif msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
             s = self._sensor_sample()
-            w, x, y, z = q_wxyz_from_xyzw(s.q)
+            w, x, y, z = q_mavlink_from_xyzw(s.q)
             g = s.gyro_rad_s
             mav.attitude_quaternion_send(t_ms, w, x, y, z, g[0], g[1], g[2])
         elif msg_id == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
@@ -1052,7 +935,7 @@ class VehicleServer:
         """Failsafe on offboard loss, built-in modes, land detection (once per tick)."""
         if not self.armed:
             return
-        if self.mode[0] == PX4_MAIN_OFFBOARD and not self.offboard_signal_ok():
+        if self.mode[0] == px4.MAIN_OFFBOARD and not self.offboard_signal_ok():
             lost = self.config.offboard_timeout_s
             if self.config.failsafe == "kill":
                 self.statustext(
@@ -1065,9 +948,9 @@ class VehicleServer:
             self.statustext(
                 mavlink.MAV_SEVERITY_CRITICAL, f"Failsafe: no offboard target {lost:.2f} s, land"
             )
-            self._set_mode((PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND), "offboard lost")
-        if self.mode[0] != PX4_MAIN_OFFBOARD:
-            landing = self.mode == (PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND)
+            self._set_mode((px4.MAIN_AUTO, px4.SUB_AUTO_LAND), "offboard lost")
+        if self.mode[0] != px4.MAIN_OFFBOARD:
+            landing = self.mode == (px4.MAIN_AUTO, px4.SUB_AUTO_LAND)
             if self.on_ground and not landing:
                 self.thrust_n, self.torque_nm = 0.0, np.zeros(3)
             else:
@@ -1097,7 +980,7 @@ class VehicleServer:
         nothing needs supervising at every tick (disarmed, or in OFFBOARD: the command cannot
         change before the next sample); the built-in modes always run tick by tick."""
         n = 1
-        if max_ticks > 1 and (not self.armed or self.mode[0] == PX4_MAIN_OFFBOARD):
+        if max_ticks > 1 and (not self.armed or self.mode[0] == px4.MAIN_OFFBOARD):
             n = min(max_ticks, self._ticks_to_next_message())
         self.quad.advance(n * self.tick_us * 1e-6)
         self.now_us += n * self.tick_us

@@ -3,12 +3,9 @@ always stopped."""
 
 from __future__ import annotations
 
-import os
 import subprocess
 
 import pytest
-
-os.environ["MAVLINK20"] = "1"
 
 from tools.netutil import free_udp_ports, python_module_command, stop_process
 

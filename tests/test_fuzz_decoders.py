@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import struct
 
 import numpy as np
@@ -18,17 +17,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-os.environ["MAVLINK20"] = "1"
-
-from pymavlink import mavutil
-
-import offboard.frames
-import offboard.signing
-import plant_sitl.frames
-import plant_sitl.signing
+import quadlink.screen
+import quadlink.signing
 from offboard.control import LyapunovController, Reference
 from offboard.estimation import offboard_estimator
-from offboard.link import TelemetryAssembler, actuator_controls_from_command
+from offboard.link import TelemetryAssembler
 from offboard.missions import get_mission
 from offboard.runner import state_from_telemetry
 from offboard.vehicle import load_vehicle
@@ -36,9 +29,10 @@ from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.server import ServerConfig, VehicleServer
 from plant_sitl.vehicle import load_vehicle_model
+from quadlink.actuators import controls_from_thrust_torque
+from quadlink.mav import mavlink, mavutil
 from tools.netutil import free_udp_ports
 
-mavlink = mavutil.mavlink
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 _INT_RANGES = {
@@ -115,7 +109,7 @@ def test_raw_bytes_never_crash_the_parser_nor_pass_a_bad_crc(data):
             assert _crc_ok(msg)
 
 
-SCREENS = [plant_sitl.frames.screen_datagram, offboard.frames.screen_datagram]
+SCREENS = [quadlink.screen.screen_datagram]
 
 
 def _first_accepted(data: bytes):
@@ -183,19 +177,19 @@ def test_target_system_is_read_from_the_payload_as_the_decoder_reads_it(msg):
     frame = _frame(msg)
     decoded = _first_accepted(frame)
     assert decoded is not None
-    for module in (plant_sitl.frames, offboard.frames):
+    for module in (quadlink.screen,):
         assert module.target_system(frame) == decoded.target_system
 
 
 def test_target_system_of_messages_without_one_is_none():
     hb = _frame(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
-    assert plant_sitl.frames.target_system(hb) is None
+    assert quadlink.screen.target_system(hb) is None
     assert len(WITH_TARGET) > 50  # the offsets were found for the dialect's addressed messages
-    assert all(c.id in plant_sitl.frames._TARGET_OFFSET for c in WITH_TARGET)
+    assert all(c.id in quadlink.screen._TARGET_OFFSET for c in WITH_TARGET)
 
 
 def test_screen_reasons():
-    screen = plant_sitl.frames.screen_datagram
+    screen = quadlink.screen.screen_datagram
     hb = _frame(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
     assert screen(hb, False) is None
     assert screen(hb, True) == "unsigned"
@@ -322,7 +316,7 @@ def test_offboard_telemetry_with_any_values_never_yields_a_non_finite_command(me
             ref: Reference = mission.reference(min(max(t, 0.0), mission.t_end_s))
             cmd = controller.update(tel.t_s, state, ref)
             assert math.isfinite(cmd.thrust_n) and np.all(np.isfinite(cmd.torque_nm))
-            controls = actuator_controls_from_command(
+            controls = controls_from_thrust_torque(
                 cmd.thrust_n, cmd.torque_nm, nominal.thrust_max_n, nominal.torque_max_nm
             )
             assert all(-1.0 <= c <= 1.0 for c in controls[:3]) and 0.0 <= controls[3] <= 1.0
@@ -337,8 +331,8 @@ class _Endpoint:
 
 
 @FUZZ
-@given(any_handled, st.binary(min_size=13, max_size=13), st.sampled_from([plant_sitl.signing,
-       offboard.signing]))  # fmt: skip
+@given(any_handled, st.binary(min_size=13, max_size=13), st.sampled_from([quadlink.signing,
+       quadlink.signing]))  # fmt: skip
 def test_guard_accepts_no_frame_with_an_arbitrary_signature(msg, block, module):
     """A frame carrying any signature block not made with the key is refused and counted."""
     key = bytes(range(32))

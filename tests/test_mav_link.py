@@ -15,6 +15,9 @@ from offboard import link as off
 from offboard.vehicle import load_vehicle
 from plant_sitl import server as plant
 from plant_sitl.vehicle import load_vehicle_model
+from quadlink import actuators, px4
+from quadlink.mav import mavlink
+from quadlink.quat import q_mavlink_from_xyzw, q_xyzw_from_mavlink
 
 finite = st.floats(-1e3, 1e3, allow_nan=False)
 
@@ -22,20 +25,20 @@ finite = st.floats(-1e3, 1e3, allow_nan=False)
 @given(st.lists(finite, min_size=4, max_size=4))
 def test_quaternion_order_round_trips_both_ways(q):
     q_xyzw = np.array(q)
-    wxyz = off.q_mavlink_from_xyzw(q_xyzw)
+    wxyz = q_mavlink_from_xyzw(q_xyzw)
     assert wxyz[0] == q_xyzw[3] and wxyz[1:] == list(q_xyzw[:3])
-    np.testing.assert_array_equal(off.q_xyzw_from_mavlink(wxyz), q_xyzw)
-    assert plant.q_wxyz_from_xyzw(q_xyzw) == wxyz
+    np.testing.assert_array_equal(q_xyzw_from_mavlink(wxyz), q_xyzw)
+    assert q_mavlink_from_xyzw(q_xyzw) == wxyz
 
 
 def test_quaternion_reaches_the_other_side_through_the_codec():
     rot = Rotation.from_euler("ZYX", [0.7, -0.2, 0.3])
     q_xyzw = rot.as_quat()
-    mav = off.mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-    w, x, y, z = plant.q_wxyz_from_xyzw(q_xyzw)
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    w, x, y, z = q_mavlink_from_xyzw(q_xyzw)
     buf = mav.attitude_quaternion_encode(10, w, x, y, z, 0.0, 0.0, 0.0).pack(mav)
-    msg = off.mavlink.MAVLink(None).decode(bytearray(buf))
-    q_back = off.q_xyzw_from_mavlink((msg.q1, msg.q2, msg.q3, msg.q4))
+    msg = mavlink.MAVLink(None).decode(bytearray(buf))
+    q_back = q_xyzw_from_mavlink((msg.q1, msg.q2, msg.q3, msg.q4))
     np.testing.assert_allclose(q_back, q_xyzw, atol=1e-7)
 
 
@@ -48,17 +51,17 @@ def test_euler_of_attitude_message_matches_scipy():
 @given(st.floats(0.0, 12.0), st.lists(st.floats(-0.76, 0.76), min_size=3, max_size=3))
 def test_actuator_normalisation_offboard_to_plant_round_trip(thrust_n, torque):
     nominal, truth = load_vehicle(), load_vehicle_model()
-    controls = off.actuator_controls_from_command(
+    controls = actuators.controls_from_thrust_torque(
         thrust_n, torque, nominal.thrust_max_n, nominal.torque_max_nm
     )
     assert len(controls) == 8 and controls[4:] == [0.0] * 4
-    t_back, tau_back = plant.thrust_torque_from_controls(
+    t_back, tau_back = actuators.thrust_torque_from_controls(
         controls, truth.thrust_max_n, truth.torque_max_nm
     )
     tau_expected = np.clip(torque, -nominal.torque_max_nm, nominal.torque_max_nm)
     assert t_back == pytest.approx(min(thrust_n, nominal.thrust_max_n), rel=1e-12)
     np.testing.assert_allclose(tau_back, tau_expected, rtol=1e-12, atol=1e-15)
-    t_off, tau_off = off.command_from_actuator_controls(
+    t_off, tau_off = actuators.thrust_torque_from_controls(
         controls, nominal.thrust_max_n, nominal.torque_max_nm
     )
     assert t_off == pytest.approx(t_back) and np.allclose(tau_off, tau_back)
@@ -67,11 +70,11 @@ def test_actuator_normalisation_offboard_to_plant_round_trip(thrust_n, torque):
 def test_actuator_scaling_uses_design_maxima():
     v = load_vehicle()
     assert v.thrust_max_n == pytest.approx(4 * v.motor_thrust_max_n)
-    c = off.actuator_controls_from_command(v.thrust_max_n / 2, [0.0, 0.0, 0.0], v.thrust_max_n,
+    c = actuators.controls_from_thrust_torque(v.thrust_max_n / 2, [0.0, 0.0, 0.0], v.thrust_max_n,
                                            v.torque_max_nm)  # fmt: skip
     assert c[3] == pytest.approx(0.5)
     tau_x_max = 2 * v.arm_length_m * v.motor_thrust_max_n
-    c = off.actuator_controls_from_command(0.0, [tau_x_max, 0.0, 0.0], v.thrust_max_n,
+    c = actuators.controls_from_thrust_torque(0.0, [tau_x_max, 0.0, 0.0], v.thrust_max_n,
                                            v.torque_max_nm)  # fmt: skip
     assert c[0] == pytest.approx(1.0)
 
@@ -79,23 +82,23 @@ def test_actuator_scaling_uses_design_maxima():
 def test_offboard_refuses_nan_and_plant_refuses_out_of_range():
     v = load_vehicle()
     with pytest.raises(ValueError, match="not finite"):
-        off.actuator_controls_from_command(math.nan, [0, 0, 0], v.thrust_max_n, v.torque_max_nm)
+        actuators.controls_from_thrust_torque(math.nan, [0, 0, 0], v.thrust_max_n, v.torque_max_nm)
     for bad in ([0, 0, 0, 1.5], [1.2, 0, 0, 0.5], [0, 0, math.nan, 0.5], [0, 0, 0, -0.1]):
         with pytest.raises(ValueError, match="controls"):
-            plant.thrust_torque_from_controls(bad, v.thrust_max_n, v.torque_max_nm)
+            actuators.thrust_torque_from_controls(bad, v.thrust_max_n, v.torque_max_nm)
 
 
 def test_px4_custom_mode_encoding_agrees_on_both_sides():
-    assert off.px4_custom_mode(6) == plant.px4_custom_mode(6) == 6 << 16
-    cm = off.px4_custom_mode(4, 6)
-    assert plant.px4_modes_from_custom_mode(cm) == off.px4_modes_from_custom_mode(cm) == (4, 6)
-    assert off.px4_mode_name(cm) == "AUTO.LAND" == plant.MODE_NAMES[(4, 6)]
-    assert off.px4_mode_name(6 << 16) == "OFFBOARD"
+    assert px4.custom_mode(6) == px4.custom_mode(6) == 6 << 16
+    cm = px4.custom_mode(4, 6)
+    assert px4.modes_from_custom_mode(cm) == px4.modes_from_custom_mode(cm) == (4, 6)
+    assert px4.mode_name(cm) == "AUTO.LAND" == px4.MODE_NAMES[(4, 6)]
+    assert px4.mode_name(6 << 16) == "OFFBOARD"
 
 
 def test_telemetry_assembler_joins_messages_in_project_frames():
-    mav = off.mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-    dec = off.mavlink.MAVLink(None)
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    dec = mavlink.MAVLink(None)
     asm = off.TelemetryAssembler()
 
     def feed(msg):
@@ -178,7 +181,7 @@ def test_receive_never_leaves_part_of_a_datagram_in_the_parser(monkeypatch):
             self.chunks.append(bytes(buf))
 
     sink = Sink()
-    enc = off.mavlink.MAVLink(sink, srcSystem=1, srcComponent=1)
+    enc = mavlink.MAVLink(sink, srcSystem=1, srcComponent=1)
     for _ in range(3):
         enc.heartbeat_send(2, 12, 0, 0, 4)
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -3,7 +3,6 @@ flush; a closed log has everything."""
 
 from __future__ import annotations
 
-import os
 import signal
 import struct
 import subprocess
@@ -11,19 +10,14 @@ import sys
 
 import pytest
 
-os.environ["MAVLINK20"] = "1"
+import quadlink.durable
+from quadlink.mav import mavutil
 
-from pymavlink import mavutil
-
-import offboard.durable
-import plant_sitl.durable
-
-MODULES = [offboard.durable, plant_sitl.durable]
+MODULES = [quadlink.durable]
 
 CHILD = r"""
 import os, struct, sys, time
-os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil
+from quadlink.mav import mavlink, mavutil
 from {module} import DurableLog
 kind, path, first = sys.argv[1], sys.argv[2], int(sys.argv[3])
 mav = mavutil.mavlink.MAVLink(None, srcSystem=1, srcComponent=1)

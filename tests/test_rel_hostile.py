@@ -4,7 +4,6 @@ on loopback and within its bounds; mavtail with a signing key shows only authent
 from __future__ import annotations
 
 import math
-import os
 import socket
 import subprocess
 import sys
@@ -13,14 +12,9 @@ import time
 
 import pytest
 
-os.environ["MAVLINK20"] = "1"
-
-from pymavlink import mavutil
-
+from quadlink.mav import mavlink
 from tools.hostile import KINDS, FrameFactory, flood, main
 from tools.keygen import write_key
-
-mavlink = mavutil.mavlink
 
 
 def _decode(frame: bytes) -> list:

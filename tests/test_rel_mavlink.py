@@ -3,7 +3,6 @@ hostile floods, a lossy link, a total outage, and logs after kills."""
 
 from __future__ import annotations
 
-import os
 import re
 import signal
 import socket
@@ -13,12 +12,9 @@ import time
 import numpy as np
 import pytest
 
-os.environ["MAVLINK20"] = "1"
-
-from pymavlink import mavutil
-
 from offboard.missions import get_mission
 from plant_sitl.vehicle import load_vehicle_model
+from quadlink.mav import mavlink, mavutil
 from tools.demo import read_csv, score_run
 from tools.faultrun import Flight, fly_with_faults
 from tools.hostile import FrameFactory, flood
@@ -26,7 +22,6 @@ from tools.keygen import write_key
 from tools.linkproxy import LinkFaults
 from tools.sim import get_case
 
-mavlink = mavutil.mavlink
 HOVER = {"altitude_m": 0.6, "hold_s": 3.0, "t_takeoff_s": 0.5, "climb_s": 2.0}
 
 

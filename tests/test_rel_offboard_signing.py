@@ -20,15 +20,11 @@ import time
 import numpy as np
 import pytest
 
-os.environ["MAVLINK20"] = "1"
-
-from pymavlink import mavutil
-
+from quadlink.mav import mavlink
 from tools.demo import plant_links, read_csv
 from tools.keygen import write_key
 from tools.netutil import stop_process
 
-mavlink = mavutil.mavlink
 FAR_FUTURE = 2**47  # signing timestamp (10 µs units): centuries ahead of any clock
 SIGNING_EPOCH_S = 1420070400  # MAVLink signing timestamps count from 2015-01-01
 HOVER = ["--mission=hover", "--param=altitude_m=0.5", "--param=hold_s=1.0",

@@ -8,17 +8,12 @@ import stat
 
 import pytest
 
-os.environ["MAVLINK20"] = "1"
-
-from pymavlink import mavutil
-
-import offboard.signing
-import plant_sitl.signing
+import quadlink.signing
+from quadlink.mav import mavlink, mavutil
 from tools.keygen import main as keygen_main
 from tools.keygen import write_key
 
-mavlink = mavutil.mavlink
-GUARDS = [plant_sitl.signing, offboard.signing]
+GUARDS = [quadlink.signing]
 FAR_FUTURE = 2**47  # 10 µs units: centuries ahead of any sender's clock
 
 

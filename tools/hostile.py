@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
-import os
 import random
 import socket
 import struct
@@ -28,13 +27,8 @@ import time
 from collections import Counter
 from collections.abc import Callable, Sequence
 
-os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLink 1
-
-from pymavlink import mavutil
-
+from quadlink.mav import mavlink, mavutil
 from tools.linkproxy import loopback_address
-
-mavlink = mavutil.mavlink
 
 UNKNOWN_MSG_ID = 0xFFFF00
 """A 24-bit message id outside every dialect."""

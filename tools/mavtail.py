@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import select
 import sys
 import time
@@ -20,15 +19,12 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLink 1
-
-from pymavlink import mavutil
 from scipy.spatial.transform import Rotation
 
-from offboard.link import px4_mode_name, q_xyzw_from_mavlink, recv_datagram
-from offboard.signing import SignatureGuard, load_key
-
-mavlink = mavutil.mavlink
+from quadlink.mav import mavlink, mavutil, recv_datagram
+from quadlink.px4 import mode_name
+from quadlink.quat import q_xyzw_from_mavlink
+from quadlink.signing import SignatureGuard, load_key
 
 
 def _enum_name(enum: str, value: int) -> str:
@@ -107,7 +103,7 @@ def readable(msg) -> dict[str, object]:
 def heartbeat_state(msg) -> dict[str, object]:
     """Armed flag, mode name, system status, vehicle type and autopilot of a HEARTBEAT."""
     if msg.autopilot == mavlink.MAV_AUTOPILOT_PX4:
-        mode = px4_mode_name(msg.custom_mode)
+        mode = mode_name(msg.custom_mode)
     else:
         mode = mavutil.mode_string_v10(msg)
     return {

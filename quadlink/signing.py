@@ -4,8 +4,8 @@ pymavlink's ``MAVLink.check_signature`` stores the frame's timestamp for its (li
 component) stream before it compares the signature, so one forged frame stamped far in the future
 makes every later genuine frame of that stream look like a replay. :class:`SignatureGuard` checks
 the signature first and hands only authentic frames to pymavlink's own check (which then does the
-replay test and records the timestamp). ``plant_sitl.signing`` is the same guard for the other
-process (the two packages never import each other).
+replay test and records the timestamp). The vehicle (``plant_sitl``) and the offboard both use
+it, as a vehicle and a ground station share the MAVLink library.
 """
 
 from __future__ import annotations

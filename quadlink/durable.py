@@ -7,7 +7,7 @@ operating-system crash loses at most that much (the fsync runs on a helper threa
 disk never stalls the caller's loop). Only whole records are ever queued: a reader
 sees complete records, plus at worst one cut short at the very end by a kill during the last
 write (the CSV readers of this project skip a short last row; a tlog reader stops at it).
-``plant_sitl.durable`` is the same class for the vehicle process.
+Both processes write their logs (CSV and tlog) with it.
 """
 
 from __future__ import annotations

@@ -7,17 +7,14 @@ header declares, the signature flag (when the link requires signing), a message 
 knows, and the checksum (with the message's CRC_EXTRA, as the decoder would). What passes is
 parsed by pymavlink as before; what fails is dropped with the reason. :func:`target_system`
 reads the addressee of a frame without decoding it (as MAVLink routers do), so frames for
-another system are dropped without decoding as well. ``plant_sitl.frames`` is the
-same screen for the other process (the two packages never import each other).
+another system are dropped without decoding as well. (A "frame" here is a MAVLink frame, the
+bytes of one message on the wire; the module is named for what it does, screening datagrams.)
 """
 
 from __future__ import annotations
 
-import os
 import re
 import struct
-
-os.environ["MAVLINK20"] = "1"  # before mavutil is imported, or it speaks MAVLink 1
 
 from pymavlink import mavutil
 
