@@ -21,9 +21,9 @@ import quadlink.screen
 import quadlink.signing
 from offboard.control import LyapunovController, Reference
 from offboard.estimation import offboard_estimator
+from offboard.inputs import state_from_telemetry
 from offboard.link import TelemetryAssembler
 from offboard.missions import get_mission
-from offboard.runner import state_from_telemetry
 from offboard.vehicle import load_vehicle
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.sensors import SensorModel, SensorNoise
