@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from estimators.actuators import MixerGeometry
 from estimators.common import Estimator
-from estimators.select import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, EstimatorSetup, make_estimator
+from estimators.registry import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, EstimatorSetup, make_estimator
 
 from .vehicle import NominalVehicle
 

@@ -28,7 +28,7 @@ from estimators.kinematics import (
     v_body_from_ned,
     v_dot_body_from_imu,
 )
-from estimators.select import ESTIMATOR_NAMES, EstimatorSetup, make_estimator
+from estimators.registry import ESTIMATOR_NAMES, EstimatorSetup, make_estimator
 from estimators.synthetic import SpinRecord, manoeuvre_torque_law, spin_rigid_body
 
 J = np.diag([0.0027, 0.0029, 0.0053])

@@ -13,7 +13,7 @@ from functools import cache
 import numpy as np
 
 from estimators.common import Estimate, EstimatorCounters
-from estimators.select import ESTIMATOR_NAMES, make_estimator
+from estimators.registry import ESTIMATOR_NAMES, make_estimator
 from offboard.vehicle import load_vehicle
 from plant_sitl.vehicle import load_vehicle_model
 from tools.estimator_report import REPORT_CASE, estimator_setup

@@ -16,7 +16,7 @@ import numpy as np
 
 from estimators.actuators import MixerGeometry
 from estimators.common import Estimate, Estimator, EstimatorCounters
-from estimators.select import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, EstimatorSetup, make_estimator
+from estimators.registry import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, EstimatorSetup, make_estimator
 from offboard.vehicle import NominalVehicle
 from plant_sitl.vehicle import VehicleModel
 from tools.sim import PAPER_SUITE, TRUTH_ESTIMATOR, get_case, run_case
