@@ -14,8 +14,8 @@ from collections.abc import Sequence
 from offboard.estimation import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, offboard_estimator
 from offboard.link import LinkError, VehicleLink
 from offboard.missions import MISSIONS, get_mission
+from offboard.nominal_vehicle import load_vehicle
 from offboard.runner import FlightError, OffboardConfig, OffboardRunner
-from offboard.vehicle import load_vehicle
 from quadlink.durable import DurableLog
 from quadlink.sched import DEFAULT_NICE, set_nice
 from quadlink.signing import load_key

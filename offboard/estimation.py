@@ -6,7 +6,7 @@ from estimators.actuators import MixerGeometry
 from estimators.common import Estimator
 from estimators.registry import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, EstimatorSetup, make_estimator
 
-from .vehicle import NominalVehicle
+from .nominal_vehicle import NominalVehicle
 
 __all__ = ["DEFAULT_ESTIMATOR", "ESTIMATOR_NAMES", "offboard_estimator"]
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from .vehicle import GRAVITY_M_S2, NominalVehicle
+from .nominal_vehicle import GRAVITY_M_S2, NominalVehicle
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]

@@ -26,8 +26,8 @@ from offboard.inputs import state_from_telemetry
 from offboard.latency import LatencyProbe
 from offboard.link import Telemetry, TelemetryAssembler, VehicleLink
 from offboard.missions import Mission, with_landing
+from offboard.nominal_vehicle import NominalVehicle
 from offboard.predictor import predict_state
-from offboard.vehicle import NominalVehicle
 from quadlink import px4
 from quadlink.actuators import controls_from_thrust_torque
 from quadlink.logs import FLIGHT_LOG_COLUMNS

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from offboard.control import LyapunovController, Reference, State
-from offboard.vehicle import PAPER_VEHICLE
+from offboard.nominal_vehicle import PAPER_VEHICLE
 
 T_MAX = PAPER_VEHICLE.thrust_max_n
 TAU_MAX = PAPER_VEHICLE.torque_max_nm

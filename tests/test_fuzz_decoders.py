@@ -24,7 +24,7 @@ from offboard.estimation import offboard_estimator
 from offboard.inputs import state_from_telemetry
 from offboard.link import TelemetryAssembler
 from offboard.missions import get_mission
-from offboard.vehicle import load_vehicle
+from offboard.nominal_vehicle import load_vehicle
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.server import ServerConfig, VehicleServer

@@ -45,8 +45,8 @@ def test_runner_flies_uncompensated_when_the_vehicle_never_answers_timesync():
     stream, says so, and turns compensation off; with replies it uses their median."""
     from offboard.link import VehicleLink
     from offboard.missions import get_mission
+    from offboard.nominal_vehicle import load_vehicle
     from offboard.runner import OffboardConfig, OffboardRunner
-    from offboard.vehicle import load_vehicle
     from tools.netutil import free_udp_ports
 
     said: list[str] = []

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from offboard import link as off
-from offboard.vehicle import load_vehicle
+from offboard.nominal_vehicle import load_vehicle
 from plant_sitl import server as plant
 from plant_sitl.vehicle import load_vehicle_model
 from quadlink import actuators, px4

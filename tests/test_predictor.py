@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from offboard.nominal_vehicle import PAPER_VEHICLE
 from offboard.predictor import predict_state
-from offboard.vehicle import PAPER_VEHICLE
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.vehicle import load_vehicle_model
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from offboard.control import LyapunovController, Reference, State
 from offboard.missions import paper_mission
-from offboard.vehicle import PAPER_VEHICLE
+from offboard.nominal_vehicle import PAPER_VEHICLE
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.sensors import SensorNoise
 from plant_sitl.vehicle import GRAVITY_M_S2, load_vehicle_model

@@ -17,7 +17,7 @@ import numpy as np
 from estimators.actuators import MixerGeometry
 from estimators.common import Estimate, Estimator, EstimatorCounters
 from estimators.registry import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, EstimatorSetup, make_estimator
-from offboard.vehicle import NominalVehicle
+from offboard.nominal_vehicle import NominalVehicle
 from plant_sitl.vehicle import VehicleModel
 from tools.sim import PAPER_SUITE, TRUTH_ESTIMATOR, get_case, run_case
 
@@ -195,7 +195,7 @@ def estimator_report(
     """Fly ``mission_name`` in ``case_name`` of the paper suite with ``primary`` in the loop and
     every estimator of ``names`` on the same data; score them from the start of tracking (the
     figure-8's start for the paper mission)."""
-    from offboard.vehicle import load_vehicle
+    from offboard.nominal_vehicle import load_vehicle
     from plant_sitl.vehicle import load_vehicle_model
 
     truth_vehicle = truth_vehicle or load_vehicle_model()

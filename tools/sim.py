@@ -37,8 +37,8 @@ from estimators.kinematics import v_body_from_ned, v_dot_body_from_imu
 from offboard.control import LyapunovController, State
 from offboard.control.controller import Limits
 from offboard.missions import MISSIONS, Mission, get_mission
+from offboard.nominal_vehicle import PAPER_VEHICLE, NominalVehicle, load_vehicle
 from offboard.predictor import predict_state
-from offboard.vehicle import PAPER_VEHICLE, NominalVehicle, load_vehicle
 from plant_sitl.dynamics import PAPER_MIXER_BIAS_N, Perturbations, Quadrotor
 from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.vehicle import VehicleModel, load_vehicle_model

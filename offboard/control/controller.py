@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..vehicle import GRAVITY_M_S2, PAPER_VEHICLE, NominalVehicle
+from ..nominal_vehicle import GRAVITY_M_S2, PAPER_VEHICLE, NominalVehicle
 from .attitude import attitude_control
 from .desired import desired_attitude
 from .gains import PAPER_GAINS, Gains, LqrGains, lqr_gains

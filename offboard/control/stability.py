@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..vehicle import GRAVITY_M_S2
+from ..nominal_vehicle import GRAVITY_M_S2
 from .gains import PAPER_GAINS, Gains, lqr_gains
 
 
