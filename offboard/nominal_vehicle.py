@@ -10,8 +10,6 @@ from pathlib import Path
 
 import numpy as np
 
-GRAVITY_M_S2 = 9.81
-
 
 @dataclass(frozen=True)
 class NominalVehicle:

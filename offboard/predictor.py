@@ -12,7 +12,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from .nominal_vehicle import GRAVITY_M_S2, NominalVehicle
+from .control.position import GRAVITY_M_S2
+from .nominal_vehicle import NominalVehicle
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]

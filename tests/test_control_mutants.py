@@ -27,8 +27,8 @@ from offboard.control.attitude import attitude_control, quaternion_error
 from offboard.control.controller import _lift
 from offboard.control.desired import desired_attitude
 from offboard.control.gains import attitude_system, position_system
-from offboard.control.position import position_control
-from offboard.nominal_vehicle import GRAVITY_M_S2, PAPER_VEHICLE
+from offboard.control.position import GRAVITY_M_S2, position_control
+from offboard.nominal_vehicle import PAPER_VEHICLE
 
 E3 = np.array([0.0, 0.0, 1.0])
 J_DIAG = np.array(PAPER_VEHICLE.inertia_kg_m2)

@@ -12,6 +12,7 @@ from typing import NamedTuple
 from .vec import Mat3, Vec3, cross, mattvec
 
 GRAVITY_M_S2 = 9.81
+"""Standard gravity (m/s²), along +z NED: the one value the offboard uses (control, prediction)."""
 
 
 class PositionOutput(NamedTuple):

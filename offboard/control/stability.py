@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..nominal_vehicle import GRAVITY_M_S2
 from .gains import PAPER_GAINS, Gains, lqr_gains
+from .position import GRAVITY_M_S2
 
 
 @dataclass(frozen=True)
