@@ -14,7 +14,7 @@ from plant_sitl.dynamics import (
 )
 from plant_sitl.mixer import mix, mixer_matrix, unmix
 from plant_sitl.sensors import SensorModel, SensorNoise, SensorSample
-from plant_sitl.vehicle import GRAVITY_M_S2, VehicleModel, load_vehicle_model
+from plant_sitl.true_vehicle import GRAVITY_M_S2, VehicleModel, load_vehicle_model
 
 __all__ = [
     "GRAVITY_M_S2",

@@ -19,7 +19,7 @@ from plant_sitl.rotation import quat_from_rotvec_floats, quat_multiply_floats
 
 if TYPE_CHECKING:
     from plant_sitl.dynamics import TruthState
-    from plant_sitl.vehicle import VehicleModel
+    from plant_sitl.true_vehicle import VehicleModel
 
 
 def _vec3(name: str, value) -> tuple[float, float, float]:

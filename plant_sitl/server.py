@@ -26,7 +26,7 @@ from typing import TextIO
 
 import numpy as np
 
-from plant_sitl.failsafe import BuiltinAutopilot
+from plant_sitl.autopilot import BuiltinAutopilot
 from plant_sitl.rotation import rotation_matrix
 from quadlink import px4
 from quadlink.actuators import controls_from_thrust_torque, thrust_torque_from_controls

@@ -28,7 +28,7 @@ from offboard.nominal_vehicle import load_vehicle
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.server import ServerConfig, VehicleServer
-from plant_sitl.vehicle import load_vehicle_model
+from plant_sitl.true_vehicle import load_vehicle_model
 from quadlink.actuators import controls_from_thrust_torque
 from quadlink.mav import mavlink, mavutil
 from tools.netutil import free_udp_ports

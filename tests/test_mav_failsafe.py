@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from plant_sitl.autopilot import BuiltinAutopilot
 from plant_sitl.dynamics import Perturbations, Quadrotor
-from plant_sitl.failsafe import BuiltinAutopilot
-from plant_sitl.vehicle import load_vehicle_model
+from plant_sitl.true_vehicle import load_vehicle_model
 
 
 def _fly(landing: bool, duration_s: float, p0=(0.3, -0.2, -1.5), yaw0=0.8, w0=(0.5, -0.4, 0.2)):

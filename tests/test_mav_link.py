@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 from offboard import link as off
 from offboard.nominal_vehicle import load_vehicle
 from plant_sitl import server as plant
-from plant_sitl.vehicle import load_vehicle_model
+from plant_sitl.true_vehicle import load_vehicle_model
 from quadlink import actuators, px4
 from quadlink.mav import mavlink
 from quadlink.quat import q_mavlink_from_xyzw, q_xyzw_from_mavlink

@@ -14,7 +14,7 @@ from pymavlink import mavutil
 from test_sim import flown
 
 from offboard.missions import get_mission, with_landing
-from plant_sitl.vehicle import load_vehicle_model
+from plant_sitl.true_vehicle import load_vehicle_model
 from tools.demo import check_flown_reference, fly_loopback, plant_links, read_csv, score_run
 from tools.netutil import START_UP_WAIT_S
 from tools.sim import get_case

@@ -8,7 +8,7 @@ import pytest
 from offboard.nominal_vehicle import PAPER_VEHICLE
 from offboard.predictor import predict_state
 from plant_sitl.dynamics import Perturbations, Quadrotor
-from plant_sitl.vehicle import load_vehicle_model
+from plant_sitl.true_vehicle import load_vehicle_model
 
 
 def test_prediction_matches_the_vehicle_flying_the_same_commands():

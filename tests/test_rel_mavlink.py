@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from offboard.missions import get_mission
-from plant_sitl.vehicle import load_vehicle_model
+from plant_sitl.true_vehicle import load_vehicle_model
 from quadlink.mav import mavlink, mavutil
 from tools.demo import read_csv, score_run
 from tools.faultrun import Flight, fly_with_faults

@@ -15,7 +15,7 @@ from offboard.control import LyapunovController
 from offboard.control.types import Command
 from offboard.missions import figure8_mission, get_mission, hover_mission, with_landing
 from plant_sitl.dynamics import Perturbations, Quadrotor
-from plant_sitl.vehicle import load_vehicle_model
+from plant_sitl.true_vehicle import load_vehicle_model
 from tools.plots import plot_case
 from tools.sim import PAPER_SUITE, CaseResult, get_case, main, metrics_of, run_case, simulate
 

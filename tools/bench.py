@@ -20,7 +20,7 @@ from offboard.missions import paper_mission
 from offboard.nominal_vehicle import PAPER_VEHICLE
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.sensors import SensorNoise
-from plant_sitl.vehicle import GRAVITY_M_S2, load_vehicle_model
+from plant_sitl.true_vehicle import GRAVITY_M_S2, load_vehicle_model
 from tools.bench_estimators import BENCHMARKS as ESTIMATOR_BENCHMARKS
 from tools.bench_mavlink import BENCHMARKS as MAVLINK_BENCHMARKS
 from tools.bench_reliability import BENCHMARKS as RELIABILITY_BENCHMARKS

@@ -15,7 +15,7 @@ import numpy as np
 from estimators.common import Estimate, EstimatorCounters
 from estimators.registry import ESTIMATOR_NAMES, make_estimator
 from offboard.nominal_vehicle import load_vehicle
-from plant_sitl.vehicle import load_vehicle_model
+from plant_sitl.true_vehicle import load_vehicle_model
 from tools.estimator_report import REPORT_CASE, estimator_setup
 from tools.sim import get_case, run_case
 

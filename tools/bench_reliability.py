@@ -19,7 +19,7 @@ import time
 from collections.abc import Callable
 
 from offboard.missions import get_mission
-from plant_sitl.vehicle import load_vehicle_model
+from plant_sitl.true_vehicle import load_vehicle_model
 from tools.bench_mavlink import offboard_cpu
 from tools.demo import score_run
 from tools.faultrun import Flight, fly_with_faults

@@ -18,7 +18,7 @@ from estimators.actuators import MixerGeometry
 from estimators.common import Estimate, Estimator, EstimatorCounters
 from estimators.registry import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, EstimatorSetup, make_estimator
 from offboard.nominal_vehicle import NominalVehicle
-from plant_sitl.vehicle import VehicleModel
+from plant_sitl.true_vehicle import VehicleModel
 from tools.sim import PAPER_SUITE, TRUTH_ESTIMATOR, get_case, run_case
 
 SIM_ESTIMATORS = (*ESTIMATOR_NAMES, TRUTH_ESTIMATOR)
@@ -196,7 +196,7 @@ def estimator_report(
     every estimator of ``names`` on the same data; score them from the start of tracking (the
     figure-8's start for the paper mission)."""
     from offboard.nominal_vehicle import load_vehicle
-    from plant_sitl.vehicle import load_vehicle_model
+    from plant_sitl.true_vehicle import load_vehicle_model
 
     truth_vehicle = truth_vehicle or load_vehicle_model()
     nominal_vehicle = nominal_vehicle or load_vehicle()

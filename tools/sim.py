@@ -41,7 +41,7 @@ from offboard.nominal_vehicle import PAPER_VEHICLE, NominalVehicle, load_vehicle
 from offboard.predictor import predict_state
 from plant_sitl.dynamics import PAPER_MIXER_BIAS_N, Perturbations, Quadrotor
 from plant_sitl.sensors import SensorModel, SensorNoise
-from plant_sitl.vehicle import VehicleModel, load_vehicle_model
+from plant_sitl.true_vehicle import VehicleModel, load_vehicle_model
 from tools.metrics import TRANSIENT_S, FlightMetrics, flight_metrics
 
 if TYPE_CHECKING:
