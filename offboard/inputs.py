@@ -18,7 +18,7 @@ if TYPE_CHECKING:
 def state_from_telemetry(
     tel: Telemetry, estimator: Estimator | None, last_cmd: Command | None
 ) -> State:
-    """The controller's State from one sample (as ``tools.sim`` builds it in process): velocity
+    """The controller's State from one sample (``tools.simulation`` flies with it too): velocity
     rotated to body, rates from the gyro, v_dot from the accelerometer (Eq. 2 rearranged) unless
     an estimator gives w, w_dot and v_dot. When the estimator raises or returns something not
     finite, the sample falls back to the raw sensors (``w_dot_body`` None tells)."""

@@ -17,7 +17,8 @@ from tools.estimator_report import (
     lag_of,
     plot_report,
 )
-from tools.sim import DEFAULT_ESTIMATOR, get_case, main, run_case
+from tools.sim import main
+from tools.simulation import DEFAULT_ESTIMATOR, get_case, run_case
 
 ROOT = Path(__file__).resolve().parents[1]
 

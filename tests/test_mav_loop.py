@@ -17,7 +17,7 @@ from offboard.missions import get_mission, with_landing
 from plant_sitl.true_vehicle import load_vehicle_model
 from tools.demo import check_flown_reference, fly_loopback, plant_links, read_csv, score_run
 from tools.netutil import START_UP_WAIT_S
-from tools.sim import get_case
+from tools.simulation import get_case
 
 mavlink = mavutil.mavlink
 ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED

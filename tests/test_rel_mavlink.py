@@ -20,7 +20,7 @@ from tools.faultrun import Flight, fly_with_faults
 from tools.hostile import FrameFactory, flood
 from tools.keygen import write_key
 from tools.linkproxy import LinkFaults
-from tools.sim import get_case
+from tools.simulation import get_case
 
 HOVER = {"altitude_m": 0.6, "hold_s": 3.0, "t_takeoff_s": 0.5, "climb_s": 2.0}
 

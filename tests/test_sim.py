@@ -17,7 +17,8 @@ from offboard.missions import figure8_mission, get_mission, hover_mission, with_
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.true_vehicle import load_vehicle_model
 from tools.plots import plot_case
-from tools.sim import PAPER_SUITE, CaseResult, get_case, main, metrics_of, run_case, simulate
+from tools.sim import main
+from tools.simulation import PAPER_SUITE, CaseResult, get_case, metrics_of, run_case, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 

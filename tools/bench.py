@@ -24,8 +24,8 @@ from plant_sitl.true_vehicle import GRAVITY_M_S2, load_vehicle_model
 from tools.bench_estimators import BENCHMARKS as ESTIMATOR_BENCHMARKS
 from tools.bench_mavlink import BENCHMARKS as MAVLINK_BENCHMARKS
 from tools.bench_reliability import BENCHMARKS as RELIABILITY_BENCHMARKS
-from tools.estimator_report import build_estimator
-from tools.sim import get_case, run_case, simulate
+from tools.sim_estimators import build_estimator
+from tools.simulation import get_case, run_case, simulate
 
 Figures = dict[str, float]
 

@@ -16,8 +16,9 @@ from estimators.common import Estimate, EstimatorCounters
 from estimators.registry import ESTIMATOR_NAMES, make_estimator
 from offboard.nominal_vehicle import load_vehicle
 from plant_sitl.true_vehicle import load_vehicle_model
-from tools.estimator_report import REPORT_CASE, estimator_setup
-from tools.sim import get_case, run_case
+from tools.estimator_report import REPORT_CASE
+from tools.sim_estimators import estimator_setup
+from tools.simulation import get_case, run_case
 
 Figures = dict[str, float]
 Inputs = tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]

@@ -26,7 +26,7 @@ from tools.faultrun import Flight, fly_with_faults
 from tools.hostile import KINDS, flood
 from tools.keygen import write_key
 from tools.linkproxy import LinkFaults
-from tools.sim import get_case
+from tools.simulation import get_case
 
 Figures = dict[str, float]
 

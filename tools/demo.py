@@ -23,7 +23,7 @@ from offboard.missions import MISSIONS, Mission, get_mission
 from plant_sitl.true_vehicle import load_vehicle_model
 from tools.metrics import TRANSIENT_S
 from tools.netutil import START_UP_WAIT_S, free_udp_ports, python_module_command, stop_process
-from tools.sim import Case, CaseResult, FlightLog, format_table, metrics_of
+from tools.simulation import Case, CaseResult, FlightLog, format_table, metrics_of
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Estimators in ``quad-sim``: building one by name, and the angular-acceleration report.
+"""The angular-acceleration report of ``quad-sim --estimator-report``.
 
 The report flies the paper's noisy case once with one estimator in the loop and runs every
 other estimator as a shadow on exactly the same samples and commands, then scores each one's
@@ -14,53 +14,18 @@ from pathlib import Path
 
 import numpy as np
 
-from estimators.actuators import MixerGeometry
 from estimators.common import Estimate, Estimator, EstimatorCounters
-from estimators.registry import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, EstimatorSetup, make_estimator
+from estimators.registry import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, make_estimator
 from offboard.nominal_vehicle import NominalVehicle
 from plant_sitl.true_vehicle import VehicleModel
-from tools.sim import PAPER_SUITE, TRUTH_ESTIMATOR, get_case, run_case
-
-SIM_ESTIMATORS = (*ESTIMATOR_NAMES, TRUTH_ESTIMATOR)
-"""Choices of ``quad-sim --estimator``."""
+from tools.sim_estimators import estimator_setup
+from tools.simulation import PAPER_SUITE, get_case, run_case
 
 REPORT_CASE = "noise"
 """The paper's noisy flight (suite case name)."""
 
 MAX_LAG_S = 0.1
 """Cross-correlation lags searched, ± this (s)."""
-
-
-def estimator_setup(
-    truth_vehicle: VehicleModel, nominal_vehicle: NominalVehicle, rate_hz: float
-) -> EstimatorSetup:
-    """Estimator parameters in the simulation: the NOMINAL inertia and mass, the IMU at the
-    control rate, the noise figures of the vehicle file's [sensors] table (the filter is tuned
-    for the sensors the vehicle carries, whether or not the case switches the noise on) and the
-    motor time constant of the vehicle file (the nominal file has none), the nominal mixer."""
-    sensors = truth_vehicle.sensors
-    return EstimatorSetup(
-        J=nominal_vehicle.J,
-        mass_kg=nominal_vehicle.mass_kg,
-        imu_rate_hz=rate_hz,
-        gyro_noise_rad_s=sensors.gyro_rad_s,
-        accel_noise_m_s2=sensors.accel_m_s2,
-        motor_time_constant_s=truth_vehicle.motor_time_constant_s,
-        mixer=MixerGeometry(
-            nominal_vehicle.arm_length_m, nominal_vehicle.c_d_m, nominal_vehicle.motor_thrust_max_n
-        ),
-    )
-
-
-def build_estimator(
-    name: str, truth_vehicle: VehicleModel, nominal_vehicle: NominalVehicle, rate_hz: float
-) -> Estimator | str:
-    """A fresh estimator for ``tools.sim.simulate``; ``"truth"`` passes through."""
-    if name == TRUTH_ESTIMATOR:
-        return TRUTH_ESTIMATOR
-    if name not in ESTIMATOR_NAMES:
-        raise ValueError(f"unknown estimator {name!r}: choose one of {', '.join(SIM_ESTIMATORS)}")
-    return make_estimator(name, estimator_setup(truth_vehicle, nominal_vehicle, rate_hz))
 
 
 class ShadowRecorder:

@@ -19,7 +19,7 @@ import numpy as np
 from tools.metrics import attitude_error_rad
 
 if TYPE_CHECKING:
-    from tools.sim import CaseResult
+    from tools.simulation import CaseResult
 
 
 def _mark_track(ax, result: CaseResult) -> None:
