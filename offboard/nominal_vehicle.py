@@ -1,61 +1,17 @@
-"""The nominal vehicle the controller assumes, read from a TOML description file."""
+"""The nominal vehicle the controller assumes, read from a TOML description file.
+
+The description itself (``NominalVehicle``, ``PAPER_VEHICLE``) lives in the pure
+``offboard.control.vehicle``; this module reads files into it."""
 
 from __future__ import annotations
 
-import math
 import tomllib
-from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
+from offboard.control.vehicle import PAPER_VEHICLE, NominalVehicle
 
-
-@dataclass(frozen=True)
-class NominalVehicle:
-    """Rigid-body and actuator parameters of a quadrotor with the paper's X mixer (Eq. 64), and
-    the IMU noise (per-sample standard deviations) the estimators are tuned for."""
-
-    name: str
-    mass_kg: float
-    inertia_kg_m2: tuple[float, float, float]
-    arm_length_m: float
-    c_d_m: float
-    motor_thrust_max_n: float
-    motor_time_constant_s: float = 0.0
-    gyro_noise_rad_s: float = 0.007
-    accel_noise_m_s2: float = 0.04
-
-    def __post_init__(self) -> None:
-        values = (
-            self.mass_kg,
-            *self.inertia_kg_m2,
-            self.arm_length_m,
-            self.c_d_m,
-            self.motor_thrust_max_n,
-            self.gyro_noise_rad_s,
-            self.accel_noise_m_s2,
-        )
-        if not all(math.isfinite(v) and v > 0 for v in values):
-            raise ValueError(f"vehicle {self.name!r}: every parameter must be finite and > 0")
-        if not (math.isfinite(self.motor_time_constant_s) and self.motor_time_constant_s >= 0):
-            raise ValueError(f"vehicle {self.name!r}: motor_time_constant_s must be >= 0")
-
-    @property
-    def J(self) -> np.ndarray:
-        """Inertia matrix (kg·m²)."""
-        return np.diag(self.inertia_kg_m2)
-
-    @property
-    def thrust_max_n(self) -> float:
-        """T_max = 4 T_i,max (DESIGN.md, MAVLink mapping)."""
-        return 4.0 * self.motor_thrust_max_n
-
-    @property
-    def torque_max_nm(self) -> np.ndarray:
-        """(tau_x,max, tau_y,max, tau_z,max) = (2 l, 2 l, 2 c_d) T_i,max."""
-        t = self.motor_thrust_max_n
-        return np.array([2 * self.arm_length_m * t, 2 * self.arm_length_m * t, 2 * self.c_d_m * t])
+__all__ = ["PAPER_VEHICLE", "NominalVehicle", "load_vehicle"]
 
 
 def _parse(data: dict, origin: str) -> NominalVehicle:
@@ -97,6 +53,3 @@ def load_vehicle(path: str | Path | None = None) -> NominalVehicle:
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{p}: not valid TOML ({exc})") from exc
     return _parse(data, str(p))
-
-
-PAPER_VEHICLE = load_vehicle()

@@ -9,13 +9,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..nominal_vehicle import PAPER_VEHICLE, NominalVehicle
 from .attitude import attitude_control
 from .desired import desired_attitude
 from .gains import PAPER_GAINS, Gains, LqrGains, lqr_gains
 from .position import GRAVITY_M_S2, position_control
 from .types import Command, Reference, State
 from .vec import Mat3, Quat, Vec3, quat_from_rotation, rotation_from_quat
+from .vehicle import PAPER_VEHICLE, NominalVehicle
 
 
 def _mat(K: np.ndarray) -> Mat3:
