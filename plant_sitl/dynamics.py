@@ -45,7 +45,7 @@ import numpy as np
 
 from plant_sitl.mixer import unmix_floats
 from plant_sitl.rotation import quat_from_yaw, quat_normalize, yaw_from_quat
-from plant_sitl.true_vehicle import GRAVITY_M_S2, VehicleModel
+from plant_sitl.vehicle_model import GRAVITY_M_S2, VehicleModel
 
 PAPER_INERTIA_SCALES = (0.7, 1.3)
 """The paper's inertia cases, J_true = scale J (Sec. 5.1.1, ±30 %)."""

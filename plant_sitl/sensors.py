@@ -16,69 +16,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from plant_sitl.rotation import quat_from_rotvec_floats, quat_multiply_floats
+from plant_sitl.vehicle_model import SensorNoise
 
 if TYPE_CHECKING:
     from plant_sitl.dynamics import TruthState
-    from plant_sitl.true_vehicle import VehicleModel
 
-
-def _vec3(name: str, value) -> tuple[float, float, float]:
-    try:
-        out = tuple(float(v) for v in value)
-    except TypeError as exc:
-        raise ValueError(f"{name} must list 3 numbers, got {value!r}") from exc
-    if len(out) != 3 or not all(math.isfinite(v) for v in out):
-        raise ValueError(f"{name} must list 3 finite numbers, got {value!r}")
-    return out  # type: ignore[return-value]
-
-
-@dataclass(frozen=True)
-class SensorNoise:
-    """White-noise standard deviations (per sample) and constant biases of the sensor set."""
-
-    position_m: float = 0.0
-    velocity_m_s: float = 0.0
-    attitude_rad: float = 0.0
-    gyro_rad_s: float = 0.0
-    accel_m_s2: float = 0.0
-    gyro_bias_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    accel_bias_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    def __post_init__(self) -> None:
-        for name in ("position_m", "velocity_m_s", "attitude_rad", "gyro_rad_s", "accel_m_s2"):
-            value = float(getattr(self, name))
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"sensor noise {name} must be finite and >= 0, got {value}")
-            object.__setattr__(self, name, value)
-        object.__setattr__(self, "gyro_bias_rad_s", _vec3("gyro_bias_rad_s", self.gyro_bias_rad_s))
-        object.__setattr__(self, "accel_bias_m_s2", _vec3("accel_bias_m_s2", self.accel_bias_m_s2))
-
-    @classmethod
-    def none(cls) -> SensorNoise:
-        """Perfect sensors: no noise, no bias."""
-        return cls()
-
-    @classmethod
-    def from_vehicle(cls, vehicle: VehicleModel) -> SensorNoise:
-        """The figures of the vehicle file's [sensors] table."""
-        return vehicle.sensors
-
-    @property
-    def sigmas(self) -> np.ndarray:
-        """The 15 per-channel standard deviations: p, v, attitude, gyro, accel (3 each)."""
-        per_sensor = (
-            self.position_m,
-            self.velocity_m_s,
-            self.attitude_rad,
-            self.gyro_rad_s,
-            self.accel_m_s2,
-        )
-        return np.repeat(np.array(per_sensor), 3)
-
-    @property
-    def is_perfect(self) -> bool:
-        """True when samples equal the truth exactly."""
-        return not (np.any(self.sigmas) or any(self.gyro_bias_rad_s) or any(self.accel_bias_m_s2))
+__all__ = ["SensorModel", "SensorNoise", "SensorSample"]
 
 
 @dataclass(frozen=True)

@@ -2,22 +2,32 @@
 
 The [vehicle] table uses the keys of the controller's nominal file; [drag], [slung_load] and
 [sensors] are the plant's own. ``load_vehicle_model()`` with no path gives the paper's AR.Drone
-2.0 (``plant_sitl/vehicles/ardrone2.toml``).
+2.0 (``plant_sitl/vehicles/ardrone2.toml``). The description itself (``VehicleModel``) lives in
+the pure ``plant_sitl.vehicle_model``; this module reads files into it.
 """
 
 from __future__ import annotations
 
-import math
 import tomllib
-from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
+from plant_sitl.vehicle_model import (
+    GRAVITY_M_S2,
+    DragModel,
+    SensorNoise,
+    SlungLoadModel,
+    VehicleModel,
+)
 
-from plant_sitl.sensors import SensorNoise
-
-GRAVITY_M_S2 = 9.81
+__all__ = [
+    "GRAVITY_M_S2",
+    "DragModel",
+    "SlungLoadModel",
+    "VehicleModel",
+    "load_vehicle_model",
+    "parse_vehicle_model",
+]
 
 _TABLES: dict[str, tuple[str, ...]] = {
     "vehicle": (
@@ -47,103 +57,6 @@ _TABLES: dict[str, tuple[str, ...]] = {
         "accel_bias_m_s2",
     ),
 }
-
-
-def _positive(name: str, value: float, allow_zero: bool = False) -> float:
-    if isinstance(value, bool):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    try:
-        value = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a number, got {value!r}") from exc
-    ok = math.isfinite(value) and (value >= 0.0 if allow_zero else value > 0.0)
-    if not ok:
-        raise ValueError(
-            f"{name} must be finite and {'>= 0' if allow_zero else '> 0'}, got {value}"
-        )
-    return value
-
-
-def _triple(name: str, value, allow_zero: bool = False) -> tuple[float, float, float]:
-    if isinstance(value, str | bytes) or not hasattr(value, "__len__") or len(value) != 3:
-        raise ValueError(f"{name} must list 3 numbers, got {value!r}")
-    return tuple(_positive(f"{name}[{i}]", v, allow_zero) for i, v in enumerate(value))  # type: ignore[return-value]
-
-
-@dataclass(frozen=True)
-class DragModel:
-    """Aerodynamic drag in body FRD: F = -d * v_body - c |v_body| v_body, per axis."""
-
-    rotor_linear_n_s_m: tuple[float, float, float]
-    body_quadratic_n_s2_m2: tuple[float, float, float]
-
-    def __post_init__(self) -> None:
-        for name in ("rotor_linear_n_s_m", "body_quadratic_n_s2_m2"):
-            object.__setattr__(self, name, _triple(name, getattr(self, name), allow_zero=True))
-
-
-@dataclass(frozen=True)
-class SlungLoadModel:
-    """Elastic cable of the slung load and friction of the load on the ground."""
-
-    cable_length_m: float
-    cable_stiffness_n_m: float
-    cable_damping_n_s_m: float
-    ground_friction: float
-    ground_friction_speed_m_s: float
-
-    def __post_init__(self) -> None:
-        for name in ("cable_length_m", "cable_stiffness_n_m", "ground_friction_speed_m_s"):
-            object.__setattr__(self, name, _positive(name, getattr(self, name)))
-        for name in ("cable_damping_n_s_m", "ground_friction"):
-            object.__setattr__(self, name, _positive(name, getattr(self, name), allow_zero=True))
-
-
-@dataclass(frozen=True)
-class VehicleModel:
-    """Rigid body, motors (Eq. 64 mixer with per-motor limit and lag), drag, load and sensors."""
-
-    name: str
-    mass_kg: float
-    inertia_kg_m2: tuple[float, float, float]
-    arm_length_m: float
-    c_d_m: float
-    motor_thrust_max_n: float
-    motor_time_constant_s: float
-    drag: DragModel
-    slung_load: SlungLoadModel
-    sensors: SensorNoise
-
-    def __post_init__(self) -> None:
-        for name in ("mass_kg", "arm_length_m", "c_d_m", "motor_thrust_max_n"):
-            object.__setattr__(self, name, _positive(name, getattr(self, name)))
-        object.__setattr__(self, "inertia_kg_m2", _triple("inertia_kg_m2", self.inertia_kg_m2))
-        object.__setattr__(
-            self,
-            "motor_time_constant_s",
-            _positive("motor_time_constant_s", self.motor_time_constant_s, allow_zero=True),
-        )
-
-    @property
-    def J(self) -> np.ndarray:
-        """Inertia matrix (kg·m²), body FRD."""
-        return np.diag(self.inertia_kg_m2)
-
-    @property
-    def hover_thrust_n(self) -> float:
-        """Collective thrust m g that holds the vehicle in hover."""
-        return self.mass_kg * GRAVITY_M_S2
-
-    @property
-    def thrust_max_n(self) -> float:
-        """T_max = 4 T_i,max, the MAVLink normalisation of collective thrust."""
-        return 4.0 * self.motor_thrust_max_n
-
-    @property
-    def torque_max_nm(self) -> np.ndarray:
-        """(tau_x,max, tau_y,max, tau_z,max) = (2 l, 2 l, 2 c_d) T_i,max, MAVLink normalisation."""
-        t = self.motor_thrust_max_n
-        return np.array([2 * self.arm_length_m * t, 2 * self.arm_length_m * t, 2 * self.c_d_m * t])
 
 
 def parse_vehicle_model(data: dict, origin: str) -> VehicleModel:
