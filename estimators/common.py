@@ -19,8 +19,20 @@ GAP_PERIODS = 1.5
 
 @dataclass(frozen=True)
 class Estimate:
-    """Body rates (rad/s), angular acceleration (rad/s²) and body acceleration (m/s²), FRD,
-    valid at sensor time ``t_s``."""
+    """What an estimator gives the controller for one sample.
+
+    Attributes
+    ----------
+    t_s : float
+        Sensor (vehicle) time the estimate is valid at, s.
+    w_body : numpy.ndarray
+        Body rates, rad/s, body FRD (3,).
+    w_dot_body : numpy.ndarray
+        Angular acceleration, rad/s², body FRD (3,).
+    v_dot_body : numpy.ndarray
+        Body acceleration, the time derivative of the body-frame velocity (Eq. 2), m/s², body
+        FRD (3,).
+    """
 
     t_s: float
     w_body: np.ndarray
@@ -48,7 +60,14 @@ class EstimatorCounters:
 
 
 class Estimator(Protocol):
-    """The interface the simulation and the offboard process fly with."""
+    """The interface the simulation and the offboard process fly with
+    (``offboard.inputs.state_from_telemetry`` calls it once per sample).
+
+    Attributes
+    ----------
+    counters : EstimatorCounters
+        What the estimator refused or noticed so far.
+    """
 
     def update(
         self,
@@ -60,8 +79,30 @@ class Estimator(Protocol):
         torque_nm: np.ndarray,
         thrust_n: float,
     ) -> Estimate:
-        """Take one sample; ``torque_nm``/``thrust_n`` are the command applied since the last
-        sample."""
+        """Take one sample and return the estimate at its time.
+
+        Parameters
+        ----------
+        t_s : float
+            The sample's stamp, s, sensor (vehicle) time.
+        gyro_rad_s : numpy.ndarray
+            Gyro reading, rad/s, body FRD (3,).
+        accel_m_s2 : numpy.ndarray
+            Accelerometer reading (specific force), m/s², body FRD (3,).
+        q : numpy.ndarray
+            Attitude, unit quaternion body FRD to NED, scalar last ``[x, y, z, w]`` (4,).
+        v_body : numpy.ndarray
+            Velocity in body FRD, m/s (3,).
+        torque_nm : numpy.ndarray
+            Torque command applied since the last sample, N·m, body FRD (3,).
+        thrust_n : float
+            Collective thrust command applied since the last sample, N, along -z body.
+
+        Returns
+        -------
+        Estimate
+            w (rad/s), w_dot (rad/s²) and v_dot (m/s²), body FRD, at ``t_s``.
+        """
         ...
 
     @property

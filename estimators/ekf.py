@@ -218,12 +218,33 @@ def _h_jacobian(x: np.ndarray) -> np.ndarray:
 
 
 class EkfEstimator(CountingEstimator):
-    """Angular-rate/acceleration EKF plus specific-force filter behind the common interface.
+    """Angular-rate/acceleration EKF plus specific-force filter behind the common interface
+    (``estimators.common.Estimator``; the model is in the module docstring).
 
-    ``J`` is the nominal inertia (kg·m²), ``mass_kg`` the nominal mass, ``imu_rate_hz`` the IMU
-    stream's nominal rate (longer steps are split into sub-steps of at most one period and
-    counted as gaps), ``motor_time_constant_s`` the motors' first-order lag (0: none),
-    ``mixer`` the nominal mixer whose motor limits clip the command (None: no limits)."""
+    Parameters
+    ----------
+    J : numpy.ndarray
+        Nominal inertia, kg·m², 3x3 in body FRD (symmetric positive definite).
+    mass_kg : float
+        Nominal mass, kg (> 0).
+    imu_rate_hz : float
+        The IMU stream's nominal rate, Hz: longer steps are split into sub-steps of at most one
+        period and counted as gaps.
+    tuning : EkfTuning
+        Measurement noise (per-sample standard deviations) and the size and time scale of what
+        the model misses.
+    motor_time_constant_s : float
+        The motors' first-order lag, s (0: thrust follows the command at once).
+    mixer : MixerGeometry, optional
+        The nominal mixer (Eq. 64) whose per-motor limits clip the command before the lag;
+        None: no limits.
+
+    Raises
+    ------
+    ValueError
+        For a non-finite or non-positive mass or rate, or an inertia that is not a finite,
+        symmetric, positive-definite 3x3 matrix.
+    """
 
     def __init__(
         self,
@@ -396,13 +417,44 @@ class EkfEstimator(CountingEstimator):
         torque_nm: np.ndarray,
         thrust_n: float,
     ) -> Estimate:
-        """Take one IMU sample; ``torque_nm``/``thrust_n`` are the command held since the
-        previous sample. Out-of-order samples are dropped (the last estimate is returned).
+        """Take one IMU sample and return the estimate at its time.
 
-        No NaN or inf ever leaves: a sample whose processing fails numerically (a singular
-        innovation covariance, an overflow from absurd inputs) or yields a non-finite estimate
-        restarts the filter from the next good sample, counts a reset, and returns the last good
-        estimate."""
+        Out-of-order samples are dropped (the last estimate is returned). No NaN or inf ever
+        leaves: a sample whose processing fails numerically (a singular innovation covariance,
+        an overflow from absurd inputs) or yields a non-finite estimate restarts the filter from
+        the next good sample, counts a reset, and returns the last good estimate.
+
+        Parameters
+        ----------
+        t_s : float
+            The sample's stamp, s, sensor (vehicle) time; only differences are used.
+        gyro_rad_s : numpy.ndarray
+            Gyro reading, rad/s, body FRD (3,). Not finite or beyond ``GYRO_RANGE_RAD_S``:
+            refused and counted in ``counters.rejected_gyro``.
+        accel_m_s2 : numpy.ndarray
+            Accelerometer reading (specific force, non-gravitational), m/s², body FRD (3,).
+            Not finite or beyond ``ACCEL_RANGE_M_S2``: refused, ``counters.rejected_accel``.
+        q : numpy.ndarray
+            Attitude, unit quaternion body FRD to NED, scalar last ``[x, y, z, w]`` (4,).
+        v_body : numpy.ndarray
+            Velocity in body FRD, m/s (3,). Either not finite: the last good q and v_body are
+            used and ``counters.bad_attitude`` counts it.
+        torque_nm : numpy.ndarray
+            Torque command held since the previous sample, N·m, body FRD (3,).
+        thrust_n : float
+            Collective thrust command held since the previous sample, N, along -z body.
+
+        Returns
+        -------
+        Estimate
+            Body rates (rad/s), angular acceleration (rad/s²) and body acceleration (m/s²),
+            body FRD, at ``t_s``.
+
+        Raises
+        ------
+        ValueError
+            When the command is not finite: it comes from our own controller, so that is a bug.
+        """
         last = self._last
         tau_cmd, thrust_cmd = command_vector(torque_nm, thrust_n)
         gyro = finite_vector(gyro_rad_s, 3, GYRO_RANGE_RAD_S)
