@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from plant_sitl.rotation import rotation_matrix, yaw_from_quat
-from plant_sitl.true_vehicle import GRAVITY_M_S2
+from plant_sitl.vehicle_model import GRAVITY_M_S2
 
 
 @dataclass(frozen=True)
