@@ -14,8 +14,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from plant_sitl.dynamics import Perturbations, Quadrotor
+from plant_sitl.link import DEFAULT_LINKS
 from plant_sitl.sensors import SensorModel, SensorNoise
-from plant_sitl.server import DEFAULT_LINKS, DEFAULT_RATES_HZ, STREAMS, ServerConfig, VehicleServer
+from plant_sitl.server import ServerConfig, VehicleServer
+from plant_sitl.streams import DEFAULT_RATES_HZ, STREAMS
 from plant_sitl.true_vehicle import load_vehicle_model
 from quadlink.durable import DurableLog
 from quadlink.sched import DEFAULT_NICE, set_nice

@@ -9,7 +9,7 @@ import time
 import pytest
 from pymavlink import mavutil
 
-from plant_sitl.server import SO_TIMESTAMPNS, Link
+from plant_sitl.link import SO_TIMESTAMPNS, Link
 from tools.netutil import free_udp_ports, python_module_command, stop_process
 
 mavlink = mavutil.mavlink

@@ -1,0 +1,269 @@
+"""The vehicle's commander: arming, flight modes, the offboard-loss failsafe, land detection.
+
+Pure state machine: no MAVLink, no sockets, no clock. Time comes in as the simulated
+``now_us`` (integer µs) and the ground contact as ``on_ground`` (the truth's); every request
+answers with a ``Decision`` (a refusal text, or the events of what changed) and supervision
+with the events of what it did. The server turns events into STATUSTEXTs, HEARTBEATs and motor
+commands, refusals into denied COMMAND_ACKs. The rules are PX4's where PX4 has one:
+
+* arming needs the vehicle on the ground, no failsafe, a mode other than AUTO.LAND, and in
+  OFFBOARD a recent actuator target; disarming in the air needs ``FORCE_DISARM_MAGIC``;
+* only ``FLOWN_MODES`` are accepted; OFFBOARD needs a recent target; during a failsafe only
+  AUTO.LAND is;
+* armed in OFFBOARD without a valid target for ``offboard_timeout_s``, the failsafe lands
+  (AUTO.LAND, no other mode until disarmed) or kills (disarms);
+* armed outside OFFBOARD the built-in modes fly, motors idle on the ground except in AUTO.LAND;
+* in AUTO.LAND, on the ground for ``landed_disarm_s``, it disarms.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+from quadlink import px4
+
+POSCTL = (px4.MAIN_POSCTL, 0)
+AUTO_LAND = (px4.MAIN_AUTO, px4.SUB_AUTO_LAND)
+
+FLOWN_MODES: frozenset[tuple[int, int]] = frozenset(
+    {
+        (px4.MAIN_MANUAL, 0),
+        POSCTL,
+        (px4.MAIN_AUTO, px4.SUB_AUTO_LOITER),
+        AUTO_LAND,
+        (px4.MAIN_OFFBOARD, 0),
+    }
+)
+"""The PX4 modes this vehicle flies; a request for any other is refused."""
+
+FORCE_DISARM_MAGIC = 21196.0
+"""MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in the air (as PX4)."""
+
+FAILSAFES = ("land", "kill")
+
+
+@dataclass(frozen=True)
+class Notice:
+    """Something to tell the operator; ``level`` is "info", "warning" or "critical"."""
+
+    level: str
+    text: str
+
+
+@dataclass(frozen=True)
+class ArmingChanged:
+    """The vehicle armed (``armed``) or disarmed, for the reason ``why``."""
+
+    armed: bool
+    why: str
+
+    @property
+    def text(self) -> str:
+        """The operator's message."""
+        return f"{'Armed' if self.armed else 'Disarmed'}: {self.why}"
+
+
+@dataclass(frozen=True)
+class ModeChanged:
+    """The vehicle entered ``mode`` (PX4 main, sub), for the reason ``why``."""
+
+    mode: tuple[int, int]
+    why: str
+
+    @property
+    def text(self) -> str:
+        """The operator's message."""
+        return f"Mode {px4.MODE_NAMES[self.mode]}: {self.why}"
+
+
+Event = Notice | ArmingChanged | ModeChanged
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The answer to a request: ``refusal`` is None when accepted, then ``events`` says what
+    changed (nothing when the vehicle already was where it was asked to be)."""
+
+    refusal: str | None = None
+    events: tuple[Event, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        """True when the request was accepted."""
+        return self.refusal is None
+
+
+class BuiltinCommand(enum.Enum):
+    """What the built-in modes do with the motors this tick."""
+
+    IDLE = "idle"  # on the ground outside AUTO.LAND: motors at zero
+    FLY = "fly"  # the built-in autopilot flies (hold or descent)
+
+
+class LandedState(enum.Enum):
+    """EXTENDED_SYS_STATE's landed state."""
+
+    ON_GROUND = "on_ground"
+    LANDING = "landing"
+    IN_AIR = "in_air"
+
+
+class Commander:
+    """Arming, mode and failsafe state of the vehicle, and the rules that change it.
+
+    Parameters
+    ----------
+    offboard_timeout_s : float
+        Simulated seconds without a valid actuator target after which the offboard signal is
+        lost (> 0).
+    failsafe : str
+        On offboard loss while flying OFFBOARD: "land" (AUTO.LAND) or "kill" (disarm).
+    landed_disarm_s : float
+        Simulated seconds on the ground in AUTO.LAND before the automatic disarm.
+    """
+
+    def __init__(
+        self, offboard_timeout_s: float = 0.5, failsafe: str = "land", landed_disarm_s: float = 0.5
+    ) -> None:
+        if failsafe not in FAILSAFES:
+            raise ValueError(f"unknown failsafe {failsafe!r}: use 'land' or 'kill'")
+        if not offboard_timeout_s > 0:
+            raise ValueError(f"offboard timeout must be > 0 s, got {offboard_timeout_s}")
+        self.offboard_timeout_s = offboard_timeout_s
+        self.failsafe = failsafe
+        self.landed_disarm_s = landed_disarm_s
+        self.armed = False
+        self.mode: tuple[int, int] = POSCTL
+        self.failsafe_active = False
+        self.last_target_us: int | None = None
+        self._ground_since_us: int | None = None
+
+    # --- state -------------------------------------------------------------------------------
+    @property
+    def mode_name(self) -> str:
+        """Readable PX4 mode name."""
+        return px4.MODE_NAMES[self.mode]
+
+    @property
+    def in_offboard(self) -> bool:
+        """The current mode is OFFBOARD (the offboard's targets drive the motors)."""
+        return self.mode[0] == px4.MAIN_OFFBOARD
+
+    @property
+    def builtin_flying(self) -> bool:
+        """Armed outside OFFBOARD: the built-in modes have the motors, every tick."""
+        return self.armed and not self.in_offboard
+
+    def offboard_signal_ok(self, now_us: int) -> bool:
+        """A valid actuator target arrived within the offboard timeout before ``now_us``."""
+        if self.last_target_us is None:
+            return False
+        return (now_us - self.last_target_us) * 1e-6 <= self.offboard_timeout_s
+
+    def landed_state(self, on_ground: bool) -> LandedState:
+        """On the ground, landing (AUTO.LAND in the air) or in the air."""
+        if on_ground:
+            return LandedState.ON_GROUND
+        if self.mode == AUTO_LAND:
+            return LandedState.LANDING
+        return LandedState.IN_AIR
+
+    # --- changes -----------------------------------------------------------------------------
+    def _set_armed(self, armed: bool, why: str) -> tuple[Event, ...]:
+        if armed == self.armed:
+            return ()
+        self.armed = armed
+        if not armed:
+            self.failsafe_active = False
+        self._ground_since_us = None
+        return (ArmingChanged(armed, why),)
+
+    def _set_mode(self, mode: tuple[int, int], why: str) -> tuple[Event, ...]:
+        if mode == self.mode:
+            return ()
+        self.mode = mode
+        return (ModeChanged(mode, why),)
+
+    # --- requests ----------------------------------------------------------------------------
+    def arm_refusal(self, now_us: int, on_ground: bool) -> str | None:
+        """Why arming is refused now (None: it may arm)."""
+        if self.failsafe_active:
+            return "Arming denied: failsafe active"
+        if not on_ground:
+            return "Arming denied: not on the ground"
+        if self.mode == AUTO_LAND:
+            return "Arming denied: mode AUTO.LAND"
+        if self.in_offboard and not self.offboard_signal_ok(now_us):
+            return "Arming denied: no offboard actuator target"
+        return None
+
+    def request_arm(self, now_us: int, on_ground: bool, by: str) -> Decision:
+        """Arm (already armed: accepted, nothing changes); ``by`` names the requester."""
+        refusal = None if self.armed else self.arm_refusal(now_us, on_ground)
+        if refusal:
+            return Decision(refusal)
+        return Decision(events=self._set_armed(True, f"by {by}"))
+
+    def request_disarm(self, on_ground: bool, by: str, force_code: float = 0.0) -> Decision:
+        """Disarm; in the air only with ``force_code`` == FORCE_DISARM_MAGIC."""
+        if self.armed and not on_ground and force_code != FORCE_DISARM_MAGIC:
+            return Decision("Disarm denied: flying (force: param2=21196)")
+        return Decision(events=self._set_armed(False, f"by {by}"))
+
+    def mode_refusal(self, mode: tuple[int, int], now_us: int) -> str | None:
+        """Why ``mode`` (PX4 main, sub) is refused now (None: it may be entered)."""
+        if mode not in FLOWN_MODES:
+            return f"Mode ({mode[0]},{mode[1]}) not supported"
+        if mode[0] == px4.MAIN_OFFBOARD and not self.offboard_signal_ok(now_us):
+            return "Offboard denied: stream actuator targets first"
+        if self.failsafe_active and mode != AUTO_LAND:
+            return "Mode change denied: failsafe active"
+        return None
+
+    def request_mode(self, mode: tuple[int, int], now_us: int, by: str) -> Decision:
+        """Enter ``mode`` (already in it: accepted, nothing changes)."""
+        refusal = self.mode_refusal(mode, now_us)
+        if refusal:
+            return Decision(refusal)
+        return Decision(events=self._set_mode(mode, f"by {by}"))
+
+    def target_received(self, now_us: int) -> bool:
+        """A valid actuator target arrived at ``now_us``; True when it drives the motors
+        (armed in OFFBOARD, no failsafe), False when it only keeps the signal alive."""
+        self.last_target_us = now_us
+        return self.armed and self.in_offboard and not self.failsafe_active
+
+    # --- supervision (once per tick, in this order) ------------------------------------------
+    def check_offboard_signal(self, now_us: int) -> tuple[Event, ...]:
+        """The failsafe: armed in OFFBOARD with the signal lost, land or kill."""
+        if not (self.armed and self.in_offboard) or self.offboard_signal_ok(now_us):
+            return ()
+        lost = self.offboard_timeout_s
+        if self.failsafe == "kill":
+            notice = Notice("critical", f"Failsafe: no offboard target {lost:.2f} s, kill")
+            return (notice, *self._set_armed(False, "failsafe kill"))
+        self.failsafe_active = True
+        notice = Notice("critical", f"Failsafe: no offboard target {lost:.2f} s, land")
+        return (notice, *self._set_mode(AUTO_LAND, "offboard lost"))
+
+    def builtin_command(self, on_ground: bool) -> BuiltinCommand | None:
+        """What the built-in modes do this tick (None: they do not fly; OFFBOARD or disarmed)."""
+        if not self.builtin_flying:
+            return None
+        if on_ground and self.mode != AUTO_LAND:
+            return BuiltinCommand.IDLE
+        return BuiltinCommand.FLY
+
+    def check_landing(self, now_us: int, on_ground: bool) -> tuple[Event, ...]:
+        """Land detection in AUTO.LAND: disarm after ``landed_disarm_s`` on the ground (the
+        timer restarts whenever the vehicle leaves the ground)."""
+        if not (self.armed and self.mode == AUTO_LAND):
+            return ()
+        if not on_ground:
+            self._ground_since_us = None
+        elif self._ground_since_us is None:
+            self._ground_since_us = now_us
+        elif (now_us - self._ground_since_us) * 1e-6 >= self.landed_disarm_s:
+            return self._set_armed(False, "landed")
+        return ()

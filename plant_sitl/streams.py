@@ -1,0 +1,259 @@
+"""What the vehicle sends: one small encoder per message type, and the stream table.
+
+``ENCODERS`` maps a message id to a function ``encoder(vehicle, link)`` that sends one message of
+that type on ``link`` from the vehicle's state at its current tick (the sensor sample for what
+the offboard flies on, the commander's state for HEARTBEAT and EXTENDED_SYS_STATE). ``STREAMS``
+lists the streamed ones in the order they go out within a tick, ``DEFAULT_RATES_HZ`` their
+default rates; ``send`` is what MAV_CMD_REQUEST_MESSAGE and the stream schedule both use.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from plant_sitl.clock import sample_sent
+from plant_sitl.commander import LandedState
+from plant_sitl.rotation import rotation_matrix
+from quadlink import px4
+from quadlink.actuators import controls_from_thrust_torque
+from quadlink.mav import mavlink
+from quadlink.quat import q_mavlink_from_xyzw
+
+if TYPE_CHECKING:
+    from plant_sitl.link import Link
+    from plant_sitl.server import VehicleServer
+
+CAPABILITY_SET_ACTUATOR_TARGET = 1024
+"""AUTOPILOT_VERSION capability bit 10, MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET until the
+message was deprecated (RESERVED3 in today's common.xml): this vehicle does take the message."""
+
+HOME_LAT_DEG = 47.397742
+HOME_LON_DEG = 8.545594
+HOME_ALT_M = 488.0
+"""Geodetic home of the local NED origin (PX4 SITL's default), for GLOBAL_POSITION_INT."""
+EARTH_RADIUS_M = 6_378_137.0
+
+STREAMS: dict[str, int] = {
+    "HEARTBEAT": mavlink.MAVLINK_MSG_ID_HEARTBEAT,
+    "SYS_STATUS": mavlink.MAVLINK_MSG_ID_SYS_STATUS,
+    "EXTENDED_SYS_STATE": mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+    "ATTITUDE": mavlink.MAVLINK_MSG_ID_ATTITUDE,
+    "ATTITUDE_QUATERNION": mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+    "LOCAL_POSITION_NED": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    "GLOBAL_POSITION_INT": mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    "ACTUATOR_CONTROL_TARGET": mavlink.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
+    "HIGHRES_IMU": mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
+}
+"""Streamed messages by name, in the order they are sent within a tick: HIGHRES_IMU last, since
+it is the offboard's control trigger and the lockstep's sample."""
+
+DEFAULT_RATES_HZ: dict[str, float] = {
+    "HEARTBEAT": 1.0,
+    "SYS_STATUS": 1.0,
+    "EXTENDED_SYS_STATE": 1.0,
+    "ATTITUDE": 10.0,
+    "ATTITUDE_QUATERNION": 100.0,
+    "LOCAL_POSITION_NED": 100.0,
+    "GLOBAL_POSITION_INT": 5.0,
+    "ACTUATOR_CONTROL_TARGET": 10.0,
+    "HIGHRES_IMU": 100.0,
+}
+"""Default stream rates of every link (the control rate for the three the offboard flies on)."""
+
+_LANDED_STATES = {
+    LandedState.ON_GROUND: mavlink.MAV_LANDED_STATE_ON_GROUND,
+    LandedState.LANDING: mavlink.MAV_LANDED_STATE_LANDING,
+    LandedState.IN_AIR: mavlink.MAV_LANDED_STATE_IN_AIR,
+}
+
+
+def euler_from_q(q_xyzw: Sequence[float]) -> tuple[float, float, float]:
+    """Z-Y-X (roll, pitch, yaw) in rad of a scalar-last quaternion, for the ATTITUDE message."""
+    R = rotation_matrix(q_xyzw)
+    roll = math.atan2(R[2, 1], R[2, 2])
+    pitch = -math.asin(max(-1.0, min(1.0, R[2, 0])))
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    return roll, pitch, yaw
+
+
+def geodetic_from_ned(p_ned: Sequence[float]) -> tuple[float, float, float]:
+    """(lat_deg, lon_deg, alt_m AMSL) of a local NED point, flat-earth about the home point."""
+    lat = HOME_LAT_DEG + math.degrees(float(p_ned[0]) / EARTH_RADIUS_M)
+    lon = HOME_LON_DEG + math.degrees(
+        float(p_ned[1]) / (EARTH_RADIUS_M * math.cos(math.radians(HOME_LAT_DEG)))
+    )
+    return lat, lon, HOME_ALT_M - float(p_ned[2])
+
+
+# --- encoders: one message each, from the vehicle's state at its current tick -----------------
+def heartbeat(v: VehicleServer, link: Link) -> None:
+    """HEARTBEAT: armed flag, PX4 custom mode, CRITICAL while the failsafe flies."""
+    cmd = v.commander
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if cmd.armed:
+        base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    if cmd.failsafe_active:
+        status = mavlink.MAV_STATE_CRITICAL
+    else:
+        status = mavlink.MAV_STATE_ACTIVE if cmd.armed else mavlink.MAV_STATE_STANDBY
+    custom_mode = px4.custom_mode(*cmd.mode)
+    link.conn.mav.heartbeat_send(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, custom_mode, status
+    )
+
+
+def _highres_imu(v: VehicleServer, link: Link) -> None:
+    s = v.sensor_sample()
+    g, a = s.gyro_rad_s, s.accel_m_s2
+    link.conn.mav.highres_imu_send(
+        v.now_us, a[0], a[1], a[2], g[0], g[1], g[2],
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0b111111,
+    )  # fmt: skip
+    sample_sent(link, v.now_us)
+
+
+def _attitude_quaternion(v: VehicleServer, link: Link) -> None:
+    s = v.sensor_sample()
+    w, x, y, z = q_mavlink_from_xyzw(s.q)
+    g = s.gyro_rad_s
+    link.conn.mav.attitude_quaternion_send(v.now_us // 1000, w, x, y, z, g[0], g[1], g[2])
+
+
+def _local_position_ned(v: VehicleServer, link: Link) -> None:
+    s = v.sensor_sample()
+    p, vel = s.p_ned, s.v_ned
+    link.conn.mav.local_position_ned_send(
+        v.now_us // 1000, p[0], p[1], p[2], vel[0], vel[1], vel[2]
+    )
+
+
+def _attitude(v: VehicleServer, link: Link) -> None:
+    s = v.sensor_sample()
+    roll, pitch, yaw = euler_from_q(s.q)
+    g = s.gyro_rad_s
+    link.conn.mav.attitude_send(v.now_us // 1000, roll, pitch, yaw, g[0], g[1], g[2])
+
+
+def _global_position_int(v: VehicleServer, link: Link) -> None:
+    s = v.sensor_sample()
+    lat, lon, alt = geodetic_from_ned(s.p_ned)
+    yaw = euler_from_q(s.q)[2]
+    vel = s.v_ned
+    link.conn.mav.global_position_int_send(
+        v.now_us // 1000,
+        round(lat * 1e7),
+        round(lon * 1e7),
+        round(alt * 1000),
+        round(-s.p_ned[2] * 1000),
+        round(vel[0] * 100),
+        round(vel[1] * 100),
+        round(vel[2] * 100),
+        round(math.degrees(yaw) % 360 * 100),
+    )
+
+
+def _sys_status(v: VehicleServer, link: Link) -> None:
+    sensors = (
+        mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+        | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        | mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION
+    )
+    # No geofence, and nothing breached: its health bit says so (ground stations that read the
+    # bit alone would otherwise announce a breach).
+    health = sensors | mavlink.MAV_SYS_STATUS_GEOFENCE
+    refused = sum(lk.stats.targets_refused for lk in v.links)
+    dropped = sum(sum(lk.rejected().values()) for lk in v.links)
+    link.conn.mav.sys_status_send(
+        sensors, sensors, health, 0, 65535, -1, -1, 0, min(dropped, 65535),
+        min(refused, 65535), 0, 0, 0,
+    )  # fmt: skip
+
+
+def _extended_sys_state(v: VehicleServer, link: Link) -> None:
+    landed = _LANDED_STATES[v.commander.landed_state(v.on_ground)]
+    link.conn.mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_MC, landed)
+
+
+def _actuator_control_target(v: VehicleServer, link: Link) -> None:
+    armed = v.commander.armed
+    controls = controls_from_thrust_torque(
+        v.thrust_n if armed else 0.0,
+        v.torque_nm if armed else np.zeros(3),
+        v.thrust_max_n,
+        v.torque_max_nm,
+    )
+    link.conn.mav.actuator_control_target_send(v.now_us, 0, controls)
+
+
+def _autopilot_version(v: VehicleServer, link: Link) -> None:
+    caps = (
+        mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+        | CAPABILITY_SET_ACTUATOR_TARGET
+        | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    )
+    version = (0 << 24) | (1 << 16) | (0 << 8) | mavlink.FIRMWARE_VERSION_TYPE_DEV
+    link.conn.mav.autopilot_version_send(
+        caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.config.system_id
+    )
+
+
+def _home_position(v: VehicleServer, link: Link) -> None:
+    link.conn.mav.home_position_send(
+        round(HOME_LAT_DEG * 1e7), round(HOME_LON_DEG * 1e7), round(HOME_ALT_M * 1000),
+        0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, v.now_us,
+    )  # fmt: skip
+
+
+ENCODERS: dict[int, Callable[[VehicleServer, Link], None]] = {
+    mavlink.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
+    mavlink.MAVLINK_MSG_ID_HIGHRES_IMU: _highres_imu,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: _attitude_quaternion,
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: _local_position_ned,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: _attitude,
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: _global_position_int,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: _sys_status,
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: _extended_sys_state,
+    mavlink.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET: _actuator_control_target,
+    mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: _autopilot_version,
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION: _home_position,
+}
+"""Every message the vehicle can send (streamed or on request), by id."""
+
+
+def send(v: VehicleServer, link: Link, msg_id: int) -> bool:
+    """Send one message of type ``msg_id`` on ``link``; False when it is not one we send."""
+    encoder = ENCODERS.get(msg_id)
+    if encoder is None:
+        return False
+    encoder(v, link)
+    return True
+
+
+def emit_due(v: VehicleServer) -> bool:
+    """Send every stream due at the vehicle's tick, link by link in STREAMS order; a link that
+    sent a HIGHRES_IMU sample flushes it at once. True when some link sent a sample."""
+    imu_sent = False
+    for link in v.links:
+        imu = False
+        for msg_id in STREAMS.values():
+            if link.due(msg_id, v.now_us):
+                send(v, link, msg_id)
+                imu |= msg_id == mavlink.MAVLINK_MSG_ID_HIGHRES_IMU
+        if imu:  # the sample leaves now: the log is written while the offboard computes
+            link.buffer.flush()
+            link.last_imu_wall_s = time.time()
+            imu_sent = True
+    return imu_sent
+
+
+def ticks_to_next_message(links: Sequence[Link], now_us: int, tick_us: int) -> int:
+    """Physics ticks (at least 1) until the next stream is due on any link."""
+    due = [min(lk.next_due_us.values()) for lk in links if lk.next_due_us]
+    if not due:
+        return 1
+    return max(1, -(-(min(due) - now_us) // tick_us))
