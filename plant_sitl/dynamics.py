@@ -120,7 +120,48 @@ class TruthState:
 
 
 class Quadrotor:
-    """The simulated quadrotor: set a command, advance time, read the truth."""
+    """The simulated quadrotor: set a command, advance time, read the truth.
+
+    Frames and units are DESIGN.md's: position and velocity in local NED (m, m/s, z down,
+    the ground at z = 0), attitude as a scalar-last quaternion ``[x, y, z, w]`` rotating body
+    FRD to NED, body rates in rad/s, thrust in N along -z body, torques in N·m about body FRD.
+
+    Parameters
+    ----------
+    vehicle : plant_sitl.vehicle_model.VehicleModel
+        The truth vehicle (mass, inertia, arm length, drag coefficient, motor limits and lag,
+        drag and slung-load tables).
+    perturbations : Perturbations
+        Differences from the vehicle file (inertia and mass scales, mixer bias, slung load,
+        drag); none by default.
+    physics_hz : float
+        Fixed RK4 step rate in Hz (> 0).
+    p0_ned : sequence of 3 float
+        Initial position, NED, m; z = 0 starts at rest on the ground, z < 0 in the air.
+    yaw0_rad : float
+        Initial heading, rad (ignored when ``q0`` is given).
+    v0_ned : sequence of 3 float, keyword-only
+        Initial velocity, NED, m/s (zero on the ground).
+    w0_body : sequence of 3 float, keyword-only
+        Initial body rates, FRD, rad/s (zero on the ground).
+    q0 : sequence of 4 float or None, keyword-only
+        Initial attitude, scalar last, body FRD to NED (normalised; yaw-only on the ground);
+        overrides ``yaw0_rad``. ``v0_ned``, ``w0_body``, ``q0``, ``gravity_m_s2`` and the load's
+        start exist for tests and special starts.
+    gravity_m_s2 : float, keyword-only
+        Gravity along +z NED, m/s² (>= 0).
+    load_p0_ned : sequence of 3 float or None, keyword-only
+        Initial slung-load position, NED, m (None: at rest below the vehicle or on the ground).
+    load_v0_ned : sequence of 3 float, keyword-only
+        Initial slung-load velocity, NED, m/s.
+
+    Raises
+    ------
+    TypeError
+        ``vehicle`` or ``perturbations`` of the wrong type.
+    ValueError
+        A non-finite or out-of-range start, or a slung load too light for the step.
+    """
 
     def __init__(
         self,
@@ -137,11 +178,6 @@ class Quadrotor:
         load_p0_ned: Sequence[float] | None = None,
         load_v0_ned: Sequence[float] = (0.0, 0.0, 0.0),
     ) -> None:
-        """Start at ``p0_ned`` (z = 0: at rest on the ground, z < 0: in the air).
-
-        ``q0`` (scalar last) overrides ``yaw0_rad``; ``v0_ned``, ``w0_body``, ``gravity_m_s2`` and
-        the load's initial state exist for tests and special starts.
-        """
         if not isinstance(vehicle, VehicleModel):
             raise TypeError(f"vehicle must be a VehicleModel, got {type(vehicle).__name__}")
         if not isinstance(perturbations, Perturbations):
@@ -240,7 +276,23 @@ class Quadrotor:
 
     # ----------------------------------------------------------------- commands
     def set_command(self, thrust_n: float, torque_nm: Sequence[float]) -> None:
-        """Collective thrust (N) and body torque (N·m): Eq. 64 inverse + mixer bias, clipped."""
+        """Command collective thrust and body torque, held until the next command.
+
+        Allocated to the motors by the inverse of Eq. 64 plus the mixer bias, each set-point
+        clipped to ``[0, T_i,max]``; the motors follow with their lag.
+
+        Parameters
+        ----------
+        thrust_n : float
+            Collective thrust, N, along -z body (finite).
+        torque_nm : sequence of 3 float
+            Roll, pitch, yaw torque about body FRD x, y, z, N·m (finite).
+
+        Raises
+        ------
+        ValueError
+            A non-finite value.
+        """
         tx, ty, tz = _finite("torque_nm", torque_nm, 3)
         thrust_n = float(thrust_n)
         if not math.isfinite(thrust_n):
@@ -250,7 +302,18 @@ class Quadrotor:
         self._set_targets([motors[0] + b[0], motors[1] + b[1], motors[2] + b[2], motors[3] + b[3]])
 
     def set_motor_targets(self, motor_thrust_n: Sequence[float]) -> None:
-        """Per-motor thrust set-points (N), clipped to [0, T_i,max]; no mixer bias."""
+        """Command each motor's thrust directly (no mixer, no mixer bias).
+
+        Parameters
+        ----------
+        motor_thrust_n : sequence of 4 float
+            Thrust set-points of motors 1-4, N (finite), clipped to ``[0, T_i,max]``.
+
+        Raises
+        ------
+        ValueError
+            Not four finite numbers.
+        """
         self._set_targets(_finite("motor_thrust_n", motor_thrust_n, 4))
 
     def _set_targets(self, motors: list[float]) -> None:
@@ -260,12 +323,18 @@ class Quadrotor:
     # ----------------------------------------------------------------- time
     @property
     def t_s(self) -> float:
-        """Simulated time (s), a whole number of physics steps."""
+        """Simulated time, s: a whole number of physics steps since the start."""
         return self._steps * self._h
 
     @property
     def motor_targets_n(self) -> np.ndarray:
-        """The clipped motor set-points (N) the motors are lagging toward."""
+        """The clipped motor set-points the motors are lagging toward.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4,)
+            Thrust set-points of motors 1-4, N (after the mixer bias and clipping).
+        """
         return np.array(self._target)
 
     def advance(self, duration_s: float) -> None:
@@ -274,6 +343,16 @@ class Quadrotor:
         Time moves in whole steps: requested durations accumulate and the plant runs the steps
         that bring its clock nearest to the total requested so far, so durations that are not a
         multiple of the step neither drift nor get lost (a single tiny call may run 0 steps).
+
+        Parameters
+        ----------
+        duration_s : float
+            Simulated time to advance, s (finite, >= 0).
+
+        Raises
+        ------
+        ValueError
+            A negative or non-finite duration.
         """
         duration_s = float(duration_s)
         if not (math.isfinite(duration_s) and duration_s >= 0.0):
@@ -456,7 +535,16 @@ class Quadrotor:
 
     # ----------------------------------------------------------------- output
     def truth(self) -> TruthState:
-        """The exact state now, with accelerations and the ideal accelerometer reading."""
+        """The exact state now, with accelerations and the ideal accelerometer reading.
+
+        Returns
+        -------
+        TruthState
+            At ``t_s``: position (NED, m), velocity (NED and body FRD, m/s), attitude
+            (scalar last, body FRD to NED), body rates (rad/s), body accelerations (m/s²,
+            rad/s²), specific force (body FRD, m/s²), motor thrusts (N), ground contact and
+            the slung load's position and velocity (NED; None without a load).
+        """
         s = self._state
         load = self._mL > 0.0
         contact = load and self._load_ground and s[15] >= 0.0
