@@ -11,12 +11,15 @@ sample: ``tc1 - ts1`` is how old the sample was when its answer reached the vehi
 that is zero, over a slow link it is the round trip plus the offboard's computing time.
 
 :class:`LatencyProbe` collects these delays (the median is robust to a late or lost reply) and
-says when it has enough.
+says when it has enough. :class:`LatencyCompensation` is the offboard's side of it: when to ask,
+when to stop waiting, what to compensate, and the targets still on their way to the vehicle.
 """
 
 from __future__ import annotations
 
 import statistics
+from collections import deque
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 MAX_PLAUSIBLE_S = 0.2
@@ -24,6 +27,10 @@ MAX_PLAUSIBLE_S = 0.2
 else's, or a vehicle whose TIMESYNC clock is not its sample clock): ignored and counted. It
 also caps what is compensated automatically: beyond 20 control periods the nominal-model
 prediction is not to be trusted blindly (``--latency-ms`` accepts up to 500 ms by hand)."""
+
+PROBE_SETTLE_S = 0.2
+"""Vehicle time of streaming before the latency probe starts (``LatencyCompensation.asks``);
+with 20 replies at 100 Hz it is done before the 0.5 s pre-arm stream is."""
 
 
 @dataclass
@@ -59,3 +66,92 @@ class LatencyProbe:
     def latency_s(self, least: int = 3) -> float | None:
         """The median delay (s), or None with fewer than ``least`` replies."""
         return statistics.median(self.delays_s) if len(self.delays_s) >= least else None
+
+
+InFlight = tuple[float, tuple[float, float, float]]
+"""A target as the predictor takes it: (thrust N, torque N·m body FRD)."""
+
+
+class LatencyCompensation:
+    """How far ahead the offboard predicts, and the targets sent that have not acted yet.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Control rate (Hz): the prediction is rounded to whole control periods.
+    latency_s : float or None
+        The sample-to-actuation delay (s) when given; None: measure it with a
+        :class:`LatencyProbe` during the pre-arm stream.
+    give_up_s : float
+        Vehicle time (s) of streaming after which the measurement settles with the replies in
+        (the pre-arm stream plus the probe's allowance).
+    """
+
+    def __init__(self, rate_hz: float, latency_s: float | None, give_up_s: float) -> None:
+        self.rate_hz = rate_hz
+        self.give_up_s = give_up_s
+        self.probe = LatencyProbe() if latency_s is None else None
+        self.in_flight: deque[InFlight] | None = None
+        """Targets in order, oldest (acting now) first; None: no prediction."""
+        self.compensated_s = 0.0
+        """The delay predicted for (s), a whole number of control periods."""
+        if latency_s is not None:
+            self.compensate(latency_s)
+
+    def compensate(self, latency_s: float) -> None:
+        """Predict ``latency_s`` ahead (rounded to whole control periods; 0: off)."""
+        n_ahead = round(latency_s * self.rate_hz)
+        zero = (0.0, (0.0, 0.0, 0.0))
+        self.in_flight = deque([zero] * (n_ahead + 1), maxlen=n_ahead + 1) if n_ahead > 0 else None
+        self.compensated_s = n_ahead / self.rate_hz
+
+    def asks(self, stamp_us: int, stream_since_us: int | None) -> bool:
+        """True when the target answering the sample stamped ``stamp_us`` goes with a TIMESYNC
+        request: measuring, and the stream (first sample at ``stream_since_us``) has run
+        PROBE_SETTLE_S. The delay is measured on a loop past its first calls (imports,
+        allocations, the stream set-up), which on a slow or loaded host answer tens of
+        milliseconds late and would be compensated for the whole flight."""
+        probe = self.probe
+        if probe is None or probe.finished or stream_since_us is None:
+            return False
+        return (stamp_us - stream_since_us) * 1e-6 >= PROBE_SETTLE_S
+
+    def on_timesync(self, tc1_ns: int, ts1_ns: int) -> None:
+        """A TIMESYNC from the vehicle: a reply (``tc1`` != 0) while measuring is taken."""
+        if self.probe is not None and tc1_ns != 0:
+            self.probe.on_reply(tc1_ns, ts1_ns)
+
+    def known(self, waited_s: float, say: Callable[[str], None]) -> bool:
+        """True once the latency is set: given, or measured over at most ``give_up_s`` of
+        streaming (``waited_s``, vehicle time); the first True settles it and ``say``s how."""
+        probe = self.probe
+        if probe is None:
+            return True
+        if not probe.finished and waited_s < self.give_up_s:
+            return False
+        self.probe = None
+        measured = probe.latency_s()
+        if measured is None:
+            self.compensate(0.0)
+            odd = f", {probe.ignored} on another clock" if probe.ignored else ""
+            say(
+                f"no TIMESYNC answers from the vehicle ({len(probe.delays_s)} usable in "
+                f"{waited_s:.1f} s{odd}): latency compensation off (set it with --latency-ms)"
+            )
+            return True
+        self.compensate(measured)
+        what = (
+            f"predicting {self.compensated_s * 1e3:g} ms ahead"
+            if self.compensated_s > 0
+            else "no compensation needed"
+        )
+        say(
+            f"sample-to-actuation delay {measured * 1e3:.1f} ms (median of "
+            f"{len(probe.delays_s)} TIMESYNC replies): {what}"
+        )
+        return True
+
+    def sent(self, thrust_n: float, torque_nm: Sequence[float]) -> None:
+        """A target went out (kept while predicting)."""
+        if self.in_flight is not None:
+            self.in_flight.append((thrust_n, tuple(float(x) for x in torque_nm)))
