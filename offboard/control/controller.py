@@ -83,6 +83,28 @@ class LyapunovController:
     limits; it never returns NaN or inf. Non-finite inputs are rejected (the previous command is
     returned and ``rejected_inputs`` counts them).
 
+    Parameters
+    ----------
+    vehicle : NominalVehicle, optional
+        The vehicle the controller assumes: mass (kg), inertia (kg·m², body FRD principal
+        axes), arm length and drag coefficient (m) and motor maximum (N) giving the thrust and
+        torque limits. None: the paper's AR.Drone 2.0 (``PAPER_VEHICLE``).
+    gains : Gains, optional
+        LQR weights of Eqs. 11 and 62; None: Table 1 (``PAPER_GAINS``).
+    rate_hz : float
+        Control rate (Hz, > 0): bounds one integration step after a gap in the samples
+        (``Limits.max_dt_periods`` periods).
+    limits : Limits, optional
+        Saturations and integrator bounds (Remark 4); None: the defaults.
+
+    Attributes
+    ----------
+    rejected_inputs, numerical_faults : int
+        Updates answered with the previous command: non-finite or degenerate inputs, and
+        numerical faults inside the step.
+
+    Notes
+    -----
     Algebraic loop (DESIGN.md item 6): the second derivative of u_t needs the vehicle's angular
     acceleration, which depends on the torque being computed. It is broken by using
     ``state.w_dot_body`` when given (an estimate), else the model J^-1 (tau_prev - w x J w) with the
@@ -146,7 +168,30 @@ class LyapunovController:
         )
 
     def update(self, t: float, state: State, ref: Reference) -> Command:
-        """One control step at time ``t`` (s, the vehicle's clock)."""
+        """One control step.
+
+        Parameters
+        ----------
+        t : float
+            Time (s) on the vehicle's clock; the integrators step by the time since the last
+            accepted update (at most ``Limits.max_dt_periods / rate_hz``; none on the first).
+        state : State
+            The vehicle: position ``p_ned`` (m, NED), velocity ``v_body`` (m/s, body FRD),
+            attitude ``q`` (scalar-last, body to NED; need not be normalised), rates ``w_body``
+            (rad/s, FRD), and optionally ``v_dot_body`` (m/s², FRD) and ``w_dot_body``
+            (rad/s², FRD); without them the model of the vehicle stands in (class Notes).
+        ref : Reference
+            The reference at ``t``: position (m, NED) and its derivatives to snap (m/s to
+            m/s⁴), yaw (rad, about NED down) and its first two derivatives.
+
+        Returns
+        -------
+        Command
+            ``thrust_n`` (N, along -z body) within [0, T_max], ``torque_nm`` (N·m, body FRD)
+            within the mixer's maxima, and whether a limit clipped this step. Always finite:
+            on inputs that are not, or a numerical fault, the previous command comes back and
+            ``rejected_inputs`` or ``numerical_faults`` counts it.
+        """
         p = state.p_ned.tolist()
         v_b = state.v_body.tolist()
         qm = state.q.tolist()
