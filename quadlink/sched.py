@@ -13,6 +13,7 @@ under CFS a niced-down process still shares the CPU, so a bug cannot lock up the
 from __future__ import annotations
 
 import os
+import threading
 
 DEFAULT_NICE = -10
 """The nice value the vehicle and the offboard ask for by default (``--nice``): weight about
@@ -38,3 +39,18 @@ def set_nice(nice: int) -> str:
             "CAP_SYS_NICE), so the loop's timing depends on the host's load"
         )
     return f"scheduling priority nice {nice}"
+
+
+def set_thread_nice(nice: int) -> str:
+    """Set the calling thread's nice value (Linux keeps one per thread) and say what happened,
+    as :func:`set_nice` does for the process: for a thread that keeps time inside a process
+    that does not, such as the link emulator of ``tools.linkproxy`` inside a test."""
+    if not -20 <= nice <= 19:
+        raise ValueError(f"nice must be between -20 and 19, got {nice}")
+    tid = threading.get_native_id()
+    try:
+        os.setpriority(os.PRIO_PROCESS, tid, nice)
+    except PermissionError:
+        current = os.getpriority(os.PRIO_PROCESS, tid)
+        return f"thread priority nice {current}: nice {nice} not permitted"
+    return f"thread priority nice {nice}"

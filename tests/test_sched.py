@@ -5,10 +5,13 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 
 import pytest
 
-from quadlink.sched import set_nice
+from quadlink.sched import DEFAULT_NICE, set_nice
+from tools.linkproxy import LinkProxy
+from tools.netutil import free_udp_ports
 
 
 def _in_child(code: str) -> str:
@@ -43,3 +46,26 @@ def test_out_of_range_is_refused_and_both_processes_exit_2():
         out = subprocess.run([sys.executable, "-m", module, "--nice", "-21"], capture_output=True,
                              text=True, timeout=60)  # fmt: skip
         assert out.returncode == 2 and "between -20 and 19" in out.stderr, out.stderr
+
+
+def test_a_thread_gets_its_own_nice_and_the_rest_of_the_process_keeps_its_own():
+    line = _in_child(
+        "import os, threading; from quadlink.sched import set_thread_nice\n"
+        "out = []\n"
+        "def work():\n"
+        "    out.append(set_thread_nice(7))\n"
+        "    out.append(os.getpriority(os.PRIO_PROCESS, threading.get_native_id()))\n"
+        "t = threading.Thread(target=work); t.start(); t.join()\n"
+        "print(out[0], '|', out[1], '|', os.getpriority(os.PRIO_PROCESS, 0))"
+    )
+    assert line == "thread priority nice 7 | 7 | 0"
+
+
+def test_the_link_emulator_forwards_at_the_loops_priority():
+    offboard, listen = free_udp_ports(2)
+    with LinkProxy(("127.0.0.1", listen), ("127.0.0.1", offboard)) as proxy:
+        deadline = time.monotonic() + 30.0
+        while not proxy.priority and time.monotonic() < deadline:
+            time.sleep(0.02)
+    expected = f"nice {DEFAULT_NICE}" if os.geteuid() == 0 else "not permitted"
+    assert expected in proxy.priority, proxy.priority

@@ -26,6 +26,8 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from quadlink.sched import DEFAULT_NICE, set_thread_nice
+
 
 @dataclass(frozen=True)
 class LinkFaults:
@@ -148,6 +150,7 @@ class LinkProxy:
         self._seq = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self.priority = ""
         self._t0 = time.monotonic()
 
     @property
@@ -199,7 +202,12 @@ class LinkProxy:
                 continue  # the other end is not there (yet): the datagram is lost, as on a link
 
     def serve(self, duration_s: float | None = None) -> None:
-        """Forward until :meth:`close` (or ``duration_s`` of wall time)."""
+        """Forward until :meth:`close` (or ``duration_s`` of wall time).
+
+        The forwarding thread asks for the priority the vehicle and the offboard run at
+        (``quadlink.sched``): an emulated network must not add the host's scheduling delays to
+        the delay it was told to emulate (``priority`` says whether it got it)."""
+        self.priority = set_thread_nice(DEFAULT_NICE)
         for sock in (self._vehicle_sock, self._offboard_sock):
             sock.setblocking(False)
         end = None if duration_s is None else time.monotonic() + duration_s
