@@ -7,6 +7,7 @@ import subprocess
 
 import pytest
 
+import quadlink  # noqa: F401  (selects MAVLink 2 before any test module imports pymavlink)
 from tools.netutil import free_udp_ports, python_module_command, stop_process
 
 

@@ -141,8 +141,7 @@ def test_receive_stops_draining_at_its_time_budget(monkeypatch):
     budget they all come."""
     import time
 
-    from pymavlink import mavutil
-
+    from quadlink.mav import mavutil
     from tools.netutil import free_udp_ports
 
     port = free_udp_ports(1)[0]
@@ -205,8 +204,7 @@ def test_after_lock_on_the_offboard_hears_only_the_vehicle_address():
     the vehicle's still arrive, and only the vehicle is answered."""
     import time
 
-    from pymavlink import mavutil
-
+    from quadlink.mav import mavutil
     from tools.netutil import free_udp_ports
 
     port = free_udp_ports(1)[0]

@@ -10,11 +10,11 @@ import time
 
 import numpy as np
 import pytest
-from pymavlink import mavutil
 from test_sim import flown
 
 from offboard.missions import get_mission, with_landing
 from plant_sitl.true_vehicle import load_vehicle_model
+from quadlink.mav import mavutil
 from tools.demo import check_flown_reference, fly_loopback, plant_links, read_csv, score_run
 from tools.netutil import START_UP_WAIT_S
 from tools.simulation import get_case

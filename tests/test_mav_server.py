@@ -7,9 +7,9 @@ import socket
 import time
 
 import pytest
-from pymavlink import mavutil
 
 from plant_sitl.link import SO_TIMESTAMPNS, Link
+from quadlink.mav import mavutil
 from tools.netutil import free_udp_ports, python_module_command, stop_process
 
 mavlink = mavutil.mavlink

@@ -7,9 +7,9 @@ import subprocess
 import sys
 
 import pytest
-from pymavlink import mavutil
 from scipy.spatial.transform import Rotation
 
+from quadlink.mav import mavutil
 from tools.mavtail import TelemetryTail, euler_deg_from_mavlink_q, format_snapshot
 
 mavlink = mavutil.mavlink
