@@ -9,6 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadlink.actuators import Airframe
+
 GRAVITY_M_S2 = 9.81
 
 
@@ -122,15 +124,9 @@ class SlungLoadModel:
 
 
 @dataclass(frozen=True)
-class VehicleModel:
+class VehicleModel(Airframe):
     """Rigid body, motors (Eq. 64 mixer with per-motor limit and lag), drag, load and sensors."""
 
-    name: str
-    mass_kg: float
-    inertia_kg_m2: tuple[float, float, float]
-    arm_length_m: float
-    c_d_m: float
-    motor_thrust_max_n: float
     motor_time_constant_s: float
     drag: DragModel
     slung_load: SlungLoadModel
@@ -155,14 +151,3 @@ class VehicleModel:
     def hover_thrust_n(self) -> float:
         """Collective thrust m g that holds the vehicle in hover."""
         return self.mass_kg * GRAVITY_M_S2
-
-    @property
-    def thrust_max_n(self) -> float:
-        """T_max = 4 T_i,max, the MAVLink normalisation of collective thrust."""
-        return 4.0 * self.motor_thrust_max_n
-
-    @property
-    def torque_max_nm(self) -> np.ndarray:
-        """(tau_x,max, tau_y,max, tau_z,max) = (2 l, 2 l, 2 c_d) T_i,max, MAVLink normalisation."""
-        t = self.motor_thrust_max_n
-        return np.array([2 * self.arm_length_m * t, 2 * self.arm_length_m * t, 2 * self.c_d_m * t])

@@ -12,8 +12,44 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
+
+
+def normalisation_maxima(
+    arm_length_m: float, c_d_m: float, motor_thrust_max_n: float
+) -> tuple[float, np.ndarray]:
+    """``(thrust_max_n, torque_max_nm)`` that ``controls`` are fractions of, for the X mixer of
+    Eq. 64: T_max = 4 T_i,max and (tau_x,max, tau_y,max, tau_z,max) = (2 l, 2 l, 2 c_d) T_i,max
+    (N and N m, body FRD)."""
+    t = float(motor_thrust_max_n)
+    return 4.0 * t, np.array([2 * arm_length_m * t, 2 * arm_length_m * t, 2 * c_d_m * t])
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """The rotor geometry of a vehicle file's ``[vehicle]`` table, which both processes read
+    (each into its own vehicle: the offboard's nominal one, the plant's true one), and the
+    normalisation maxima it defines: the offboard scales what it sends with its nominal ones,
+    the plant reads targets with its true ones."""
+
+    name: str
+    mass_kg: float
+    inertia_kg_m2: tuple[float, float, float]
+    arm_length_m: float
+    c_d_m: float
+    motor_thrust_max_n: float
+
+    @property
+    def thrust_max_n(self) -> float:
+        """T_max (N) that ``controls[3]`` is a fraction of."""
+        return normalisation_maxima(self.arm_length_m, self.c_d_m, self.motor_thrust_max_n)[0]
+
+    @property
+    def torque_max_nm(self) -> np.ndarray:
+        """tau_max (N m, body FRD) that ``controls[0..2]`` are fractions of."""
+        return normalisation_maxima(self.arm_length_m, self.c_d_m, self.motor_thrust_max_n)[1]
 
 
 def controls_from_thrust_torque(

@@ -8,18 +8,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadlink.actuators import Airframe
+
 
 @dataclass(frozen=True)
-class NominalVehicle:
+class NominalVehicle(Airframe):
     """Rigid-body and actuator parameters of a quadrotor with the paper's X mixer (Eq. 64), and
     the IMU noise (per-sample standard deviations) the estimators are tuned for."""
 
-    name: str
-    mass_kg: float
-    inertia_kg_m2: tuple[float, float, float]
-    arm_length_m: float
-    c_d_m: float
-    motor_thrust_max_n: float
     motor_time_constant_s: float = 0.0
     gyro_noise_rad_s: float = 0.007
     accel_noise_m_s2: float = 0.04
@@ -43,17 +39,6 @@ class NominalVehicle:
     def J(self) -> np.ndarray:
         """Inertia matrix (kg·m²)."""
         return np.diag(self.inertia_kg_m2)
-
-    @property
-    def thrust_max_n(self) -> float:
-        """T_max = 4 T_i,max (DESIGN.md, MAVLink mapping)."""
-        return 4.0 * self.motor_thrust_max_n
-
-    @property
-    def torque_max_nm(self) -> np.ndarray:
-        """(tau_x,max, tau_y,max, tau_z,max) = (2 l, 2 l, 2 c_d) T_i,max."""
-        t = self.motor_thrust_max_n
-        return np.array([2 * self.arm_length_m * t, 2 * self.arm_length_m * t, 2 * self.c_d_m * t])
 
 
 PAPER_VEHICLE = NominalVehicle(
