@@ -127,6 +127,13 @@ def test_state_shape_error_names_the_field(field, n):
         State(**kw)
 
 
+@pytest.mark.parametrize("field", ["p", "v", "a", "jerk", "snap"])
+def test_reference_shape_error_names_the_field(field):
+    kw = {"p": np.zeros(3), field: np.zeros((2, 2))}
+    with pytest.raises(ValueError, match=rf"^{field} must have 3 elements, got shape \(2, 2\)$"):
+        Reference(**kw)
+
+
 def test_state_vectors_are_flat_float_arrays():
     """Integers become floats, and a column or row of the right size is flattened."""
     s = State(p_ned=[1, 2, 3], v_body=[[0], [1], [0]], q=[[0, 0, 0, 1]], w_body=(0, 0, 1),
