@@ -22,7 +22,7 @@ from offboard.control import (
     vec,
 )
 from offboard.control.controller import _lift
-from offboard.control.position import GRAVITY_M_S2
+from offboard.control.position import GRAVITY_M_S2, position_control
 from offboard.control.vehicle import PAPER_VEHICLE
 
 P0 = (0.0, 0.0, -1.0)
@@ -109,6 +109,30 @@ def test_position_integral_is_off_with_the_velocity_error_exactly_at_the_gate():
             assert np.all(eta != 0.0)
         else:
             np.testing.assert_array_equal(eta, 0.0)
+
+
+# --- position.py: theta_3 at its lower bound --------------------------------------------------
+
+I9 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+Z3 = (0.0, 0.0, 0.0)
+
+
+def _theta(a_d, jerk_d, snap_d, theta3_min):
+    out = position_control(I9, I9, I9, I9, Z3, Z3, Z3, Z3, Z3, Z3, Z3, a_d, jerk_d, snap_d,
+                           0.5, 100.0, math.radians(45.0), theta3_min)  # fmt: skip
+    return out.theta, out.theta_d, out.theta_dd
+
+
+def test_theta3_exactly_at_its_bound_keeps_the_reference_derivatives():
+    """theta_3 = g - p_d''_z is used as it is while theta_3 >= theta3_min, with the reference's
+    jerk and snap; only below the bound is it held at theta3_min with zero derivatives."""
+    a_d, jerk_d, snap_d = (0.1, -0.2, 7.848), (0.3, 0.1, 0.5), (0.2, -0.1, 0.7)
+    bound = GRAVITY_M_S2 - a_d[2]
+    theta, theta_d, theta_dd = _theta(a_d, jerk_d, snap_d, bound)
+    assert theta == (-0.1, 0.2, bound)
+    assert theta_d == (-0.3, -0.1, -0.5) and theta_dd == (-0.2, 0.1, -0.7)
+    theta, theta_d, theta_dd = _theta(a_d, jerk_d, snap_d, math.nextafter(bound, math.inf))
+    assert theta[2] > bound and theta_d[2] == 0.0 and theta_dd[2] == 0.0
 
 
 # --- types.py: the State validation names the field ------------------------------------------
