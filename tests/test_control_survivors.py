@@ -135,6 +135,20 @@ def test_theta3_exactly_at_its_bound_keeps_the_reference_derivatives():
     assert theta[2] > bound and theta_d[2] == 0.0 and theta_dd[2] == 0.0
 
 
+def test_tilt_exactly_at_its_bound_is_not_saturated():
+    """The horizontal part is clipped only when |(u1, u2)| > sin(tilt_max) |theta|: with K_p = I
+    and R = I, u1 = -e_p,x exactly, so e_p,x = -h_max puts it on the bound (no clip), the next
+    float beyond clips."""
+    tilt = math.radians(45.0)
+    h_max = math.sin(tilt) * math.sqrt(0.0 * 0.0 + 0.0 * 0.0 + GRAVITY_M_S2 * GRAVITY_M_S2)
+    for x, clipped in ((h_max, False), (math.nextafter(h_max, math.inf), True)):
+        out = position_control(I9, I9, I9, I9, Z3, Z3, (-x, 0.0, 0.0), Z3, Z3, Z3, Z3, Z3, Z3,
+                               Z3, 0.5, 100.0, tilt, 1.0)  # fmt: skip
+        assert out.tilt_saturated is clipped
+        if not clipped:
+            assert out.u_t[0] == h_max
+
+
 # --- types.py: the State validation names the field ------------------------------------------
 
 
