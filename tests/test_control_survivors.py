@@ -149,6 +149,23 @@ def test_tilt_exactly_at_its_bound_is_not_saturated():
             assert out.u_t[0] == h_max
 
 
+def _thrust(e_p, thrust_max_n):
+    out = position_control(I9, I9, I9, I9, Z3, Z3, e_p, Z3, Z3, Z3, Z3, Z3, Z3, Z3, 0.5,
+                           thrust_max_n, math.radians(45.0), 1.0)  # fmt: skip
+    return out.thrust_n, out.thrust_saturated
+
+
+def test_thrust_exactly_at_a_limit_is_not_saturated():
+    """T is clipped (and flagged) only outside [0, T_max]: T = T_max or T = 0 exactly is not a
+    clip. Level, K_p = I: u3 = -e_p,z, s = |theta| = g, T = m (g - u3)."""
+    T, sat = _thrust((0.0, 0.0, 0.3), 100.0)
+    assert not sat
+    assert _thrust((0.0, 0.0, 0.3), T) == (T, False)
+    assert _thrust((0.0, 0.0, 0.3), math.nextafter(T, 0.0)) == (math.nextafter(T, 0.0), True)
+    assert _thrust((0.0, 0.0, -GRAVITY_M_S2), 100.0) == (0.0, False)
+    assert _thrust((0.0, 0.0, -math.nextafter(GRAVITY_M_S2, math.inf)), 100.0) == (0.0, True)
+
+
 # --- types.py: the State validation names the field ------------------------------------------
 
 
