@@ -7,18 +7,19 @@ import contextlib
 import gc
 import math
 import signal
+import socket
 import sys
 import time
 from collections.abc import Sequence
 
 from offboard.estimation import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, offboard_estimator
-from offboard.link import LinkError, VehicleLink
+from offboard.link import ExpectedVehicle, LinkError, VehicleLink
 from offboard.missions import MISSIONS, get_mission
 from offboard.nominal_vehicle import load_vehicle
 from offboard.runner import FlightError, OffboardConfig, OffboardRunner
 from quadlink.durable import DurableLog
 from quadlink.sched import DEFAULT_NICE, set_nice
-from quadlink.signing import load_key
+from quadlink.signing import TIMESTAMP_SUFFIX, SigningSession
 
 
 def _param(text: str) -> tuple[str, float]:
@@ -40,9 +41,23 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--connect",
-        default="udpin:0.0.0.0:14540",
+        default="udpin:127.0.0.1:14540",
         metavar="URL",
-        help="vehicle endpoint, pymavlink URL (default udpin:0.0.0.0:14540)",
+        help="vehicle endpoint, pymavlink URL (default udpin:127.0.0.1:14540: loopback only; "
+        "udpin:0.0.0.0:14540 hears vehicles on every interface)",
+    )
+    p.add_argument(
+        "--vehicle-sysid",
+        type=_system_id,
+        metavar="N",
+        help="lock onto the vehicle with this MAVLink system id only (default: the first "
+        "vehicle heard); others are refused and named",
+    )
+    p.add_argument(
+        "--vehicle-address",
+        type=_address,
+        metavar="HOST[:PORT]",
+        help="UDP links: lock onto a vehicle sending from this address only",
     )
     p.add_argument("--mission", choices=sorted(MISSIONS), default="paper", help="(default paper)")
     p.add_argument(
@@ -93,7 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--signing-key",
         metavar="FILE",
-        help="MAVLink 2 signing: 32-byte secret shared with the vehicle (quad-keygen FILE)",
+        help="MAVLink 2 signing: 32-byte secret shared with the vehicle (quad-keygen FILE); "
+        f"the last timestamp used is kept in FILE{TIMESTAMP_SUFFIX}",
     )
     p.add_argument(
         "--nice",
@@ -123,13 +139,37 @@ def _latency_ms(text: str) -> float | None:
     return value
 
 
+def _system_id(text: str) -> int:
+    """``--vehicle-sysid``: 1..255."""
+    if not text.isdigit() or not 1 <= int(text) <= 255:
+        raise argparse.ArgumentTypeError(f"want a MAVLink system id 1-255, got {text!r}")
+    return int(text)
+
+
+def _address(text: str) -> tuple[str, int | None]:
+    """``--vehicle-address``: HOST or HOST:PORT, the host resolved to its IPv4 address."""
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        host, port = text, ""
+    if sep and not (port.isdigit() and 0 < int(port) < 65536):
+        raise argparse.ArgumentTypeError(f"want HOST or HOST:PORT (port 1-65535), got {text!r}")
+    try:
+        ip = socket.gethostbyname(host)
+    except (OSError, UnicodeError):
+        raise argparse.ArgumentTypeError(f"cannot resolve host {host!r} of {text!r}") from None
+    return ip, int(port) if port else None
+
+
 def _terminate(*_) -> None:
     raise TerminatedError
 
 
 def _rejections(link: VehicleLink, runner: OffboardRunner) -> str:
     """What the offboard refused during the flight, for the exit message."""
-    parts = [f"bad {link.rx.bad_frames}, wrong target {link.rx.wrong_target}"]
+    parts = [
+        f"bad {link.rx.bad_frames}, wrong target {link.rx.wrong_target}, "
+        f"other vehicles' heartbeats {link.refused_heartbeats}"
+    ]
     if link.guard is not None:
         g = link.guard
         parts.append(f"unsigned {g.unsigned}, forged {g.forged}, replayed {g.replayed}")
@@ -140,6 +180,11 @@ def _rejections(link: VehicleLink, runner: OffboardRunner) -> str:
     return "dropped " + ", ".join(parts)
 
 
+def _close_signing(signing: SigningSession) -> None:
+    if problem := signing.close():
+        print(f"offboard: warning: {problem}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Fly; 0 on a clean landing and disarm, 1 on a flight failure, 2 on bad options."""
     args = build_parser().parse_args(argv)
@@ -147,7 +192,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         mission = get_mission(args.mission, **dict(args.param))
         vehicle = load_vehicle(args.vehicle)
         estimator = offboard_estimator(args.estimator, vehicle, args.rate_hz)
-        key = load_key(args.signing_key) if args.signing_key else None
+        signing = SigningSession.from_key_file(args.signing_key) if args.signing_key else None
         config = OffboardConfig(
             connect_url=args.connect,
             rate_hz=args.rate_hz,
@@ -156,18 +201,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             latency_s=None if args.latency_ms is None else args.latency_ms / 1000.0,
         )
         priority = set_nice(args.nice)
-    except (ValueError, FileNotFoundError, TypeError) as exc:
+    except (ValueError, OSError, TypeError) as exc:
         print(f"offboard: {exc}", file=sys.stderr)
         return 2
     print(f"offboard: {priority}", file=sys.stderr, flush=True)
     with contextlib.ExitStack() as stack:
         try:
             log_file = stack.enter_context(DurableLog(args.log)) if args.log else None
-            link = VehicleLink(args.connect, tlog_path=args.tlog, signing_key=key)
+            expect = ExpectedVehicle(args.vehicle_sysid, args.vehicle_address)
+            link = VehicleLink(args.connect, tlog_path=args.tlog, signing=signing, expect=expect)
         except (OSError, LinkError) as exc:
             print(f"offboard: {exc}", file=sys.stderr)
             return 2
         stack.callback(link.close)
+        if signing is not None:
+            stack.callback(_close_signing, signing)
         runner = OffboardRunner(link, mission, vehicle, config, estimator, log_file=log_file)
         signal.signal(signal.SIGINT, lambda *_: runner.request_abort())
         signal.signal(signal.SIGTERM, _terminate)

@@ -17,7 +17,7 @@ import numpy as np
 
 from quadlink.mav import RxCounts, mavlink, mavutil, recv_datagram
 from quadlink.quat import q_xyzw_from_mavlink
-from quadlink.signing import SignatureGuard
+from quadlink.signing import SignatureGuard, SigningSession
 from quadlink.tlog import TlogWriter
 
 
@@ -83,12 +83,46 @@ class TelemetryAssembler:
         return None
 
 
+MAX_REFUSED_LISTED = 8
+"""Distinct refused vehicles (system, component, address) named; more are only counted, so
+that heartbeats from many forged ids cannot grow the list or the log."""
+
 MIN_DRAIN_S = 0.01
 """Least wall time one :meth:`VehicleLink.receive` call may spend draining the socket."""
 
 
 class LinkError(RuntimeError):
     """The MAVLink endpoint could not be opened or did not answer."""
+
+
+@dataclass(frozen=True)
+class ExpectedVehicle:
+    """Which vehicle the offboard may lock onto: a system id and/or a UDP address (host, and
+    port or None for any); None accepts any (the first vehicle heard)."""
+
+    system_id: int | None = None
+    address: tuple[str, int | None] | None = None
+
+    def mismatch(self, system_id: int, sender: tuple | None) -> str | None:
+        """Why a vehicle heartbeat from ``system_id`` at ``sender`` is not the expected one
+        (None when it is)."""
+        where = "" if sender is None else f" at {sender[0]}:{sender[1]}"
+        if self.system_id is not None and system_id != self.system_id:
+            return f"vehicle system {system_id}{where} (expected system {self.system_id})"
+        if self.address is not None:
+            host, port = self.address
+            if sender is None or sender[0] != host or port not in (None, sender[1]):
+                return f"vehicle system {system_id}{where} (expected address {self})"
+        return None
+
+    def __str__(self) -> str:
+        parts = []
+        if self.system_id is not None:
+            parts.append(f"system {self.system_id}")
+        if self.address is not None:
+            host, port = self.address
+            parts.append(host if port is None else f"{host}:{port}")
+        return ", ".join(parts) or "any vehicle"
 
 
 class VehicleLink:
@@ -100,7 +134,8 @@ class VehicleLink:
         source_system: int = 1,
         source_component: int = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER,
         tlog_path: str | os.PathLike | None = None,
-        signing_key: bytes | None = None,
+        signing: SigningSession | None = None,
+        expect: ExpectedVehicle | None = None,
     ) -> None:
         try:
             self.conn = mavutil.mavlink_connection(
@@ -109,15 +144,21 @@ class VehicleLink:
         except (OSError, ValueError, OverflowError) as exc:
             raise LinkError(
                 f"cannot open MAVLink endpoint {url!r}: {exc} (give a pymavlink URL such as "
-                "udpin:0.0.0.0:14540, udpout:HOST:PORT or tcp:HOST:PORT)"
+                "udpin:127.0.0.1:14540, udpout:HOST:PORT or tcp:HOST:PORT)"
             ) from exc
+        self.expect = expect or ExpectedVehicle()
+        if self.expect.address is not None and not isinstance(self.conn, mavutil.mavudp):
+            self.conn.close()
+            raise LinkError(f"--vehicle-address needs a UDP link, not {url!r}")
         self.url = url
         self.target_system = 0
         self.target_component = 0
         self.source_system = source_system
-        self.guard = None if signing_key is None else SignatureGuard(self.conn, signing_key)
+        self.guard = None if signing is None else SignatureGuard(self.conn, signing)
         self.rx = RxCounts()
         self.vehicle_address: tuple[str, int] | None = None
+        self.refused: dict[tuple, str] = {}
+        self.refused_heartbeats = 0
         self._tlog = TlogWriter(tlog_path) if tlog_path is not None else None
         if self._tlog is not None:
             self.conn.mav.set_send_callback(self._log_sent)
@@ -160,12 +201,18 @@ class VehicleLink:
                 yield msg
 
     def wait_heartbeat(
-        self, timeout_s: float, on_message: Callable[[object], None] | None = None
+        self,
+        timeout_s: float,
+        on_message: Callable[[object], None] | None = None,
+        on_refused: Callable[[str], None] | None = None,
     ) -> object:
-        """Wait for a vehicle's HEARTBEAT and lock onto its system and component ids.
+        """Wait for the HEARTBEAT of the expected vehicle (``expect``) and lock onto its
+        system and component ids and, on UDP, its address.
 
         Sends this component's heartbeat once a second meanwhile, so that an endpoint which
-        only answers whoever talks to it (``udpout:`` to the vehicle's port) starts sending."""
+        only answers whoever talks to it (``udpout:`` to the vehicle's port) starts sending.
+        A vehicle that is not the expected one is refused: said once to ``on_refused``, kept
+        in ``refused``, and named in the error if the expected one never comes."""
         deadline = time.monotonic() + timeout_s
         next_beat = time.monotonic()
         while time.monotonic() < deadline:
@@ -175,11 +222,26 @@ class VehicleLink:
             for msg in self.receive(min(0.1, deadline - time.monotonic())):
                 if on_message is not None:
                     on_message(msg)
-                if msg.get_type() == "HEARTBEAT" and self.conn.probably_vehicle_heartbeat(msg):
+                if msg.get_type() != "HEARTBEAT" or not self.conn.probably_vehicle_heartbeat(msg):
+                    continue
+                sender = getattr(self.conn, "last_address", None)
+                why = self.expect.mismatch(msg.get_srcSystem(), sender)
+                if why is None:
                     self.target_system = msg.get_srcSystem()
                     self.target_component = msg.get_srcComponent()
                     self._listen_only_to_vehicle()
                     return msg
+                self.refused_heartbeats += 1
+                seen = (msg.get_srcSystem(), msg.get_srcComponent(), sender)
+                if seen not in self.refused and len(self.refused) < MAX_REFUSED_LISTED:
+                    self.refused[seen] = why
+                    if on_refused is not None:
+                        on_refused(why)
+        if self.refused:
+            raise LinkError(
+                f"no heartbeat of the expected vehicle ({self.expect}) on {self.url} within "
+                f"{timeout_s:g} s; refused: {'; '.join(self.refused.values())}"
+            )
         raise LinkError(
             f"no vehicle heartbeat on {self.url} within {timeout_s:g} s: is the vehicle running "
             "and sending to this address? (plant-sitl pushes to 127.0.0.1:14540 by default)"

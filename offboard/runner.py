@@ -63,7 +63,7 @@ rather than with the next sample's actuator target."""
 class OffboardConfig:
     """What the offboard process needs besides the mission and the vehicle."""
 
-    connect_url: str = "udpin:0.0.0.0:14540"
+    connect_url: str = "udpin:127.0.0.1:14540"
     rate_hz: float = 100.0
     heartbeat_timeout_s: float = 10.0
     telemetry_timeout_s: float = 1.0
@@ -320,10 +320,14 @@ class OffboardRunner:
         """
         cfg = self.config
         seq = self.sequencer
-        self._say(f"waiting for a vehicle heartbeat on {cfg.connect_url}")
-        hb = self.link.wait_heartbeat(cfg.heartbeat_timeout_s)
+        self._say(f"waiting for a vehicle heartbeat on {cfg.connect_url} ({self.link.expect})")
+        hb = self.link.wait_heartbeat(
+            cfg.heartbeat_timeout_s, on_refused=lambda why: self._say(f"refused {why}")
+        )
+        where = self.link.vehicle_address
         self._say(
-            f"vehicle {self.link.target_system}/{self.link.target_component} found "
+            f"vehicle {self.link.target_system}/{self.link.target_component} found"
+            f"{'' if where is None else f' at {where[0]}:{where[1]}'} "
             f"(autopilot {hb.autopilot}, mode {px4.mode_name(hb.custom_mode)})"
         )
         self._act(seq.on_vehicle_found())

@@ -14,14 +14,14 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from plant_sitl.dynamics import Perturbations, Quadrotor
-from plant_sitl.link import DEFAULT_LINKS
+from plant_sitl.link import DEFAULT_LINKS, DEFAULT_LISTEN_ADDRESS, default_links
 from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.server import ServerConfig, VehicleServer
 from plant_sitl.streams import DEFAULT_RATES_HZ, STREAMS
 from plant_sitl.true_vehicle import load_vehicle_model
 from quadlink.durable import DurableLog
 from quadlink.sched import DEFAULT_NICE, set_nice
-from quadlink.signing import load_key
+from quadlink.signing import TIMESTAMP_SUFFIX, SigningSession
 
 
 def _rate(text: str) -> tuple[str, float]:
@@ -37,12 +37,18 @@ def _rate(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"--rate {text!r}: {hz!r} is not a number") from None
 
 
+def _system_id(text: str) -> int:
+    if not text.isdigit() or not 1 <= int(text) <= 255:
+        raise argparse.ArgumentTypeError(f"want a MAVLink system id 1-255, got {text!r}")
+    return int(text)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command-line options."""
     p = argparse.ArgumentParser(
         prog="plant-sitl",
         description="Simulated quadrotor behind MAVLink 2 endpoints, behaving like a PX4 SITL "
-        "vehicle (system 1, component 1).",
+        "vehicle (component 1).",
     )
     p.add_argument(
         "--mavlink",
@@ -51,6 +57,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="a link, pymavlink URL syntax (udpin:HOST:PORT, udpout:HOST:PORT, tcpin:...); "
         "udpin:HOST:PORT@PUSH_HOST:PUSH_PORT binds and pushes to PUSH from the start. Repeatable;"
         f" replaces the defaults {' and '.join(DEFAULT_LINKS)}",
+    )
+    p.add_argument(
+        "--listen-address",
+        metavar="ADDR",
+        help=f"address the default links listen on (default {DEFAULT_LISTEN_ADDRESS}: loopback "
+        "only, unlike PX4 SITL; 0.0.0.0 for every interface, which lets anyone on the network "
+        "command the vehicle). With --mavlink, give the address in each URL instead",
+    )
+    p.add_argument(
+        "--system-id",
+        type=_system_id,
+        default=1,
+        metavar="N",
+        help="MAVLink system id of the vehicle, 1-255 (default 1; PX4's MAV_SYS_ID)",
     )
     p.add_argument("--vehicle", metavar="FILE", help="truth vehicle TOML (default: AR.Drone 2.0)")
     timing = p.add_mutually_exclusive_group()
@@ -116,7 +136,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--signing-key",
         metavar="FILE",
         help="MAVLink 2 signing: 32-byte secret (quad-keygen FILE); then only signed, "
-        "non-replayed frames are accepted and everything sent is signed",
+        "non-replayed frames are accepted and everything sent is signed. The last timestamp "
+        f"used is kept in FILE{TIMESTAMP_SUFFIX} (its folder must be writable)",
     )
     p.add_argument(
         "--stats",
@@ -153,6 +174,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     rates = dict(DEFAULT_RATES_HZ)
     rates.update(dict(args.rate))
+    if args.listen_address is not None and args.mavlink:
+        print(
+            "plant-sitl: --listen-address sets where the default links listen; with --mavlink, "
+            "give the address in each URL (udpin:ADDR:PORT)",
+            file=sys.stderr,
+        )
+        return 2
+    links = args.mavlink or default_links(args.listen_address or DEFAULT_LISTEN_ADDRESS)
     try:
         vehicle = load_vehicle_model(args.vehicle)
         perturbations = Perturbations(
@@ -163,7 +192,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             mixer_bias_n=tuple(args.mixer_bias),
         )
         config = ServerConfig(
-            links=tuple(args.mavlink or DEFAULT_LINKS),
+            links=tuple(links),
             physics_hz=args.physics_hz,
             rates_hz=rates,
             speed=args.speed,
@@ -172,12 +201,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             offboard_timeout_s=args.offboard_timeout,
             failsafe=args.failsafe,
             duration_s=args.duration,
-            signing_key=load_key(args.signing_key) if args.signing_key else None,
+            system_id=args.system_id,
         )
+        signing = SigningSession.from_key_file(args.signing_key) if args.signing_key else None
         priority = set_nice(args.nice)
         quad = Quadrotor(vehicle, perturbations, physics_hz=args.physics_hz)
         sensors = SensorModel(sensor_noise(vehicle.sensors, args.noise, args.bias), args.seed)
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, OSError) as exc:
         print(f"plant-sitl: {exc}", file=sys.stderr)
         return 2
     with contextlib.ExitStack() as stack:
@@ -189,7 +219,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"plant-sitl: cannot write the truth log: {exc}", file=sys.stderr)
                 return 2
         try:
-            server = VehicleServer(quad, sensors, vehicle, config, truth_log=truth_log)
+            server = VehicleServer(
+                quad, sensors, vehicle, config, truth_log=truth_log, signing=signing
+            )
         except (OSError, ValueError) as exc:
             print(f"plant-sitl: {exc}", file=sys.stderr)
             return 2
@@ -198,10 +230,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(sig, lambda *_: server.stop())
         mode = "lockstep" if args.lockstep else f"{args.speed:g}x real time"
         print(
-            f"plant-sitl: {vehicle.name} on {', '.join(config.links)} ({mode}; {priority})",
+            f"plant-sitl: {vehicle.name}, system {config.system_id}, on {', '.join(config.links)} "
+            f"({mode}; {priority}"
+            f"{'; signed' if signing else ''})",
             file=sys.stderr,
             flush=True,
         )
+        for link in server.links:
+            print(f"plant-sitl: link {link.url}: {link.describe_socket()}", file=sys.stderr)
         wall0, cpu0 = time.perf_counter(), time.process_time()
         gc.freeze()  # start-up objects out of the collector's way: shorter pauses
         server.run()

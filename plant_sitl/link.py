@@ -11,6 +11,7 @@ reports.
 from __future__ import annotations
 
 import contextlib
+import ipaddress
 import math
 import platform
 import select
@@ -24,7 +25,7 @@ from dataclasses import dataclass
 
 from plant_sitl.streams import STREAMS
 from quadlink.mav import RxCounts, mavutil, parse_datagram
-from quadlink.signing import SignatureGuard
+from quadlink.signing import SignatureGuard, SigningSession
 
 MAX_MESSAGES_PER_POLL = 1000
 """Accepted messages handled per link per poll; with POLL_BUDGET_S for everything, junk
@@ -87,8 +88,34 @@ def parse_link_url(url: str) -> tuple[str, tuple[str, int] | None]:
     return base, (host, int(port))
 
 
-DEFAULT_LINKS = ("udpin:0.0.0.0:14580@127.0.0.1:14540", "udpin:0.0.0.0:18570@127.0.0.1:14550")
-"""PX4 SITL's ports: offboard/API link and ground-station link."""
+DEFAULT_LISTEN_ADDRESS = "127.0.0.1"
+"""Where the default links listen: loopback only. PX4 SITL listens on every interface; a
+simulated vehicle on a laptop should not be flyable from the whole network by default."""
+
+
+def default_links(listen_address: str = DEFAULT_LISTEN_ADDRESS) -> tuple[str, ...]:
+    """PX4 SITL's ports, listening on ``listen_address``: the offboard/API link (binds 14580,
+    pushes to 127.0.0.1:14540) and the ground-station link (binds 18570, pushes to
+    127.0.0.1:14550)."""
+    return (
+        f"udpin:{listen_address}:14580@127.0.0.1:14540",
+        f"udpin:{listen_address}:18570@127.0.0.1:14550",
+    )
+
+
+DEFAULT_LINKS = default_links()
+
+
+def exposure(address: tuple) -> str:
+    """How reachable a bound socket address is, said plainly for the start-up line."""
+    host = address[0]
+    if host in ("", "0.0.0.0", "::"):
+        return "EVERY interface: anyone on the network can command this vehicle"
+    try:
+        loopback = ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        loopback = False
+    return "loopback only" if loopback else f"the network of {host}"
 
 
 @dataclass
@@ -138,7 +165,7 @@ class Link:
         component_id: int,
         rates_hz: dict[str, float],
         tick_us: int,
-        signing_key: bytes | None = None,
+        signing: SigningSession | None = None,
         link_id: int = 0,
     ) -> None:
         base, push = parse_link_url(url)
@@ -160,9 +187,7 @@ class Link:
                 port.last_address = push
         self.url = url
         self.system_id = system_id
-        self.guard = (
-            None if signing_key is None else SignatureGuard(self.conn, signing_key, link_id)
-        )
+        self.guard = None if signing is None else SignatureGuard(self.conn, signing, link_id)
         self.buffer = DatagramBuffer(self.conn)
         self._kernel_stamps = False
         if isinstance(self.conn, mavutil.mavudp):
@@ -275,6 +300,20 @@ class Link:
         nxt += interval
         self.next_due_us[msg_id] = nxt if nxt > now_us else now_us + interval
         return True
+
+    def describe_socket(self) -> str:
+        """Where the link's socket is bound (read back from the socket) and how reachable
+        that is, or where it sends for links that bind nothing."""
+        conn = self.conn
+        if isinstance(conn, mavutil.mavudp) and not conn.udp_server:
+            return f"sends to {conn.destination_addr[0]}:{conn.destination_addr[1]}"
+        if isinstance(conn, mavutil.mavtcp):
+            return f"connected to {conn.destination_addr[0]}:{conn.destination_addr[1]}"
+        sock = conn.listen if isinstance(conn, mavutil.mavtcpin) else getattr(conn, "port", None)
+        if not isinstance(sock, socket.socket):
+            return "a serial device"
+        bound = sock.getsockname()
+        return f"listening on {bound[0]}:{bound[1]}, {exposure(bound)}"
 
     def close(self) -> None:
         """Close the socket."""

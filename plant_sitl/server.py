@@ -50,6 +50,7 @@ from plant_sitl.streams import DEFAULT_RATES_HZ, STREAMS, euler_from_q
 from quadlink import px4
 from quadlink.logs import TRUTH_LOG_COLUMNS
 from quadlink.mav import mavlink
+from quadlink.signing import SigningSession
 
 __all__ = ["ServerConfig", "VehicleServer", "euler_from_q", "interval_us_from_hz", "parse_link_url"]
 """The server; and three edge conversions tests/test_mav_link.py reaches through this module
@@ -91,9 +92,6 @@ class ServerConfig:
         Simulated seconds after which ``VehicleServer.run`` returns (None: until stopped).
     system_id, component_id : int
         The vehicle's MAVLink system and component ids.
-    signing_key : bytes or None
-        MAVLink 2 signing secret (32 bytes); with it only signed, fresh frames are accepted
-        and everything sent is signed.
     """
 
     links: tuple[str, ...] = DEFAULT_LINKS
@@ -108,7 +106,6 @@ class ServerConfig:
     duration_s: float | None = None
     system_id: int = 1
     component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1
-    signing_key: bytes | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.physics_hz) and self.physics_hz > 0):
@@ -153,6 +150,9 @@ class VehicleServer:
         NED m and m/s, quaternion scalar last, body rad/s, N, N·m) goes at every HIGHRES_IMU.
     log : callable or None
         Takes each operator line (default: stderr, prefixed ``plant-sitl:``).
+    signing : quadlink.signing.SigningSession or None
+        MAVLink 2 signing, one session for all links (one timestamp, one replay table): then
+        only signed, fresh frames are accepted and everything sent is signed.
 
     Attributes
     ----------
@@ -174,6 +174,7 @@ class VehicleServer:
         config: ServerConfig,
         truth_log: TextIO | None = None,
         log: Callable[[str], None] | None = None,
+        signing: SigningSession | None = None,
     ) -> None:
         self.quad = quad
         self.sensors = sensors
@@ -188,9 +189,10 @@ class VehicleServer:
         self.log = log or (lambda text: print(f"plant-sitl: {text}", file=sys.stderr, flush=True))
         self.links = [
             Link(u, config.system_id, config.component_id, config.rates_hz, self.tick_us,
-                 config.signing_key, link_id=i)
+                 signing, link_id=i)
             for i, u in enumerate(config.links)
         ]  # fmt: skip
+        self.signing = signing
         self.truth_log = truth_log
         if truth_log is not None:
             truth_log.write(",".join(TRUTH_LOG_COLUMNS) + "\n")
@@ -411,6 +413,8 @@ class VehicleServer:
         return "; ".join(parts)
 
     def close(self) -> None:
-        """Close every link."""
+        """Close every link; keep the signing timestamp (reported if it cannot be)."""
         for link in self.links:
             link.close()
+        if self.signing is not None and (problem := self.signing.close()):
+            self.log(f"warning: {problem}")

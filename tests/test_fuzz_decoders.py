@@ -331,18 +331,17 @@ class _Endpoint:
 
 
 @FUZZ
-@given(any_handled, st.binary(min_size=13, max_size=13), st.sampled_from([quadlink.signing,
-       quadlink.signing]))  # fmt: skip
-def test_guard_accepts_no_frame_with_an_arbitrary_signature(msg, block, module):
+@given(any_handled, st.binary(min_size=13, max_size=13))
+def test_guard_accepts_no_frame_with_an_arbitrary_signature(msg, block):
     """A frame carrying any signature block not made with the key is refused and counted."""
     key = bytes(range(32))
     receiver = _Endpoint()
-    guard = module.SignatureGuard(receiver, key)
+    guard = quadlink.signing.SignatureGuard(receiver, quadlink.signing.SigningSession(key))
     body = bytearray(_frame(msg))
     body[2] |= mavlink.MAVLINK_IFLAG_SIGNED
     crc = mavutil.x25crc(bytes(body[1:-2]) + bytes([msg.crc_extra]))
     frame = bytes(body[:-2]) + struct.pack("<H", crc.crc) + block
-    if module.signature_valid(key, frame):
+    if quadlink.signing.signature_valid(key, frame):
         return  # a 2^-48 chance: hypothesis found the key's signature
     decoded = receiver.mav.parse_buffer(frame) or []
     assert all(m.get_type() == "BAD_DATA" for m in decoded)

@@ -10,6 +10,7 @@ import pytest
 
 from plant_sitl.link import SO_TIMESTAMPNS, Link
 from quadlink.mav import mavutil
+from quadlink.signing import SigningSession
 from tools.netutil import free_udp_ports, python_module_command, stop_process
 
 mavlink = mavutil.mavlink
@@ -229,7 +230,7 @@ def test_a_forged_signed_frame_is_refused_before_decoding_and_counted_once():
     forged; a frame signed with the key is accepted."""
     port = free_udp_ports(1)[0]
     key = bytes(range(32))
-    link = Link(f"udpin:127.0.0.1:{port}", 1, 1, {}, 1000, signing_key=key)
+    link = Link(f"udpin:127.0.0.1:{port}", 1, 1, {}, 1000, signing=SigningSession(key))
     good = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255)
     bad = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255)
     try:

@@ -19,7 +19,7 @@ from quadlink.mav import (
     parse_datagram,
     recv_datagram,
 )
-from quadlink.signing import SignatureGuard
+from quadlink.signing import SignatureGuard, SigningSession
 
 KEY = bytes(range(32))
 
@@ -101,7 +101,7 @@ def test_a_frame_for_another_system_is_refused_without_decoding(conn):
 
 
 def test_with_signing_unsigned_and_forged_frames_are_counted_by_the_guard(conn):
-    guard = SignatureGuard(conn, KEY)
+    guard = SignatureGuard(conn, SigningSession(KEY))
     counts = RxCounts()
     (unsigned,) = parse_datagram(conn, _Frames()(_heartbeat()), ("127.0.0.1", 40003), guard)
     assert unsigned.reason == "unsigned" and not counts.count(unsigned, guard)

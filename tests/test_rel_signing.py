@@ -8,12 +8,11 @@ import stat
 
 import pytest
 
-import quadlink.signing
 from quadlink.mav import mavlink, mavutil
+from quadlink.signing import SignatureGuard, SigningSession, load_key, signature_valid
 from tools.keygen import main as keygen_main
 from tools.keygen import write_key
 
-GUARDS = [quadlink.signing]
 FAR_FUTURE = 2**47  # 10 µs units: centuries ahead of any sender's clock
 
 
@@ -46,11 +45,11 @@ class _Endpoint:
         return "none" if msg is None else msg.get_type()
 
 
-def _pair(module, key: bytes):
+def _pair(key: bytes):
     sender = _Endpoint(1, 191)
     sender.setup_signing(key, sign_outgoing=True, link_id=3)
     receiver = _Endpoint(1, 1)
-    guard = module.SignatureGuard(receiver, key, link_id=0)
+    guard = SignatureGuard(receiver, SigningSession(key), link_id=0)
     return sender, receiver, guard
 
 
@@ -61,10 +60,9 @@ def _forged_far_future(system: int, component: int, link_id: int) -> bytes:
     return attacker.heartbeat()
 
 
-@pytest.mark.parametrize("module", GUARDS, ids=lambda m: m.__name__)
-def test_guard_accepts_genuine_and_rejects_forged_replayed_unsigned(module):
+def test_guard_accepts_genuine_and_rejects_forged_replayed_unsigned():
     key = os.urandom(32)
-    sender, receiver, guard = _pair(module, key)
+    sender, receiver, guard = _pair(key)
     first = sender.heartbeat()
     assert receiver.receive(first) == "HEARTBEAT"
     assert receiver.receive(first) == "BAD_DATA"  # the same frame again: a replay
@@ -81,10 +79,9 @@ def test_guard_accepts_genuine_and_rejects_forged_replayed_unsigned(module):
     assert guard.rejected == 4
 
 
-@pytest.mark.parametrize("module", GUARDS, ids=lambda m: m.__name__)
-def test_far_future_forgery_does_not_lock_out_the_sender(module):
+def test_far_future_forgery_does_not_lock_out_the_sender():
     key = os.urandom(32)
-    sender, receiver, guard = _pair(module, key)
+    sender, receiver, guard = _pair(key)
     assert receiver.receive(sender.heartbeat()) == "HEARTBEAT"
     assert receiver.receive(_forged_far_future(1, 191, 3)) == "BAD_DATA"
     accepted = [receiver.receive(sender.heartbeat()) for _ in range(20)]
@@ -104,16 +101,15 @@ def test_plain_pymavlink_is_locked_out_by_the_same_forgery():
     assert receiver.receive(sender.heartbeat()) == "BAD_DATA"
 
 
-@pytest.mark.parametrize("module", GUARDS, ids=lambda m: m.__name__)
-def test_signed_frames_sent_through_the_guard_verify(module):
+def test_signed_frames_sent_through_the_guard_verify():
     key = os.urandom(32)
     a = _Endpoint(1, 1)
-    module.SignatureGuard(a, key, link_id=1)
+    SignatureGuard(a, SigningSession(key), link_id=1)
     b = _Endpoint(1, 191)
-    module.SignatureGuard(b, key, link_id=2)
+    SignatureGuard(b, SigningSession(key), link_id=2)
     frame = a.heartbeat()
-    assert module.signature_valid(key, frame)
-    assert not module.signature_valid(os.urandom(32), frame)
+    assert signature_valid(key, frame)
+    assert not signature_valid(os.urandom(32), frame)
     assert b.receive(frame) == "HEARTBEAT"
 
 
@@ -123,8 +119,7 @@ def test_keygen_writes_a_private_key_and_refuses_to_overwrite(tmp_path, capsys):
     assert stat.S_IMODE(os.stat(path).st_mode) == 0o600
     key = path.read_bytes()
     assert len(key) == 32
-    for module in GUARDS:
-        assert module.load_key(path) == key
+    assert load_key(path) == key
     assert keygen_main([str(path)]) == 2
     assert "--force" in capsys.readouterr().err
     assert path.read_bytes() == key
@@ -132,19 +127,20 @@ def test_keygen_writes_a_private_key_and_refuses_to_overwrite(tmp_path, capsys):
     assert stat.S_IMODE(os.stat(path).st_mode) == 0o600
 
 
-@pytest.mark.parametrize("module", GUARDS, ids=lambda m: m.__name__)
-def test_load_key_explains_bad_files(module, tmp_path):
+def test_load_key_explains_bad_files(tmp_path):
     with pytest.raises(FileNotFoundError, match="quad-keygen"):
-        module.load_key(tmp_path / "missing")
+        load_key(tmp_path / "missing")
     short = tmp_path / "short"
     short.write_bytes(b"x" * 31)
     short.chmod(0o600)
     with pytest.raises(ValueError, match="exactly 32 bytes, got 31"):
-        module.load_key(short)
+        load_key(short)
     open_key = tmp_path / "open"
     open_key.write_bytes(b"x" * 32)
     open_key.chmod(0o644)
     with pytest.raises(ValueError, match="chmod 600"):
-        module.load_key(open_key)
+        load_key(open_key)
     with pytest.raises(ValueError, match="32 bytes"):
-        module.SignatureGuard(_Endpoint(1, 1), b"short")
+        SigningSession(b"short")
+    with pytest.raises(TypeError, match="SigningSession"):
+        SignatureGuard(_Endpoint(1, 1), b"x" * 32)

@@ -24,7 +24,7 @@ from scipy.spatial.transform import Rotation
 from quadlink.mav import mavlink, mavutil, recv_datagram
 from quadlink.px4 import mode_name
 from quadlink.quat import q_xyzw_from_mavlink
-from quadlink.signing import SignatureGuard, load_key
+from quadlink.signing import SignatureGuard, SigningSession
 
 
 def _enum_name(enum: str, value: int) -> str:
@@ -261,8 +261,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="mavtail", description="Live telemetry tail of a MAVLink endpoint."
     )
-    p.add_argument("url", nargs="?", default="udpin:0.0.0.0:14550",
-                   help="pymavlink URL (default udpin:0.0.0.0:14550)")  # fmt: skip
+    p.add_argument("url", nargs="?", default="udpin:127.0.0.1:14550",
+                   help="pymavlink URL (default udpin:127.0.0.1:14550: loopback only)")  # fmt: skip
     p.add_argument("--once", action="store_true", help="listen --duration seconds, print, exit")
     p.add_argument("--json", action="store_true", help="JSON instead of a table")
     p.add_argument("--filter", action="append", default=[], metavar="TYPE",
@@ -284,7 +284,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         tail = TelemetryTail(args.window, args.filter)
-        key = load_key(args.signing_key) if args.signing_key else None
+        signing = SigningSession.from_key_file(args.signing_key) if args.signing_key else None
     except (OSError, ValueError) as exc:
         print(f"mavtail: {exc}", file=sys.stderr)
         return 2
@@ -293,7 +293,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OSError, ValueError, OverflowError) as exc:
         print(f"mavtail: cannot open {args.url!r}: {exc}", file=sys.stderr)
         return 2
-    guard = None if key is None else SignatureGuard(conn, key)
+    guard = None if signing is None else SignatureGuard(conn, signing)
     start = time.monotonic()
     next_beat = next_print = start
     try:
@@ -312,13 +312,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                 next_print += args.refresh
             if conn.fd is not None:
                 select.select([conn.fd], [], [], 0.05)
-            while (msgs := recv_datagram(conn)) is not None:
+            while (msgs := recv_datagram(conn, guard)) is not None:
                 for msg in msgs:
                     tail.add(msg, time.monotonic())
     except KeyboardInterrupt:
         pass
     finally:
         conn.close()
+        if signing is not None and (problem := signing.close()):
+            print(f"mavtail: {problem}", file=sys.stderr)
     if args.once:
         snap = tail.snapshot(time.monotonic(), whole_capture=True)
         snap["url"], snap["duration_s"] = args.url, args.duration
