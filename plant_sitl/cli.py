@@ -37,6 +37,12 @@ def _rate(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"--rate {text!r}: {hz!r} is not a number") from None
 
 
+def _instance(text: str) -> int:
+    if not text.isdigit() or int(text) > 254:
+        raise argparse.ArgumentTypeError(f"want an instance number 0-254, got {text!r}")
+    return int(text)
+
+
 def _system_id(text: str) -> int:
     if not text.isdigit() or not 1 <= int(text) <= 255:
         raise argparse.ArgumentTypeError(f"want a MAVLink system id 1-255, got {text!r}")
@@ -66,11 +72,18 @@ def build_parser() -> argparse.ArgumentParser:
         "command the vehicle). With --mavlink, give the address in each URL instead",
     )
     p.add_argument(
+        "--instance",
+        type=_instance,
+        default=0,
+        metavar="N",
+        help="vehicle N of several on one host, as PX4 SITL's -i: the default links bind "
+        "14580+N and 18570+N and push to 14540+N and 14550; system id N+1 (default 0)",
+    )
+    p.add_argument(
         "--system-id",
         type=_system_id,
-        default=1,
         metavar="N",
-        help="MAVLink system id of the vehicle, 1-255 (default 1; PX4's MAV_SYS_ID)",
+        help="MAVLink system id of the vehicle, 1-255 (PX4's MAV_SYS_ID; default instance+1)",
     )
     p.add_argument("--vehicle", metavar="FILE", help="truth vehicle TOML (default: AR.Drone 2.0)")
     timing = p.add_mutually_exclusive_group()
@@ -181,7 +194,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    links = args.mavlink or default_links(args.listen_address or DEFAULT_LISTEN_ADDRESS)
+    links = args.mavlink or default_links(
+        args.listen_address or DEFAULT_LISTEN_ADDRESS, args.instance
+    )
     try:
         vehicle = load_vehicle_model(args.vehicle)
         perturbations = Perturbations(
@@ -201,7 +216,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             offboard_timeout_s=args.offboard_timeout,
             failsafe=args.failsafe,
             duration_s=args.duration,
-            system_id=args.system_id,
+            system_id=args.instance + 1 if args.system_id is None else args.system_id,
         )
         signing = SigningSession.from_key_file(args.signing_key) if args.signing_key else None
         priority = set_nice(args.nice)

@@ -93,13 +93,15 @@ DEFAULT_LISTEN_ADDRESS = "127.0.0.1"
 simulated vehicle on a laptop should not be flyable from the whole network by default."""
 
 
-def default_links(listen_address: str = DEFAULT_LISTEN_ADDRESS) -> tuple[str, ...]:
-    """PX4 SITL's ports, listening on ``listen_address``: the offboard/API link (binds 14580,
-    pushes to 127.0.0.1:14540) and the ground-station link (binds 18570, pushes to
-    127.0.0.1:14550)."""
+def default_links(
+    listen_address: str = DEFAULT_LISTEN_ADDRESS, instance: int = 0
+) -> tuple[str, ...]:
+    """PX4 SITL's ports for vehicle ``instance`` (PX4's ``-i``), listening on
+    ``listen_address``: the offboard/API link (binds 14580+i, pushes to 127.0.0.1:14540+i) and
+    the ground-station link (binds 18570+i, pushes to 127.0.0.1:14550)."""
     return (
-        f"udpin:{listen_address}:14580@127.0.0.1:14540",
-        f"udpin:{listen_address}:18570@127.0.0.1:14550",
+        f"udpin:{listen_address}:{14580 + instance}@127.0.0.1:{14540 + instance}",
+        f"udpin:{listen_address}:{18570 + instance}@127.0.0.1:14550",
     )
 
 

@@ -3,8 +3,10 @@ a genuine sender under pymavlink's own check but not under the guard."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import stat
+import subprocess
 
 import pytest
 
@@ -12,6 +14,7 @@ from quadlink.mav import mavlink, mavutil
 from quadlink.signing import SignatureGuard, SigningSession, load_key, signature_valid
 from tools.keygen import main as keygen_main
 from tools.keygen import write_key
+from tools.netutil import python_module_command
 
 FAR_FUTURE = 2**47  # 10 µs units: centuries ahead of any sender's clock
 
@@ -125,6 +128,25 @@ def test_keygen_writes_a_private_key_and_refuses_to_overwrite(tmp_path, capsys):
     assert path.read_bytes() == key
     assert write_key(path, force=True) != key
     assert stat.S_IMODE(os.stat(path).st_mode) == 0o600
+
+
+def test_keygen_derives_the_key_a_passphrase_gives_mavproxy(tmp_path):
+    """``quad-keygen --passphrase`` reads one line of stdin and writes SHA-256 of it, the key
+    MAVProxy's ``signing key PASSPHRASE`` signs with; a passphrase MAVProxy could not take is
+    refused and no file is written."""
+    path = tmp_path / "key"
+    cmd = python_module_command("tools.keygen", [str(path), "--passphrase"])
+    done = subprocess.run(cmd, input="correct-horse\n", capture_output=True, text=True,
+                          timeout=60)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert load_key(path) == hashlib.sha256(b"correct-horse").digest()
+    assert stat.S_IMODE(os.stat(path).st_mode) == 0o600
+    for bad in ("two words\n", "\n", "naïve\n"):
+        other = tmp_path / f"bad{len(bad)}"
+        cmd = python_module_command("tools.keygen", [str(other), "--passphrase"])
+        done = subprocess.run(cmd, input=bad, capture_output=True, text=True, timeout=60)
+        assert done.returncode == 2 and "one word of ASCII" in done.stderr, done.stderr
+        assert not other.exists()
 
 
 def test_load_key_explains_bad_files(tmp_path):
