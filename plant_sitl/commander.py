@@ -7,7 +7,7 @@ with the events of what it did. The server turns events into STATUSTEXTs, HEARTB
 commands, refusals into denied COMMAND_ACKs. The rules are PX4's where PX4 has one:
 
 * arming needs the vehicle on the ground, no failsafe, a mode other than AUTO.LAND, and in
-  OFFBOARD a recent actuator target; disarming in the air needs ``FORCE_DISARM_MAGIC``;
+  OFFBOARD a recent offboard setpoint; disarming in the air needs ``FORCE_DISARM_MAGIC``;
 * only ``FLOWN_MODES`` are accepted; OFFBOARD needs a recent target; during a failsafe only
   AUTO.LAND is;
 * armed in OFFBOARD without a valid target for ``offboard_timeout_s``, the failsafe lands
@@ -25,12 +25,15 @@ from quadlink import px4
 
 POSCTL = (px4.MAIN_POSCTL, 0)
 AUTO_LAND = (px4.MAIN_AUTO, px4.SUB_AUTO_LAND)
+AUTO_TAKEOFF = (px4.MAIN_AUTO, px4.SUB_AUTO_TAKEOFF)
 
 FLOWN_MODES: frozenset[tuple[int, int]] = frozenset(
     {
         (px4.MAIN_MANUAL, 0),
         POSCTL,
+        AUTO_TAKEOFF,
         (px4.MAIN_AUTO, px4.SUB_AUTO_LOITER),
+        (px4.MAIN_AUTO, px4.SUB_AUTO_RTL),
         AUTO_LAND,
         (px4.MAIN_OFFBOARD, 0),
     }
@@ -70,6 +73,7 @@ class ModeChanged:
 
     mode: tuple[int, int]
     why: str
+    takeoff_alt_m: float | None = None  # AUTO.TAKEOFF: metres above the ground (None: default)
 
     @property
     def text(self) -> str:
@@ -97,8 +101,8 @@ class Decision:
 class BuiltinCommand(enum.Enum):
     """What the built-in modes do with the motors this tick."""
 
-    IDLE = "idle"  # on the ground outside AUTO.LAND: motors at zero
-    FLY = "fly"  # the built-in autopilot flies (hold or descent)
+    IDLE = "idle"  # on the ground outside AUTO.LAND and AUTO.TAKEOFF: motors at zero
+    FLY = "fly"  # the built-in loops fly the mode
 
 
 class LandedState(enum.Enum):
@@ -115,7 +119,7 @@ class Commander:
     Parameters
     ----------
     offboard_timeout_s : float
-        Simulated seconds without a valid actuator target after which the offboard signal is
+        Simulated seconds without a valid offboard setpoint after which the offboard signal is
         lost (> 0).
     failsafe : str
         On offboard loss while flying OFFBOARD: "land" (AUTO.LAND) or "kill" (disarm).
@@ -155,8 +159,13 @@ class Commander:
         """Armed outside OFFBOARD: the built-in modes have the motors, every tick."""
         return self.armed and not self.in_offboard
 
+    @property
+    def offboard_flying(self) -> bool:
+        """Armed in OFFBOARD without a failsafe: the offboard's setpoints have the motors."""
+        return self.armed and self.in_offboard and not self.failsafe_active
+
     def offboard_signal_ok(self, now_us: int) -> bool:
-        """A valid actuator target arrived within the offboard timeout before ``now_us``."""
+        """A valid offboard setpoint arrived within the offboard timeout before ``now_us``."""
         if self.last_target_us is None:
             return False
         return (now_us - self.last_target_us) * 1e-6 <= self.offboard_timeout_s
@@ -179,11 +188,13 @@ class Commander:
         self._ground_since_us = None
         return (ArmingChanged(armed, why),)
 
-    def _set_mode(self, mode: tuple[int, int], why: str) -> tuple[Event, ...]:
+    def _set_mode(
+        self, mode: tuple[int, int], why: str, takeoff_alt_m: float | None = None
+    ) -> tuple[Event, ...]:
         if mode == self.mode:
             return ()
         self.mode = mode
-        return (ModeChanged(mode, why),)
+        return (ModeChanged(mode, why, takeoff_alt_m),)
 
     # --- requests ----------------------------------------------------------------------------
     def arm_refusal(self, now_us: int, on_ground: bool) -> str | None:
@@ -195,7 +206,7 @@ class Commander:
         if self.mode == AUTO_LAND:
             return "Arming denied: mode AUTO.LAND"
         if self.in_offboard and not self.offboard_signal_ok(now_us):
-            return "Arming denied: no offboard actuator target"
+            return "Arming denied: no offboard setpoint"
         return None
 
     def request_arm(self, now_us: int, on_ground: bool, by: str) -> Decision:
@@ -216,23 +227,32 @@ class Commander:
         if mode not in FLOWN_MODES:
             return f"Mode ({mode[0]},{mode[1]}) not supported"
         if mode[0] == px4.MAIN_OFFBOARD and not self.offboard_signal_ok(now_us):
-            return "Offboard denied: stream actuator targets first"
+            return "Offboard denied: stream setpoints first"
         if self.failsafe_active and mode != AUTO_LAND:
             return "Mode change denied: failsafe active"
         return None
 
-    def request_mode(self, mode: tuple[int, int], now_us: int, by: str) -> Decision:
-        """Enter ``mode`` (already in it: accepted, nothing changes)."""
+    def request_mode(
+        self, mode: tuple[int, int], now_us: int, by: str, takeoff_alt_m: float | None = None
+    ) -> Decision:
+        """Enter ``mode`` (already in it: accepted, nothing changes); ``takeoff_alt_m`` for
+        AUTO.TAKEOFF (None: the default altitude)."""
         refusal = self.mode_refusal(mode, now_us)
         if refusal:
             return Decision(refusal)
-        return Decision(events=self._set_mode(mode, f"by {by}"))
+        return Decision(events=self._set_mode(mode, f"by {by}", takeoff_alt_m))
+
+    def mode_done(self, next_mode: tuple[int, int]) -> tuple[Event, ...]:
+        """A built-in mode finished its job (take-off reached, home reached): ``next_mode``."""
+        done = px4.MODE_NAMES[self.mode]
+        return self._set_mode(next_mode, f"{done} done")
 
     def target_received(self, now_us: int) -> bool:
-        """A valid actuator target arrived at ``now_us``; True when it drives the motors
-        (armed in OFFBOARD, no failsafe), False when it only keeps the signal alive."""
+        """A valid offboard setpoint (actuator, position or attitude target) arrived at
+        ``now_us``; True when it drives the motors (armed in OFFBOARD, no failsafe), False when
+        it only keeps the signal alive."""
         self.last_target_us = now_us
-        return self.armed and self.in_offboard and not self.failsafe_active
+        return self.offboard_flying
 
     # --- supervision (once per tick, in this order) ------------------------------------------
     def check_offboard_signal(self, now_us: int) -> tuple[Event, ...]:
@@ -251,7 +271,7 @@ class Commander:
         """What the built-in modes do this tick (None: they do not fly; OFFBOARD or disarmed)."""
         if not self.builtin_flying:
             return None
-        if on_ground and self.mode != AUTO_LAND:
+        if on_ground and self.mode not in (AUTO_LAND, AUTO_TAKEOFF):
             return BuiltinCommand.IDLE
         return BuiltinCommand.FLY
 

@@ -1,21 +1,31 @@
-"""What the vehicle does with what it receives: commands, mode requests, actuator targets.
+"""What the vehicle does with what it receives: commands, mode requests, offboard setpoints.
 
-``Commands.handle`` takes one accepted message of a link: COMMAND_LONG (arm/disarm, set mode,
-land, set/get message interval, request message, capabilities), SET_MODE, TIMESYNC,
-MISSION_REQUEST_LIST and SET_ACTUATOR_CONTROL_TARGET. The arming and mode rules are the
-commander's; this module reads the MAVLink fields, asks it, and answers: every COMMAND_LONG gets
-a COMMAND_ACK with an honest result, every refusal a STATUSTEXT.
+``Commands.handle`` takes one accepted message of a link: COMMAND_LONG and COMMAND_INT
+(arm/disarm, set mode, take-off, land, return, set/get message interval, request message,
+capabilities; parameters as ``command_params`` reads them, NaN where MAVLink allows it),
+SET_MODE, TIMESYNC, MISSION_REQUEST_LIST and the OFFBOARD setpoints
+(SET_ACTUATOR_CONTROL_TARGET, SET_POSITION_TARGET_LOCAL_NED, SET_ATTITUDE_TARGET). The arming
+and mode rules are the commander's; this module reads the MAVLink fields, asks it, and answers:
+every command gets a COMMAND_ACK with an honest result, every refusal a STATUSTEXT.
 """
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 from plant_sitl.clock import target_answered
-from plant_sitl.commander import AUTO_LAND, Decision
+from plant_sitl.command_params import (
+    REQUIRED,
+    Command,
+    from_command_int,
+    from_command_long,
+    invalid_reason,
+)
+from plant_sitl.commander import AUTO_LAND, AUTO_TAKEOFF, Decision
 from plant_sitl.link import Link, interval_us_from_hz
-from plant_sitl.streams import STREAMS, send
+from plant_sitl.rotation import yaw_from_quat
+from plant_sitl.setpoints import setpoint_from_attitude_target, setpoint_from_position_target
+from plant_sitl.streams import HOME_ALT_M, STREAMS, send
 from quadlink import px4
 from quadlink.actuators import thrust_torque_from_controls
 from quadlink.mav import mavlink
@@ -24,7 +34,15 @@ if TYPE_CHECKING:
     from plant_sitl.server import VehicleServer
 
 TARGET_REFUSAL_REPORT_US = 1_000_000
-"""At most one STATUSTEXT about refused actuator targets per this much simulated time."""
+"""At most one STATUSTEXT about refused setpoints per this much simulated time."""
+
+MIN_TAKEOFF_ALT_M = 0.5
+"""A take-off altitude less than this above the vehicle is refused (a relative altitude sent
+where PX4 wants AMSL, most likely)."""
+
+_RELATIVE_ALT_FRAMES = frozenset(
+    {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
+)
 
 
 def _requester(msg) -> str:
@@ -45,8 +63,12 @@ class Commands:
         kind = msg.get_type()
         if kind == "SET_ACTUATOR_CONTROL_TARGET":
             self._actuator_target(link, msg)
+        elif kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET"):
+            self._loop_target(link, msg)
         elif kind == "COMMAND_LONG":
-            self._command_long(link, msg)
+            self._command(link, msg, from_command_long(msg))
+        elif kind == "COMMAND_INT":
+            self._command(link, msg, from_command_int(msg))
         elif kind == "SET_MODE":
             if msg.target_system in (0, v.config.system_id):
                 main, sub = px4.modes_from_custom_mode(msg.custom_mode)
@@ -80,51 +102,88 @@ class Commands:
         if command is not None:
             self._ack(link, msg, command, mavlink.MAV_RESULT_ACCEPTED)
 
-    # --- COMMAND_LONG ------------------------------------------------------------------------
-    def _command_long(self, link: Link, msg) -> None:
+    # --- COMMAND_LONG and COMMAND_INT -------------------------------------------------------
+    def _command(self, link: Link, msg, command: Command) -> None:
         v = self.vehicle
-        cmd = msg.command
+        cmd = command.command
         if msg.target_system not in (0, v.config.system_id):
             link.rx.wrong_target += 1
             return
-        if not all(math.isfinite(p) for p in (msg.param1, msg.param2, msg.param3)):
-            v.report_rejection(f"Command {cmd} denied: param1-3 must be finite")
+        if cmd not in REQUIRED:
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_UNSUPPORTED)
+            return
+        reason = invalid_reason(command)
+        if reason is not None:
+            v.report_rejection(f"Command {cmd} denied: {reason}")
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_DENIED)
             return
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            commander = v.commander
-            if msg.param1 >= 0.5:
-                decision = commander.request_arm(v.now_us, v.on_ground, _requester(msg))
-            else:
-                decision = commander.request_disarm(v.on_ground, _requester(msg), msg.param2)
-            self._decide(link, msg, cmd, decision)
+            self._arm_disarm(link, msg, command)
         elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
-            if not int(msg.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            if not int(command.param(1, 0)) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 self._deny(link, msg, cmd, "Mode denied: only PX4 custom modes")
                 return
-            mode = (int(msg.param2), int(msg.param3) if int(msg.param2) == px4.MAIN_AUTO else 0)
-            self._request_mode(link, msg, cmd, mode)
+            main, sub = int(command.param(2, 0)), int(command.param(3, 0))
+            self._request_mode(link, msg, cmd, (main, sub if main == px4.MAIN_AUTO else 0))
+        elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
+            self._takeoff(link, msg, command)
         elif cmd == mavlink.MAV_CMD_NAV_LAND:
             self._request_mode(link, msg, cmd, AUTO_LAND)
+        elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            self._request_mode(link, msg, cmd, (px4.MAIN_AUTO, px4.SUB_AUTO_RTL))
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            self._set_message_interval(link, msg, int(msg.param1), msg.param2)
+            self._set_message_interval(link, msg, int(command.param(1, 0)), command.param(2, 0))
         elif cmd == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
-            msg_id = int(msg.param1)
+            msg_id = int(command.param(1, 0))
             link.conn.mav.message_interval_send(msg_id, link.interval_us.get(msg_id, -1))
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            ok = send(v, link, int(msg.param1))
+            ok = send(v, link, int(command.param(1, 0)))
             result = mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_UNSUPPORTED
             self._ack(link, msg, cmd, result)
         elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             send(v, link, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
-        else:
-            self._ack(link, msg, cmd, mavlink.MAV_RESULT_UNSUPPORTED)
 
-    def _request_mode(self, link: Link, msg, cmd: int | None, mode: tuple[int, int]) -> None:
+    def _arm_disarm(self, link: Link, msg, command: Command) -> None:
+        """MAV_CMD_COMPONENT_ARM_DISARM: param1 1 arm, 0 disarm (anything else denied, as
+        PX4); param2 the force code (NaN: none)."""
+        v, cmd = self.vehicle, command.command
+        action = command.param(1, -1.0)
+        if action not in (0.0, 1.0):
+            self._deny(link, msg, cmd, f"Arming denied: param1 {action:g} is not 0 or 1")
+            return
+        if action == 1.0:
+            decision = v.commander.request_arm(v.now_us, v.on_ground, _requester(msg))
+        else:
+            force = command.param(2, 0.0)
+            decision = v.commander.request_disarm(v.on_ground, _requester(msg), force)
+        self._decide(link, msg, cmd, decision)
+
+    def _takeoff(self, link: Link, msg, command: Command) -> None:
+        """MAV_CMD_NAV_TAKEOFF: climb to param7 (AMSL; COMMAND_INT in a relative-altitude
+        frame: above home) or, NaN, to the take-off altitude setting; straight up from here
+        (param5/6, the position, are not used: PX4 also climbs where it stands)."""
+        v, cmd = self.vehicle, command.command
+        alt_m = None
+        if command.given(7):
+            here_amsl = HOME_ALT_M - float(v.sensor_sample().p_ned[2])
+            target = command.params[6]
+            if command.frame in _RELATIVE_ALT_FRAMES:
+                target += HOME_ALT_M - float(v.flight.navigator.home_ned[2])
+            alt_m = target - here_amsl
+            if alt_m < MIN_TAKEOFF_ALT_M:
+                self._deny(link, msg, cmd, f"Takeoff denied: {command.params[6]:g} m is not "
+                           f"above the vehicle ({here_amsl:.1f} m AMSL; NaN: default)")  # fmt: skip
+                return
+        self._request_mode(link, msg, cmd, AUTO_TAKEOFF, alt_m)
+
+    def _request_mode(
+        self, link: Link, msg, cmd: int | None, mode: tuple[int, int], alt_m: float | None = None
+    ) -> None:
         v = self.vehicle
-        self._decide(link, msg, cmd, v.commander.request_mode(mode, v.now_us, _requester(msg)))
+        decision = v.commander.request_mode(mode, v.now_us, _requester(msg), alt_m)
+        self._decide(link, msg, cmd, decision)
 
     def _set_message_interval(self, link: Link, msg, msg_id: int, interval: float) -> None:
         cmd = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
@@ -141,7 +200,34 @@ class Commands:
             link.set_interval(msg_id, int(interval))
         self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
 
-    # --- SET_ACTUATOR_CONTROL_TARGET ---------------------------------------------------------
+    # --- OFFBOARD setpoints -----------------------------------------------------------------
+    def _refuse_target(self, link: Link, exc: ValueError, kind: str) -> None:
+        v = self.vehicle
+        link.stats.targets_refused += 1
+        if v.now_us - self._refusal_reported_us >= TARGET_REFUSAL_REPORT_US:
+            self._refusal_reported_us = v.now_us
+            v.statustext(mavlink.MAV_SEVERITY_WARNING, f"{kind} refused: {exc}")
+
+    def _loop_target(self, link: Link, msg) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED or SET_ATTITUDE_TARGET: flown by the vehicle's loops."""
+        v = self.vehicle
+        if msg.target_system not in (0, v.config.system_id):
+            link.rx.wrong_target += 1
+            return
+        try:
+            if msg.get_type() == "SET_ATTITUDE_TARGET":
+                setpoint = setpoint_from_attitude_target(msg)
+            else:
+                setpoint = setpoint_from_position_target(msg, yaw_from_quat(v.sensor_sample().q))
+        except ValueError as exc:
+            self._refuse_target(link, exc, "Setpoint")
+            return
+        v.flight.offboard_target(setpoint)
+        if v.commander.target_received(v.now_us):
+            link.stats.targets_applied += 1
+        else:
+            link.stats.targets_ignored += 1
+
     def _actuator_target(self, link: Link, msg) -> None:
         v = self.vehicle
         if msg.target_system not in (0, v.config.system_id):
@@ -156,11 +242,9 @@ class Commands:
                 msg.controls, v.thrust_max_n, v.torque_max_nm
             )
         except ValueError as exc:
-            link.stats.targets_refused += 1
-            if v.now_us - self._refusal_reported_us >= TARGET_REFUSAL_REPORT_US:
-                self._refusal_reported_us = v.now_us
-                v.statustext(mavlink.MAV_SEVERITY_WARNING, f"Actuator target refused: {exc}")
+            self._refuse_target(link, exc, "Actuator target")
             return
+        v.flight.offboard_target(None)
         if v.commander.target_received(v.now_us):
             v.thrust_n, v.torque_nm = thrust_n, torque_nm
             v.apply_motors()

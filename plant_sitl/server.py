@@ -10,7 +10,8 @@ motors while armed in OFFBOARD.
 ``VehicleServer`` composes the parts, one job each: ``link`` (endpoints, receiving),
 ``streams`` (one encoder per message), ``commands`` (what comes in), ``commander`` (arming,
 modes, failsafe, land detection: pure rules), ``clock`` (pacing, lockstep, timing figures) and
-``autopilot`` (the built-in flight modes).
+``flight`` (the vehicle's own loops: ``navigator`` for the built-in modes, ``autopilot`` for
+the loops, which also fly OFFBOARD position and attitude setpoints).
 """
 
 from __future__ import annotations
@@ -28,7 +29,6 @@ from plant_sitl import streams
 from plant_sitl.autopilot import BuiltinAutopilot
 from plant_sitl.clock import Pacer, TimingStats, awaiting, wait_for_answers
 from plant_sitl.commander import (
-    AUTO_LAND,
     FAILSAFES,
     ArmingChanged,
     BuiltinCommand,
@@ -38,6 +38,7 @@ from plant_sitl.commander import (
     Notice,
 )
 from plant_sitl.commands import Commands
+from plant_sitl.flight import FlightModes
 from plant_sitl.link import (
     DEFAULT_LINKS,
     Link,
@@ -47,7 +48,6 @@ from plant_sitl.link import (
     receive,
 )
 from plant_sitl.streams import DEFAULT_RATES_HZ, STREAMS, euler_from_q
-from quadlink import px4
 from quadlink.logs import TRUTH_LOG_COLUMNS
 from quadlink.mav import mavlink
 from quadlink.signing import SigningSession
@@ -183,8 +183,10 @@ class VehicleServer:
         self.tick_us = round(1e6 / config.physics_hz)
         self.thrust_max_n = float(vehicle.thrust_max_n)
         self.torque_max_nm = np.asarray(vehicle.torque_max_nm, dtype=float)
-        self.autopilot = BuiltinAutopilot(
-            vehicle.mass_kg, vehicle.inertia_kg_m2, self.thrust_max_n, self.torque_max_nm
+        self.flight = FlightModes(
+            BuiltinAutopilot(
+                vehicle.mass_kg, vehicle.inertia_kg_m2, self.thrust_max_n, self.torque_max_nm
+            )
         )
         self.log = log or (lambda text: print(f"plant-sitl: {text}", file=sys.stderr, flush=True))
         self.links = [
@@ -260,10 +262,12 @@ class VehicleServer:
             if isinstance(ev, ArmingChanged):
                 if not ev.armed:
                     self.thrust_n, self.torque_nm = 0.0, np.zeros(3)
+                else:
+                    self.flight.armed_at(self.sensor_sample().p_ned)
                 self.apply_motors()
-            elif isinstance(ev, ModeChanged) and ev.mode[0] != px4.MAIN_OFFBOARD:
+            elif isinstance(ev, ModeChanged):
                 est = self.sensor_sample()
-                self.autopilot.engage(ev.mode == AUTO_LAND, est.p_ned, est.q)
+                self.flight.engage(ev.mode, est.p_ned, est.q, ev.takeoff_alt_m)
             self.statustext(mavlink.MAV_SEVERITY_INFO, ev.text)
             for link in self.links:
                 streams.heartbeat(self, link)
@@ -286,6 +290,14 @@ class VehicleServer:
         if not cmd.armed:
             return
         self.execute(cmd.check_offboard_signal(self.now_us))
+        dt_s = self.tick_us * 1e-6
+        if cmd.offboard_flying:
+            s = self.sensor_sample()
+            command = self.flight.offboard(s.p_ned, s.v_ned, s.q, s.gyro_rad_s, dt_s)
+            if command is not None:
+                self.thrust_n, self.torque_nm = command
+                self.apply_motors()
+            return
         if not cmd.builtin_flying:
             return
         on_ground = self.on_ground
@@ -293,11 +305,22 @@ class VehicleServer:
             self.thrust_n, self.torque_nm = 0.0, np.zeros(3)
         else:
             s = self.sensor_sample()
-            self.thrust_n, self.torque_nm = self.autopilot.update(
-                s.p_ned, s.v_ned, s.q, s.gyro_rad_s
+            self.thrust_n, self.torque_nm, done = self.flight.builtin(
+                s.p_ned, s.v_ned, s.q, s.gyro_rad_s, dt_s
             )
+            if done is not None:
+                self.execute(cmd.mode_done(done))
         self.apply_motors()
         self.execute(cmd.check_landing(self.now_us, on_ground))
+
+    @property
+    def loops_flying(self) -> bool:
+        """The vehicle's own loops have the motors (built-in modes, or OFFBOARD position and
+        attitude setpoints): they run at every tick."""
+        cmd = self.commander
+        return cmd.builtin_flying or (
+            cmd.offboard_flying and self.flight.offboard_setpoint is not None
+        )
 
     def _emit_streams(self) -> None:
         self._imu_just_sent = streams.emit_due(self)
@@ -321,7 +344,7 @@ class VehicleServer:
         nothing needs supervising at every tick (disarmed, or in OFFBOARD: the command cannot
         change before the next sample); the built-in modes always run tick by tick."""
         n = 1
-        if max_ticks > 1 and not self.commander.builtin_flying:
+        if max_ticks > 1 and not self.loops_flying:
             n = min(max_ticks, streams.ticks_to_next_message(self.links, self.now_us, self.tick_us))
         self.quad.advance(n * self.tick_us * 1e-6)
         self.now_us += n * self.tick_us

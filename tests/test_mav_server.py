@@ -161,13 +161,31 @@ def test_offboard_and_arming_refused_without_signal_then_ground_station_arms(veh
     recv(api, "HEARTBEAT", cond=lambda m: not m.base_mode & armed)
 
 
-def test_nan_command_parameters_are_denied(vehicle):
+def test_command_parameters_follow_their_mavlink_definitions(vehicle):
+    """NaN is MAVLink's "unused": accepted where a command's definition lets the parameter be
+    left out (MAVSDK fills every unset parameter with it), denied with the reason where it is
+    required; infinity is never valid; an arming action other than 0 or 1 is denied (PX4)."""
     _, api, _ = vehicle
-    texts = []
+    nan, texts = math.nan, []
     arm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
-    assert command(api, arm, math.nan, texts=texts) == mavlink.MAV_RESULT_DENIED
-    assert any("must be finite" in t for t in texts)
+    denied, accepted = mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_ACCEPTED
+    assert command(api, arm, nan, *[nan] * 6, texts=texts) == denied
+    assert command(api, arm, 1.0, math.inf, texts=texts) == denied
+    assert command(api, arm, 0.5, texts=texts) == denied
+    assert command(api, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, nan, texts=texts) == denied
     assert not recv(api, "HEARTBEAT").base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    interval = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+    attitude = mavlink.MAVLINK_MSG_ID_ATTITUDE
+    assert command(api, interval, attitude, 100_000, *[nan] * 5) == accepted
+    seen = {}
+    request = mavlink.MAV_CMD_REQUEST_MESSAGE
+    version = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+    assert command(api, request, version, *[nan] * 6, seen=seen) == accepted
+    recv(api, "AUTOPILOT_VERSION") if "AUTOPILOT_VERSION" not in seen else None
+    assert command(api, mavlink.MAV_CMD_DO_SET_SERVO, 1, 1500) == mavlink.MAV_RESULT_UNSUPPORTED
+    reasons = " | ".join(texts)  # invalid-input reports are rate-limited: the first is said
+    for reason in ("Command 400 denied: param1 is required", "param1 0.5 is not 0 or 1"):
+        assert reason in reasons, reasons
 
 
 def test_bad_actuator_targets_are_refused_and_counted(vehicle):

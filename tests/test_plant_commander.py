@@ -93,7 +93,7 @@ def test_arming_in_offboard_needs_a_recent_target():
     cmd.target_received(T0)
     assert cmd.request_mode(OFFBOARD, T0, "1/191").ok
     late = cmd.request_arm(T0 + TIMEOUT_US + 1, True, "1/191")
-    assert late == Decision("Arming denied: no offboard actuator target") and not cmd.armed
+    assert late == Decision("Arming denied: no offboard setpoint") and not cmd.armed
     assert cmd.request_arm(T0 + TIMEOUT_US, True, "1/191").ok and cmd.armed
 
 
@@ -145,14 +145,15 @@ def test_disarming_ends_the_failsafe():
 
 # --- modes -----------------------------------------------------------------------------------
 def test_only_the_flown_modes_are_accepted():
-    assert {MANUAL, POSCTL, LOITER, AUTO_LAND, OFFBOARD} == FLOWN_MODES
+    takeoff, rtl = (px4.MAIN_AUTO, px4.SUB_AUTO_TAKEOFF), (px4.MAIN_AUTO, px4.SUB_AUTO_RTL)
+    assert {MANUAL, POSCTL, takeoff, LOITER, rtl, AUTO_LAND, OFFBOARD} == FLOWN_MODES
     cmd = Commander()
     for mode in ((px4.MAIN_ALTCTL, 0), (px4.MAIN_AUTO, px4.SUB_AUTO_MISSION), (8, 0)):
         assert cmd.request_mode(mode, T0, "a") == Decision(
             f"Mode ({mode[0]},{mode[1]}) not supported"
         )
         assert cmd.mode == POSCTL
-    for mode in (MANUAL, LOITER, AUTO_LAND, POSCTL):
+    for mode in (MANUAL, LOITER, takeoff, rtl, AUTO_LAND, POSCTL):
         decision = cmd.request_mode(mode, T0, "255/190")
         assert decision == Decision(None, (ModeChanged(mode, "by 255/190"),))
         assert cmd.mode == mode
@@ -160,7 +161,7 @@ def test_only_the_flown_modes_are_accepted():
 
 def test_offboard_needs_a_recent_target():
     cmd = Commander()
-    refused = Decision("Offboard denied: stream actuator targets first")
+    refused = Decision("Offboard denied: stream setpoints first")
     assert cmd.request_mode(OFFBOARD, T0, "a") == refused  # never had one
     cmd.target_received(T0)
     assert cmd.request_mode(OFFBOARD, T0 + TIMEOUT_US + 1, "a") == refused  # stale

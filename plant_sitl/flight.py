@@ -1,0 +1,71 @@
+"""The vehicle's own loops at work: the built-in modes and the OFFBOARD setpoints they fly.
+
+Joins the navigator (what each built-in mode flies) and the autopilot (the loops) for the
+server, which hands in the estimate once per tick and applies the thrust and torque. In
+OFFBOARD the latest setpoint decides who flies: an actuator target drives the motors directly
+(the paper's controller); a position/velocity/acceleration target (SET_POSITION_TARGET_LOCAL_NED)
+or an attitude/body-rate target (SET_ATTITUDE_TARGET) is flown by the vehicle's loops, as PX4
+does. Pure: no I/O.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from plant_sitl.autopilot import AttitudeSetpoint, BuiltinAutopilot, Setpoint
+from plant_sitl.navigator import LAND, Navigator
+from plant_sitl.rotation import yaw_from_quat
+from quadlink import px4
+
+OffboardSetpoint = Setpoint | AttitudeSetpoint
+
+
+class FlightModes:
+    """What the vehicle's own loops fly, and what they command."""
+
+    def __init__(self, autopilot: BuiltinAutopilot, navigator: Navigator | None = None) -> None:
+        self.autopilot = autopilot
+        self.navigator = navigator or Navigator()
+        self.offboard_setpoint: OffboardSetpoint | None = None
+        """The latest OFFBOARD setpoint for the loops; None when actuator targets drive."""
+
+    def armed_at(self, p_ned: np.ndarray) -> None:
+        """Arming: home is here."""
+        self.navigator.set_home(p_ned)
+
+    def engage(
+        self,
+        mode: tuple[int, int],
+        p_ned: np.ndarray,
+        q: np.ndarray,
+        takeoff_alt_m: float | None = None,
+    ) -> None:
+        """A new mode: built-in modes start from the estimate (position and heading)."""
+        self.autopilot.hold_heading(yaw_from_quat(q))
+        if mode[0] == px4.MAIN_OFFBOARD:
+            return
+        self.autopilot.landing = mode == LAND
+        self.navigator.engage(mode, p_ned, takeoff_alt_m)
+
+    def offboard_target(self, setpoint: OffboardSetpoint | None) -> None:
+        """The offboard's latest setpoint (None: an actuator target)."""
+        self.offboard_setpoint = setpoint
+
+    def builtin(
+        self, p_ned, v_ned, q, w_body, dt_s: float
+    ) -> tuple[float, np.ndarray, tuple[int, int] | None]:
+        """``(thrust_n, torque_nm, next_mode)`` of the built-in mode for the estimate;
+        ``next_mode`` when the mode is done (take-off reached, home reached), else None."""
+        sp, next_mode = self.navigator.setpoint(p_ned)
+        thrust, torque = self.autopilot.track(sp, p_ned, v_ned, q, w_body, dt_s)
+        return thrust, torque, next_mode
+
+    def offboard(self, p_ned, v_ned, q, w_body, dt_s: float) -> tuple[float, np.ndarray] | None:
+        """``(thrust_n, torque_nm)`` for the OFFBOARD setpoint, or None when actuator targets
+        drive the motors."""
+        sp = self.offboard_setpoint
+        if sp is None:
+            return None
+        if isinstance(sp, AttitudeSetpoint):
+            return self.autopilot.track_attitude(sp, q, w_body)
+        return self.autopilot.track(sp, p_ned, v_ned, q, w_body, dt_s)
