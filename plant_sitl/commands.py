@@ -76,8 +76,29 @@ class Commands:
         elif kind == "TIMESYNC":
             if msg.tc1 == 0:  # a request: answer with the vehicle clock in ns, as PX4 does
                 link.conn.mav.timesync_send(v.now_us * 1000, msg.ts1)
-        elif kind == "MISSION_REQUEST_LIST":
-            link.conn.mav.mission_count_send(msg.get_srcSystem(), msg.get_srcComponent(), 0)
+        elif kind.startswith("PARAM_"):
+            v.params.handle(link, msg)
+        elif kind in ("MISSION_REQUEST_LIST", "MISSION_CLEAR_ALL", "MISSION_COUNT"):
+            self._mission(link, msg)
+
+    def _mission(self, link: Link, msg) -> None:
+        """The mission protocol for every mission type: the vehicle holds no mission (an empty
+        one is listed; clearing, or uploading an empty one, is accepted; a mission with items
+        is refused as unsupported: it flies no AUTO.MISSION)."""
+        if msg.target_system not in (0, self.vehicle.config.system_id):
+            link.rx.wrong_target += 1
+            return
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        mission_type = getattr(msg, "mission_type", mavlink.MAV_MISSION_TYPE_MISSION)
+        kind = msg.get_type()
+        if kind == "MISSION_REQUEST_LIST":
+            link.conn.mav.mission_count_send(*peer, 0, mission_type)
+            return
+        result = mavlink.MAV_MISSION_ACCEPTED
+        if kind == "MISSION_COUNT" and msg.count > 0:
+            result = mavlink.MAV_MISSION_UNSUPPORTED
+            self.vehicle.statustext(mavlink.MAV_SEVERITY_WARNING, "Mission upload: not supported")
+        link.conn.mav.mission_ack_send(*peer, result, mission_type)
 
     # --- answers -----------------------------------------------------------------------------
     def _ack(self, link: Link, msg, command: int, result: int) -> None:

@@ -47,6 +47,7 @@ from plant_sitl.link import (
     parse_link_url,
     receive,
 )
+from plant_sitl.param_protocol import ParamProtocol
 from plant_sitl.streams import DEFAULT_RATES_HZ, STREAMS, euler_from_q
 from quadlink.logs import TRUTH_LOG_COLUMNS
 from quadlink.mav import mavlink
@@ -203,6 +204,7 @@ class VehicleServer:
             config.offboard_timeout_s, config.failsafe, config.landed_disarm_s
         )
         self.commands = Commands(self)
+        self.params = ParamProtocol(self)
         self.rejections = RejectionReports(len(self.links))
         self.thrust_n = 0.0
         self.torque_nm = np.zeros(3)

@@ -195,6 +195,10 @@ def _autopilot_version(v: VehicleServer, link: Link) -> None:
         mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
         | CAPABILITY_SET_ACTUATOR_TARGET
         | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+        | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+        | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+        | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+        | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
     )
     version = (0 << 24) | (1 << 16) | (0 << 8) | mavlink.FIRMWARE_VERSION_TYPE_DEV
     link.conn.mav.autopilot_version_send(

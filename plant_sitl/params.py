@@ -1,0 +1,143 @@
+"""The vehicle's parameters: its real settings, under PX4's names where PX4 has one.
+
+Each :class:`Parameter` reads and writes one live setting (the commander's failsafe, the
+navigator's take-off and return, the loops' gains and limits), so a PARAM_SET takes effect at
+the next tick. ``SIM_*`` are this simulator's own and read-only (the perturbations are fixed
+when the vehicle starts). Values travel as PX4 sends them: REAL32 as the float, INT32 as its
+four bytes in the float field (MAVLink's byte-wise encoding, which PX4 uses and says in
+AUTOPILOT_VERSION). Pure: no MAVLink I/O (``plant_sitl.param_protocol`` answers the messages).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import struct
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from plant_sitl.vehicle_model import GRAVITY_M_S2
+from quadlink.mav import mavlink
+
+if TYPE_CHECKING:
+    from plant_sitl.server import VehicleServer
+
+REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
+INT32 = mavlink.MAV_PARAM_TYPE_INT32
+
+OBL_ACTIONS = {4: "land", 7: "kill"}
+"""COM_OBL_RC_ACT values this vehicle has (PX4: 4 Land, 7 Disarm; its 0 Position, 3 Return,
+5 Hold are refused here)."""
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One parameter: its name (<= 16 characters), type, bounds and live accessors."""
+
+    name: str
+    kind: int
+    get: Callable[[], float]
+    set: Callable[[float], None] | None  # None: read-only
+    low: float = -math.inf
+    high: float = math.inf
+    doc: str = ""
+
+    def check(self, value: float) -> str | None:
+        """Why ``value`` cannot be set (None: it can)."""
+        if self.set is None:
+            return f"{self.name} is read-only"
+        if not math.isfinite(value):
+            return f"{self.name} must be finite, not {value}"
+        if self.kind == INT32 and value != int(value):
+            return f"{self.name} is an integer, not {value}"
+        if not self.low <= value <= self.high:
+            return f"{self.name} must be within [{self.low:g}, {self.high:g}], not {value:g}"
+        return None
+
+
+def encode(kind: int, value: float) -> float:
+    """The PARAM_VALUE/PARAM_SET float field carrying ``value`` (INT32 byte-wise)."""
+    if kind == INT32:
+        return struct.unpack("<f", struct.pack("<i", int(value)))[0]
+    return float(value)
+
+
+def decode(kind: int, field: float) -> float:
+    """The value a PARAM_SET float field carries for a parameter of type ``kind``."""
+    if kind == INT32:
+        return float(struct.unpack("<i", struct.pack("<f", field))[0])
+    return float(field)
+
+
+def _replace(holder, attr: str, field_name: str) -> Callable[[float], None]:
+    """A setter replacing one field of the frozen dataclass ``holder.attr``."""
+
+    def setter(value: float) -> None:
+        setattr(holder, attr, dataclasses.replace(getattr(holder, attr), **{field_name: value}))
+
+    return setter
+
+
+def vehicle_parameters(v: VehicleServer) -> list[Parameter]:
+    """The parameters of a running vehicle, in PARAM_VALUE index order."""
+    cmd, nav, ap = v.commander, v.flight.navigator, v.flight.autopilot
+    hover = v.vehicle.mass_kg * GRAVITY_M_S2 / v.thrust_max_n
+
+    def land_speed(value: float) -> None:
+        _replace(nav, "settings", "land_speed_m_s")(value)
+        _replace(ap, "gains", "descent_rate_m_s")(value)
+
+    def obl_action(value: float) -> None:
+        cmd.failsafe = OBL_ACTIONS[int(value)]
+
+    obl_codes = {name: code for code, name in OBL_ACTIONS.items()}
+    g, s = (lambda f: lambda: getattr(ap.gains, f)), (lambda f: lambda: getattr(nav.settings, f))
+    p = v.quad.perturbations
+    return [
+        Parameter("COM_OF_LOSS_T", REAL32, lambda: cmd.offboard_timeout_s,
+                  lambda x: setattr(cmd, "offboard_timeout_s", x), 0.05, 60.0,
+                  "offboard loss timeout, s"),
+        Parameter("COM_OBL_RC_ACT", INT32, lambda: obl_codes[cmd.failsafe], obl_action, 4, 7,
+                  "offboard loss action: 4 land, 7 disarm"),
+        Parameter("COM_DISARM_LAND", REAL32, lambda: cmd.landed_disarm_s,
+                  lambda x: setattr(cmd, "landed_disarm_s", x), 0.0, 20.0,
+                  "disarm this long after landing, s"),
+        Parameter("MIS_TAKEOFF_ALT", REAL32, s("takeoff_alt_m"),
+                  _replace(nav, "settings", "takeoff_alt_m"), 0.5, 100.0,
+                  "take-off altitude above the ground, m"),
+        Parameter("MPC_TKO_SPEED", REAL32, s("takeoff_speed_m_s"),
+                  _replace(nav, "settings", "takeoff_speed_m_s"), 0.1, 5.0, "climb in take-off"),
+        Parameter("RTL_RETURN_ALT", REAL32, s("rtl_return_alt_m"),
+                  _replace(nav, "settings", "rtl_return_alt_m"), 0.5, 150.0,
+                  "return altitude above home, m"),
+        Parameter("MPC_LAND_SPEED", REAL32, s("land_speed_m_s"), land_speed, 0.1, 2.0,
+                  "descent in AUTO.LAND, m/s"),
+        Parameter("MPC_XY_VEL_MAX", REAL32, g("v_xy_max_m_s"),
+                  _replace(ap, "gains", "v_xy_max_m_s"), 0.1, 20.0, "horizontal speed limit"),
+        Parameter("MPC_Z_VEL_MAX_UP", REAL32, g("v_up_max_m_s"),
+                  _replace(ap, "gains", "v_up_max_m_s"), 0.1, 8.0, "climb limit, m/s"),
+        Parameter("MPC_Z_VEL_MAX_DN", REAL32, g("v_down_max_m_s"),
+                  _replace(ap, "gains", "v_down_max_m_s"), 0.1, 4.0, "descent limit, m/s"),
+        Parameter("MPC_ACC_HOR", REAL32, g("a_max_m_s2"),
+                  _replace(ap, "gains", "a_max_m_s2"), 0.5, 15.0, "acceleration limit"),
+        Parameter("MPC_TILTMAX_AIR", REAL32, lambda: math.degrees(ap.gains.tilt_max_rad),
+                  lambda x: _replace(ap, "gains", "tilt_max_rad")(math.radians(x)), 5.0, 60.0,
+                  "tilt limit, degrees"),
+        Parameter("MPC_XY_P", REAL32, g("k_p_per_s"), _replace(ap, "gains", "k_p_per_s"),
+                  0.1, 5.0, "position loop gain, 1/s (also the vertical one here)"),
+        Parameter("MPC_XY_VEL_P_ACC", REAL32, g("k_v_per_s"), _replace(ap, "gains", "k_v_per_s"),
+                  0.1, 10.0, "velocity loop gain, 1/s"),
+        Parameter("SIM_ATT_OMEGA", REAL32, g("omega_att_rad_s"),
+                  _replace(ap, "gains", "omega_att_rad_s"), 2.0, 40.0,
+                  "attitude loop natural frequency, rad/s"),
+        Parameter("SIM_ATT_ZETA", REAL32, g("zeta_att"), _replace(ap, "gains", "zeta_att"),
+                  0.3, 2.0, "attitude loop damping"),
+        Parameter("MPC_THR_HOVER", REAL32, lambda: hover, None, doc="hover thrust / maximum"),
+        Parameter("MAV_SYS_ID", INT32, lambda: v.config.system_id, None, doc="system id"),
+        Parameter("SIM_MASS_SCALE", REAL32, lambda: p.mass_scale, None, doc="true/file mass"),
+        Parameter("SIM_INERTIA_SCL", REAL32, lambda: p.inertia_scale, None,
+                  doc="true/file inertia"),
+        Parameter("SIM_SLUNG_KG", REAL32, lambda: p.slung_load_kg, None, doc="slung load, kg"),
+        Parameter("SIM_DRAG", INT32, lambda: int(p.drag), None, doc="aerodynamic drag on"),
+    ]  # fmt: skip
