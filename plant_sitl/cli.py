@@ -17,7 +17,7 @@ from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.link import DEFAULT_LINKS, DEFAULT_LISTEN_ADDRESS, default_links
 from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.server import ServerConfig, VehicleServer
-from plant_sitl.streams import DEFAULT_RATES_HZ, STREAMS
+from plant_sitl.streams import DEFAULT_RATES_HZ, HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, STREAMS
 from plant_sitl.true_vehicle import load_vehicle_model
 from quadlink.durable import DurableLog
 from quadlink.sched import DEFAULT_NICE, set_nice
@@ -35,6 +35,17 @@ def _rate(text: str) -> tuple[str, float]:
         return name, float(hz)
     except ValueError:
         raise argparse.ArgumentTypeError(f"--rate {text!r}: {hz!r} is not a number") from None
+
+
+def _home(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    try:
+        lat, lon, alt = (float(x) for x in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--home wants LAT,LON,ALT (degrees, degrees, metres), got {text!r}"
+        ) from None
+    return lat, lon, alt
 
 
 def _instance(text: str) -> int:
@@ -84,6 +95,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=_system_id,
         metavar="N",
         help="MAVLink system id of the vehicle, 1-255 (PX4's MAV_SYS_ID; default instance+1)",
+    )
+    p.add_argument(
+        "--home",
+        type=_home,
+        default=(HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M),
+        metavar="LAT,LON,ALT",
+        help="where the vehicle starts: degrees, degrees, metres AMSL (default PX4 SITL's, "
+        f"{HOME_LAT_DEG},{HOME_LON_DEG},{HOME_ALT_M:g})",
     )
     p.add_argument("--vehicle", metavar="FILE", help="truth vehicle TOML (default: AR.Drone 2.0)")
     timing = p.add_mutually_exclusive_group()
@@ -217,6 +236,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             failsafe=args.failsafe,
             duration_s=args.duration,
             system_id=args.instance + 1 if args.system_id is None else args.system_id,
+            home=args.home,
         )
         signing = SigningSession.from_key_file(args.signing_key) if args.signing_key else None
         priority = set_nice(args.nice)

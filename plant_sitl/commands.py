@@ -25,7 +25,7 @@ from plant_sitl.commander import AUTO_LAND, AUTO_TAKEOFF, Decision
 from plant_sitl.link import Link, interval_us_from_hz
 from plant_sitl.rotation import yaw_from_quat
 from plant_sitl.setpoints import setpoint_from_attitude_target, setpoint_from_position_target
-from plant_sitl.streams import HOME_ALT_M, STREAMS, send
+from plant_sitl.streams import STREAMS, send
 from quadlink import px4
 from quadlink.actuators import thrust_torque_from_controls
 from quadlink.mav import mavlink
@@ -188,10 +188,11 @@ class Commands:
         v, cmd = self.vehicle, command.command
         alt_m = None
         if command.given(7):
-            here_amsl = HOME_ALT_M - float(v.sensor_sample().p_ned[2])
+            origin_amsl = v.config.home[2]
+            here_amsl = origin_amsl - float(v.sensor_sample().p_ned[2])
             target = command.params[6]
             if command.frame in _RELATIVE_ALT_FRAMES:
-                target += HOME_ALT_M - float(v.flight.navigator.home_ned[2])
+                target += origin_amsl - float(v.flight.navigator.home_ned[2])
             alt_m = target - here_amsl
             if alt_m < MIN_TAKEOFF_ALT_M:
                 self._deny(link, msg, cmd, f"Takeoff denied: {command.params[6]:g} m is not "

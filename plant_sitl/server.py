@@ -27,6 +27,7 @@ import numpy as np
 
 from plant_sitl import streams
 from plant_sitl.autopilot import BuiltinAutopilot
+from plant_sitl.battery import Battery
 from plant_sitl.clock import Pacer, TimingStats, awaiting, wait_for_answers
 from plant_sitl.commander import (
     FAILSAFES,
@@ -48,7 +49,15 @@ from plant_sitl.link import (
     receive,
 )
 from plant_sitl.param_protocol import ParamProtocol
-from plant_sitl.streams import DEFAULT_RATES_HZ, STREAMS, euler_from_q
+from plant_sitl.streams import (
+    DEFAULT_RATES_HZ,
+    HOME_ALT_M,
+    HOME_LAT_DEG,
+    HOME_LON_DEG,
+    STREAMS,
+    euler_from_q,
+)
+from plant_sitl.vehicle_model import GRAVITY_M_S2
 from quadlink.logs import TRUTH_LOG_COLUMNS
 from quadlink.mav import mavlink
 from quadlink.signing import SigningSession
@@ -93,6 +102,9 @@ class ServerConfig:
         Simulated seconds after which ``VehicleServer.run`` returns (None: until stopped).
     system_id, component_id : int
         The vehicle's MAVLink system and component ids.
+    home : tuple
+        Geodetic origin of the local NED frame, (lat_deg, lon_deg, alt_m AMSL): where the
+        vehicle starts (PX4 SITL's default place).
     """
 
     links: tuple[str, ...] = DEFAULT_LINKS
@@ -107,6 +119,7 @@ class ServerConfig:
     duration_s: float | None = None
     system_id: int = 1
     component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1
+    home: tuple[float, float, float] = (HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.physics_hz) and self.physics_hz > 0):
@@ -124,6 +137,12 @@ class ServerConfig:
             raise ValueError(f"offboard timeout must be > 0 s, got {self.offboard_timeout_s}")
         if not self.links:
             raise ValueError("the vehicle needs at least one MAVLink link")
+        lat, lon, alt = self.home
+        if not (abs(lat) <= 89.0 and abs(lon) <= 180.0 and math.isfinite(alt)):
+            raise ValueError(
+                f"home {self.home} must be latitude -89..89, longitude -180..180 degrees and "
+                "a finite altitude in metres"
+            )
         unknown = sorted(set(self.rates_hz) - set(STREAMS))
         if unknown:
             raise ValueError(
@@ -204,6 +223,9 @@ class VehicleServer:
             config.offboard_timeout_s, config.failsafe, config.landed_disarm_s
         )
         self.commands = Commands(self)
+        self.battery = Battery()
+        self._battery_us = 0
+        self._hover_thrust_n = vehicle.mass_kg * GRAVITY_M_S2
         self.params = ParamProtocol(self)
         self.rejections = RejectionReports(len(self.links))
         self.thrust_n = 0.0
@@ -237,6 +259,14 @@ class VehicleServer:
             self._sample = self.sensors.sample(self.truth())
             self._sample_tick_us = self.now_us
         return self._sample
+
+    def battery_now(self) -> Battery:
+        """The battery, its charge brought up to now (at the thrust now commanded)."""
+        dt_s = (self.now_us - self._battery_us) * 1e-6
+        self._battery_us = self.now_us
+        load = self.thrust_n / self._hover_thrust_n if self.commander.armed else 0.0
+        self.battery.update(load, dt_s)
+        return self.battery
 
     def stop(self) -> None:
         """Ask the run loop to return (signal-safe)."""

@@ -46,6 +46,8 @@ STREAMS: dict[str, int] = {
     "ATTITUDE_QUATERNION": mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
     "LOCAL_POSITION_NED": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
     "GLOBAL_POSITION_INT": mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    "GPS_RAW_INT": mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+    "BATTERY_STATUS": mavlink.MAVLINK_MSG_ID_BATTERY_STATUS,
     "ACTUATOR_CONTROL_TARGET": mavlink.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
     "HIGHRES_IMU": mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
 }
@@ -60,6 +62,8 @@ DEFAULT_RATES_HZ: dict[str, float] = {
     "ATTITUDE_QUATERNION": 100.0,
     "LOCAL_POSITION_NED": 100.0,
     "GLOBAL_POSITION_INT": 5.0,
+    "GPS_RAW_INT": 5.0,
+    "BATTERY_STATUS": 1.0,
     "ACTUATOR_CONTROL_TARGET": 10.0,
     "HIGHRES_IMU": 100.0,
 }
@@ -81,13 +85,15 @@ def euler_from_q(q_xyzw: Sequence[float]) -> tuple[float, float, float]:
     return roll, pitch, yaw
 
 
-def geodetic_from_ned(p_ned: Sequence[float]) -> tuple[float, float, float]:
-    """(lat_deg, lon_deg, alt_m AMSL) of a local NED point, flat-earth about the home point."""
-    lat = HOME_LAT_DEG + math.degrees(float(p_ned[0]) / EARTH_RADIUS_M)
-    lon = HOME_LON_DEG + math.degrees(
-        float(p_ned[1]) / (EARTH_RADIUS_M * math.cos(math.radians(HOME_LAT_DEG)))
-    )
-    return lat, lon, HOME_ALT_M - float(p_ned[2])
+def geodetic_from_ned(
+    p_ned: Sequence[float], origin: Sequence[float] = (HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M)
+) -> tuple[float, float, float]:
+    """(lat_deg, lon_deg, alt_m AMSL) of a local NED point, flat-earth about the geodetic
+    ``origin`` (lat_deg, lon_deg, alt_m AMSL) of the NED frame."""
+    lat0, lon0, alt0 = (float(c) for c in origin)
+    lat = lat0 + math.degrees(float(p_ned[0]) / EARTH_RADIUS_M)
+    lon = lon0 + math.degrees(float(p_ned[1]) / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
+    return lat, lon, alt0 - float(p_ned[2])
 
 
 # --- encoders: one message each, from the vehicle's state at its current tick -----------------
@@ -141,7 +147,7 @@ def _attitude(v: VehicleServer, link: Link) -> None:
 
 def _global_position_int(v: VehicleServer, link: Link) -> None:
     s = v.sensor_sample()
-    lat, lon, alt = geodetic_from_ned(s.p_ned)
+    lat, lon, alt = geodetic_from_ned(s.p_ned, v.config.home)
     yaw = euler_from_q(s.q)[2]
     vel = s.v_ned
     link.conn.mav.global_position_int_send(
@@ -157,6 +163,29 @@ def _global_position_int(v: VehicleServer, link: Link) -> None:
     )
 
 
+def _gps_raw_int(v: VehicleServer, link: Link) -> None:
+    """A healthy 3-D fix at the estimated position (the simulated position sensor)."""
+    s = v.sensor_sample()
+    lat, lon, alt = geodetic_from_ned(s.p_ned, v.config.home)
+    vel = s.v_ned
+    ground_cm_s = round(math.hypot(vel[0], vel[1]) * 100)
+    course = round(math.degrees(math.atan2(vel[1], vel[0])) % 360 * 100) if ground_cm_s else 65535
+    link.conn.mav.gps_raw_int_send(
+        v.now_us, mavlink.GPS_FIX_TYPE_3D_FIX, round(lat * 1e7), round(lon * 1e7),
+        round(alt * 1000), 80, 120, ground_cm_s, course, 14,
+    )  # fmt: skip
+
+
+def _battery_status(v: VehicleServer, link: Link) -> None:
+    b = v.battery_now()
+    cell_mv = round(b.voltage_v / b.cells * 1000)
+    cells = [cell_mv] * b.cells + [65535] * (10 - b.cells)
+    link.conn.mav.battery_status_send(
+        0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, cells,
+        round(b.current_a * 100), round(b.used_mah), -1, round(b.remaining * 100),
+    )  # fmt: skip
+
+
 def _sys_status(v: VehicleServer, link: Link) -> None:
     sensors = (
         mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
@@ -168,9 +197,10 @@ def _sys_status(v: VehicleServer, link: Link) -> None:
     health = sensors | mavlink.MAV_SYS_STATUS_GEOFENCE
     refused = sum(lk.stats.targets_refused for lk in v.links)
     dropped = sum(sum(lk.rejected().values()) for lk in v.links)
+    b = v.battery_now()
     link.conn.mav.sys_status_send(
-        sensors, sensors, health, 0, 65535, -1, -1, 0, min(dropped, 65535),
-        min(refused, 65535), 0, 0, 0,
+        sensors, sensors, health, 0, round(b.voltage_v * 1000), round(b.current_a * 100),
+        round(b.remaining * 100), 0, min(dropped, 65535), min(refused, 65535), 0, 0, 0,
     )  # fmt: skip
 
 
@@ -207,9 +237,12 @@ def _autopilot_version(v: VehicleServer, link: Link) -> None:
 
 
 def _home_position(v: VehicleServer, link: Link) -> None:
+    home = v.flight.navigator.home_ned
+    lat, lon, alt = geodetic_from_ned(home, v.config.home)
     link.conn.mav.home_position_send(
-        round(HOME_LAT_DEG * 1e7), round(HOME_LON_DEG * 1e7), round(HOME_ALT_M * 1000),
-        0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, v.now_us,
+        round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
+        float(home[0]), float(home[1]), float(home[2]), [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+        v.now_us,
     )  # fmt: skip
 
 
@@ -220,6 +253,8 @@ ENCODERS: dict[int, Callable[[VehicleServer, Link], None]] = {
     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: _local_position_ned,
     mavlink.MAVLINK_MSG_ID_ATTITUDE: _attitude,
     mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: _global_position_int,
+    mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: _gps_raw_int,
+    mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: _battery_status,
     mavlink.MAVLINK_MSG_ID_SYS_STATUS: _sys_status,
     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: _extended_sys_state,
     mavlink.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET: _actuator_control_target,

@@ -18,6 +18,9 @@ POSCTL = 3 << 16
 OFFBOARD = 6 << 16
 
 
+HOME = (35.6586, 139.7454, 40.0)  # --home of the module's vehicle: lat, lon (deg), alt AMSL (m)
+
+
 @pytest.fixture(scope="module")
 def vehicle(tmp_path_factory):
     """One plant process for the module: an offboard-style link pushing to ``api_port`` and a
@@ -29,7 +32,8 @@ def vehicle(tmp_path_factory):
     proc = subprocess.Popen(
         python_module_command("plant_sitl", [
             "--mavlink", f"udpin:127.0.0.1:{bind_api}@127.0.0.1:{api_port}",
-            "--mavlink", f"udpin:127.0.0.1:{gcs_port}", "--offboard-timeout", "0.3"]),
+            "--mavlink", f"udpin:127.0.0.1:{gcs_port}", "--offboard-timeout", "0.3",
+            "--home", f"{HOME[0]},{HOME[1]},{HOME[2]}"]),
         stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
     )  # fmt: skip
     api = mavutil.mavlink_connection(f"udpin:127.0.0.1:{api_port}", source_system=255)
@@ -58,6 +62,8 @@ def command(conn, cmd, *params, timeout_s=3.0, texts=None, seen=None):
     """Send a COMMAND_LONG to vehicle 1/1 and return the ACK's result; STATUSTEXTs seen on the
     way are appended to ``texts``, other messages by type to ``seen``."""
     p = list(params) + [0.0] * (7 - len(params))
+    while conn.recv_match(blocking=False) is not None:  # what queued up while nobody read
+        pass
     conn.mav.command_long_send(1, 1, cmd, 0, *p)
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -159,6 +165,42 @@ def test_offboard_and_arming_refused_without_signal_then_ground_station_arms(veh
     assert abs(pos.z) < 1e-3  # armed in POSCTL without sticks: stays on the ground
     assert command(api, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0) == mavlink.MAV_RESULT_ACCEPTED
     recv(api, "HEARTBEAT", cond=lambda m: not m.base_mode & armed)
+
+
+def test_ground_stations_see_a_healthy_vehicle_at_its_configured_home(vehicle):
+    """What MAVProxy and QGroundControl read to show a flyable vehicle: a 3-D GPS fix and the
+    global position at ``--home``, a full battery (BATTERY_STATUS and SYS_STATUS), the landed
+    state, HOME_POSITION on request."""
+    _, api, _ = vehicle
+    gps = recv(api, "GPS_RAW_INT")
+    assert gps.fix_type == mavlink.GPS_FIX_TYPE_3D_FIX and gps.satellites_visible >= 10
+    assert (gps.lat * 1e-7, gps.lon * 1e-7) == pytest.approx(HOME[:2], abs=1e-5)
+    assert gps.alt * 1e-3 == pytest.approx(HOME[2], abs=0.1)
+    pos = recv(api, "GLOBAL_POSITION_INT")
+    assert (pos.lat * 1e-7, pos.lon * 1e-7) == pytest.approx(HOME[:2], abs=1e-5)
+    battery = recv(api, "BATTERY_STATUS", timeout_s=5.0)
+    assert 95 <= battery.battery_remaining <= 100 and battery.voltages[0] > 4000
+    status = recv(api, "SYS_STATUS")
+    assert status.voltage_battery > 12_000 and 95 <= status.battery_remaining <= 100
+    landed = recv(api, "EXTENDED_SYS_STATE", timeout_s=5.0)
+    assert landed.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+    seen = {}
+    request = mavlink.MAV_CMD_REQUEST_MESSAGE
+    home_id = mavlink.MAVLINK_MSG_ID_HOME_POSITION
+    assert command(api, request, home_id, seen=seen) == mavlink.MAV_RESULT_ACCEPTED
+    home = seen.get("HOME_POSITION") or recv(api, "HOME_POSITION")
+    assert home.latitude * 1e-7 == pytest.approx(HOME[0], abs=1e-5)
+
+
+def test_bad_home_is_explained():
+    import subprocess
+
+    done = subprocess.run(python_module_command("plant_sitl", ["--home", "95,0,0"]),
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert done.returncode == 2 and "latitude -89..89" in done.stderr, done.stderr
+    done = subprocess.run(python_module_command("plant_sitl", ["--home", "1,2"]),
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert done.returncode == 2 and "LAT,LON,ALT" in done.stderr, done.stderr
 
 
 def test_command_parameters_follow_their_mavlink_definitions(vehicle):
