@@ -67,8 +67,12 @@ class Navigator:
         """Start flying ``mode`` from the estimated position ``p_ned``; ``takeoff_alt_m`` (above
         the ground here) for AUTO.TAKEOFF, default the setting."""
         s = self.settings
+        after_takeoff = mode == LOITER and self.mode == TAKEOFF
         self.mode = mode
-        self._hold = np.array(p_ned, dtype=float)
+        if after_takeoff:  # hold at the take-off altitude, not where the climb was called done
+            self._hold = np.array([self._hold[0], self._hold[1], self._target_z])
+        else:
+            self._hold = np.array(p_ned, dtype=float)
         if mode == TAKEOFF:
             alt = s.takeoff_alt_m if takeoff_alt_m is None else float(takeoff_alt_m)
             self._target_z = float(p_ned[2]) - alt
