@@ -91,6 +91,7 @@ async def _fly_with(sdk, port: int) -> dict[str, float]:
         await action.takeoff()
         await _until(lambda: latest.mode is not None and latest.mode.name == "HOLD",
                      "the take-off done (HOLD)")  # fmt: skip
+        await asyncio.sleep(2.0)  # the last 0.1 m of the climb, in HOLD (as PX4)
         figures["takeoff_alt_m"] = -latest.ned.position.down_m
         figures["hold_drift_m"] = await _hold(latest, 2.0)
         p = latest.ned.position
