@@ -17,6 +17,7 @@ from offboard.link import ExpectedVehicle, LinkError, VehicleLink
 from offboard.missions import MISSIONS, get_mission
 from offboard.nominal_vehicle import load_vehicle
 from offboard.runner import FlightError, OffboardConfig, OffboardRunner
+from offboard.sequencer import HAND_BACKS
 from quadlink.durable import DurableLog
 from quadlink.sched import DEFAULT_NICE, set_nice
 from quadlink.signing import TIMESTAMP_SUFFIX, SigningSession
@@ -103,6 +104,15 @@ def build_parser() -> argparse.ArgumentParser:
         "with TIMESYNC before arming; 0 turns it off. The paper's gains tolerate about 20 ms "
         "without it",
     )
+    p.add_argument(
+        "--hand-back",
+        choices=HAND_BACKS,
+        default="auto",
+        help="at the mission's end: none (the offboard lands and disarms), hold (the vehicle "
+        "is switched to AUTO.LOITER and flies on), land (to AUTO.LAND: it lands and disarms by "
+        "itself); auto (default): none from the ground, hold for a vehicle that was already "
+        "flying when the offboard started (it is taken over where it is, without a take-off)",
+    )
     p.add_argument("--log", metavar="FILE", help="CSV of what was flown (vehicle time)")
     p.add_argument("--tlog", metavar="FILE", help=".tlog of the raw MAVLink traffic")
     p.add_argument(
@@ -180,6 +190,14 @@ def _rejections(link: VehicleLink, runner: OffboardRunner) -> str:
     return "dropped " + ", ".join(parts)
 
 
+def _ending(runner: OffboardRunner) -> str:
+    """How the flight ended, for the exit line."""
+    hand_back = runner.sequencer.hand_back
+    if hand_back == "none":
+        return "landed and disarmed"
+    return f"handed back in {'AUTO.LOITER' if hand_back == 'hold' else 'AUTO.LAND'}"
+
+
 def _close_signing(signing: SigningSession) -> None:
     if problem := signing.close():
         print(f"offboard: warning: {problem}", file=sys.stderr)
@@ -199,6 +217,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             heartbeat_timeout_s=args.heartbeat_timeout,
             telemetry_timeout_s=args.telemetry_timeout,
             latency_s=None if args.latency_ms is None else args.latency_ms / 1000.0,
+            hand_back=args.hand_back,
         )
         priority = set_nice(args.nice)
     except (ValueError, OSError, TypeError) as exc:
@@ -233,7 +252,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 1
         print(
             f"offboard: done: {report.samples} samples, {report.targets_sent} actuator targets, "
-            f"vehicle time {report.t_first_s:.2f}-{report.t_last_s:.2f} s; landed and disarmed "
+            f"vehicle time {report.t_first_s:.2f}-{report.t_last_s:.2f} s; {_ending(runner)} "
             f"(cpu {time.process_time() - cpu0:.3f} s in {time.perf_counter() - wall0:.3f} s)",
             file=sys.stderr,
         )

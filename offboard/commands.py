@@ -34,6 +34,14 @@ MAV_COMMANDS: dict[Request, tuple[int, tuple[float, ...]]] = {
     Request.ARM: (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,)),
     Request.DISARM: (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0.0,)),
     Request.FORCED_DISARM: (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0.0, 21196.0)),
+    Request.HOLD: (
+        mavlink.MAV_CMD_DO_SET_MODE,
+        (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, px4.MAIN_AUTO, px4.SUB_AUTO_LOITER),
+    ),
+    Request.LAND: (
+        mavlink.MAV_CMD_DO_SET_MODE,
+        (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, px4.MAIN_AUTO, px4.SUB_AUTO_LAND),
+    ),
 }
 """The sequencer's requests (``offboard.sequencer.Request``) as COMMAND_LONGs: command and
 first parameters (21196: the forced disarm of PX4 and ArduPilot)."""

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from offboard.control.types import Reference
-from offboard.trajectory import Figure8, Hover, Piecewise, SmoothMove, SmoothStop
+from offboard.trajectory import Delayed, Figure8, Hover, Piecewise, SmoothMove, SmoothStop
 
 FIGURE8_PERIOD_S = 64.0 / 3.0
 """Period of Eq. 65's x (and z) component, 2π/(3π/32): one full lap of the figure-8."""
@@ -260,6 +260,35 @@ def with_landing(
     )
 
 
+def from_hover(
+    mission: Mission,
+    p_ned: Sequence[float],
+    yaw: float,
+    settle_s: float = 2.0,
+    mean_speed_m_s: float = 0.3,
+    min_move_s: float = 3.0,
+) -> Mission:
+    """``mission`` for a vehicle already flying, at rest at ``p_ned`` heading ``yaw`` (an
+    offboard taking over a hovering vehicle): no take-off. It holds there ``settle_s``, moves
+    smoothly (C4, yaw ramped) to where the mission's scored part starts, arriving at rest when
+    the original would, and flies the rest of the original from there, shifted in time. Mission
+    time 0 is the take-over; the motors run from it (``t_takeoff_s`` = 0)."""
+    p0 = np.asarray(p_ned, dtype=float).reshape(3)
+    if not (np.all(np.isfinite(p0)) and math.isfinite(yaw)):
+        raise ValueError(f"take-over position and yaw must be finite, got {p0.tolist()}, {yaw}")
+    start = mission.reference(mission.t_track_s)
+    distance = float(np.linalg.norm(start.p - p0))
+    t_track = settle_s + max(min_move_s, distance / mean_speed_m_s)
+    delay = t_track - mission.t_track_s
+    traj = Piecewise([
+        (0.0, Hover(p0, yaw)),
+        (settle_s, SmoothMove(settle_s, t_track, p0, start.p, yaw, start.yaw)),
+        (t_track, Delayed(mission.trajectory, delay)),
+    ])  # fmt: skip
+    return Mission(f"{mission.name} from hover", traj, 0.0, t_track, mission.t_end_s + delay,
+                   airborne_start=True)  # fmt: skip
+
+
 MISSIONS: dict[str, Callable[..., Mission]] = {
     "paper": paper_mission,
     "hover": hover_mission,
@@ -293,6 +322,7 @@ __all__ = [
     "TOUCHDOWN_DEPTH_M",
     "Mission",
     "figure8_mission",
+    "from_hover",
     "get_mission",
     "hover_mission",
     "landing_segment",

@@ -48,6 +48,7 @@ from offboard.sequencer import (
 from quadlink import px4
 from quadlink.actuators import controls_from_thrust_torque
 from quadlink.mav import mavlink
+from quadlink.quat import yaw_from_q_xyzw
 
 if TYPE_CHECKING:
     from estimators.common import Estimator
@@ -76,6 +77,7 @@ class OffboardConfig:
     source_component: int = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
     latency_s: float | None = None
     latency_probe_s: float = 2.0
+    hand_back: str = "auto"
 
     def __post_init__(self) -> None:
         if self.latency_s is not None and not (
@@ -153,6 +155,7 @@ class OffboardRunner:
             landed_wait_s=config.landed_wait_s,
             telemetry_timeout_s=config.telemetry_timeout_s,
             disarm_timeout_s=config.disarm_timeout_s,
+            hand_back=config.hand_back,
         )
         give_up_s = config.prearm_stream_s + config.latency_probe_s
         self.latency = LatencyCompensation(config.rate_hz, config.latency_s, give_up_s)
@@ -253,7 +256,7 @@ class OffboardRunner:
         # Commands leave just before the target answering this sample: in lockstep the vehicle
         # handles them before its clock moves on, so a flight repeats sample for sample.
         self.commands.service(time.monotonic())
-        step = self.sequencer.on_sample(tel.stamp_us, tel.t_s, tel.p_ned)
+        step = self.sequencer.on_sample(tel.stamp_us, tel.t_s, tel.p_ned, yaw_from_q_xyzw(tel.q))
         self._act(step.actions)
         t_m, active, mission = step.t_mission_s, step.active, self.sequencer.mission
         ref: Reference | None = None
@@ -330,7 +333,7 @@ class OffboardRunner:
             f"{'' if where is None else f' at {where[0]}:{where[1]}'} "
             f"(autopilot {hb.autopilot}, mode {px4.mode_name(hb.custom_mode)})"
         )
-        self._act(seq.on_vehicle_found())
+        self._act(seq.on_vehicle_found(bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)))
         last_sample_wall = time.monotonic()
         while seq.phase is not Phase.DONE:
             now = time.monotonic()

@@ -22,7 +22,16 @@ The phases (:class:`Phase`) and what moves the flight from one to the next:
 - DISARMING: disarm asked for (end of the mission, or Ctrl-C while the motors are off; a second
   Ctrl-C while they run forces it); done when a heartbeat says disarmed, failed after
   ``disarm_timeout_s`` of wall time.
+- HANDING_BACK: with a hand-back (``hand_back`` "hold" or "land"), at the mission's end the
+  vehicle is asked for AUTO.LOITER or AUTO.LAND instead of the offboard's own landing; done
+  when it accepts (it flies on by itself).
 - DONE, FAILED: the end.
+
+A vehicle already armed when found (flying, e.g. after a ground station's take-off) is taken
+over where it is: no arming, no take-off; the mission is :func:`~offboard.missions.from_hover`
+of the one asked for, its clock starting at the first sample, and OFFBOARD is asked for after
+the pre-arm stream (the stream already flies the hold, so the switch is seamless). Its default
+hand-back is "hold": the vehicle is given back as it was found.
 
 Whatever the phase, the flight fails when samples stop for ``telemetry_timeout_s`` of wall time,
 and any refused command fails it.
@@ -37,7 +46,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from offboard.missions import Mission, with_landing
+from offboard.missions import Mission, from_hover, with_landing
 
 
 class FlightError(RuntimeError):
@@ -55,6 +64,7 @@ class Phase(enum.Enum):
     LANDING = "landing"
     MOTORS_OFF = "motors off"
     DISARMING = "disarming"
+    HANDING_BACK = "handing back"
     DONE = "done"
     FAILED = "failed"
 
@@ -67,6 +77,8 @@ class Request(enum.Enum):
     ARM = "arming"
     DISARM = "disarming"
     FORCED_DISARM = "forced disarm"
+    HOLD = "AUTO.LOITER mode"
+    LAND = "AUTO.LAND mode"
 
 
 @dataclass(frozen=True)
@@ -121,6 +133,9 @@ class SampleStep(NamedTuple):
 
 
 _FLIGHT = (Phase.FLYING, Phase.LANDING, Phase.MOTORS_OFF)
+
+HAND_BACKS = ("auto", "none", "hold", "land")
+"""What may happen at the mission's end (``FlightSequencer`` ``hand_back``)."""
 """Armed in OFFBOARD, no disarm asked for: the vehicle must stay so."""
 
 
@@ -139,6 +154,10 @@ class FlightSequencer:
     telemetry_timeout_s, disarm_timeout_s : float
         Wall time (s) without samples, and from the disarm request to a disarmed heartbeat,
         after which the flight fails.
+    hand_back : str
+        The mission's end: "none" (the offboard lands and disarms), "hold" or "land" (the
+        vehicle is switched to AUTO.LOITER or AUTO.LAND and flies on by itself), "auto"
+        ("none" from the ground, "hold" for a vehicle taken over in flight).
     """
 
     def __init__(
@@ -149,9 +168,15 @@ class FlightSequencer:
         landed_wait_s: float = 1.0,
         telemetry_timeout_s: float = 1.0,
         disarm_timeout_s: float = 5.0,
+        hand_back: str = "auto",
     ) -> None:
+        if hand_back not in HAND_BACKS:
+            raise ValueError(f"hand_back must be one of {', '.join(HAND_BACKS)}, not {hand_back!r}")
+        self.requested_mission = mission
         self.base_mission = mission
         self.mission = with_landing(mission)
+        self.hand_back = hand_back
+        self.takeover = False
         self.prearm_stream_s = prearm_stream_s
         self.landed_wait_s = landed_wait_s
         self.telemetry_timeout_s = telemetry_timeout_s
@@ -191,10 +216,19 @@ class FlightSequencer:
         return [Send(Request.DISARM)]
 
     # --- inputs -------------------------------------------------------------------------------
-    def on_vehicle_found(self) -> list[Action]:
-        """The vehicle's first heartbeat: set its streams, then stream zero targets."""
+    def on_vehicle_found(self, armed: bool = False) -> list[Action]:
+        """The vehicle's first heartbeat (``armed``: it already flies): set its streams, then
+        stream targets (zero ones; for a vehicle taken over, the hold where it is)."""
         self.phase = Phase.PRE_ARM_STREAM
-        return [ConfigureStreams()]
+        self.takeover = armed
+        if self.hand_back == "auto":
+            self.hand_back = "hold" if armed else "none"
+        if self.hand_back != "none":
+            self.mission = self.base_mission
+        actions: list[Action] = [ConfigureStreams()]
+        if armed:
+            actions.append(Say("the vehicle is armed: taking it over where it flies, no take-off"))
+        return actions
 
     def request_abort(self) -> None:
         """Ctrl-C (signal handler: only counts; the next sample acts on it)."""
@@ -229,7 +263,13 @@ class FlightSequencer:
         if not accepted:
             why = f" ({self.last_text})" if self.last_text else ""
             return self._fail(f"the vehicle refused {what}: {result}{why}")
+        if request in (Request.HOLD, Request.LAND) and self.phase is Phase.HANDING_BACK:
+            self.phase = Phase.DONE
+            return [Say(f"handed back: the vehicle flies on in {request.value.split()[0]}")]
         if request is Request.OFFBOARD and self.phase is Phase.REQUEST_OFFBOARD:
+            if self.takeover:
+                self.phase = Phase.FLYING
+                return [Say(f"in OFFBOARD: flying {self.mission.name}")]
             self.phase = Phase.ARMING
         elif request is Request.ARM and self._last_sample is not None:
             # armed: the mission's clock starts (even if a Ctrl-C already asked for a disarm)
@@ -240,15 +280,33 @@ class FlightSequencer:
             return [StartMission(t0_s), Say(text)]
         return []
 
-    def on_sample(self, stamp_us: int, t_s: float, p_ned: np.ndarray) -> SampleStep:
+    def on_sample(
+        self, stamp_us: int, t_s: float, p_ned: np.ndarray, yaw_rad: float = 0.0
+    ) -> SampleStep:
         """A new sample (stamps increase), before its target is computed: Ctrl-C is handled and
         the step says whether the controller flies it. ``p_ned`` (m) is where a landing after
-        Ctrl-C starts from."""
+        Ctrl-C starts from, and with ``yaw_rad`` where a take-over starts."""
         self._last_sample = (stamp_us, t_s)
+        actions: list[Action] = []
+        if self.takeover and self.t0_us is None:
+            actions += self._take_over(stamp_us, t_s, p_ned, yaw_rad)
         t_m = self.mission_time_s(stamp_us)
-        actions = self._on_abort(t_m, p_ned) if self.aborts else []
+        actions += self._on_abort(t_m, p_ned) if self.aborts else []
         active = t_m is not None and self.mission.active(t_m) and not self.disarm_requested
         return SampleStep(t_m, active, actions)
+
+    def _take_over(self, stamp_us: int, t_s: float, p_ned, yaw_rad: float) -> list[Action]:
+        """The first sample of a vehicle taken over: the mission starts here, from here."""
+        self.base_mission = from_hover(self.requested_mission, p_ned, yaw_rad)
+        self.mission = (
+            self.base_mission if self.hand_back != "none" else with_landing(self.base_mission)
+        )
+        self.t0_us = stamp_us
+        where = np.round(np.asarray(p_ned, dtype=float), 2).tolist()
+        return [
+            StartMission(t_s),
+            Say(f"mission clock starts at {where} m, vehicle t = {t_s:.3f} s"),
+        ]
 
     def _on_abort(self, t_m: float | None, p_ned: np.ndarray) -> list[Action]:
         """Ctrl-C: with the motors off, disarm; the first while they run, land from ``p_ned``;
@@ -285,8 +343,17 @@ class FlightSequencer:
             and latency_known(stamp_us)
         ):
             self.phase = Phase.REQUEST_OFFBOARD
-            actions += [Send(Request.OFFBOARD), Send(Request.ARM)]
+            actions += [Send(Request.OFFBOARD)] if self.takeover else [
+                Send(Request.OFFBOARD), Send(Request.ARM)]  # fmt: skip
         t_m = self.mission_time_s(stamp_us)
+        if (
+            t_m is not None
+            and self.hand_back != "none"
+            and self.phase is Phase.FLYING
+            and t_m >= self.mission.t_end_s
+        ):
+            self.phase = Phase.HANDING_BACK
+            actions.append(Send(Request.HOLD if self.hand_back == "hold" else Request.LAND))
         if t_m is not None and t_m >= self.mission.t_motors_off_s:
             if self.phase is Phase.FLYING:
                 self.phase = Phase.MOTORS_OFF

@@ -302,6 +302,21 @@ class SmoothStop:
 
 
 @dataclass(frozen=True)
+class Delayed:
+    """``trajectory`` flown ``delay_s`` later: at time t it gives ``trajectory(t - delay_s)``
+    (a negative delay flies it earlier)."""
+
+    trajectory: Trajectory
+    delay_s: float
+
+    def __post_init__(self) -> None:
+        _finite(self.delay_s, "delay_s")
+
+    def __call__(self, t_s: float) -> Reference:
+        return self.trajectory(t_s - self.delay_s)
+
+
+@dataclass(frozen=True)
 class Piecewise:
     """Trajectory made of segments ``[(t_start_s, trajectory), ...]``, start times increasing.
 
