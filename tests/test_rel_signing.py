@@ -9,8 +9,8 @@ import stat
 import subprocess
 
 import pytest
+from mavframes import Endpoint
 
-from quadlink.mav import mavlink, mavutil
 from quadlink.signing import SignatureGuard, SigningSession, load_key, signature_valid
 from tools.keygen import main as keygen_main
 from tools.keygen import write_key
@@ -19,45 +19,16 @@ from tools.netutil import python_module_command
 FAR_FUTURE = 2**47  # 10 µs units: centuries ahead of any sender's clock
 
 
-class _Frames:
-    """A file-like sink for pymavlink: keeps every packed frame."""
-
-    def __init__(self) -> None:
-        self.frames: list[bytes] = []
-
-    def write(self, buf: bytes) -> None:
-        self.frames.append(bytes(buf))
-
-
-class _Endpoint:
-    """The part of a mavutil connection that setup_signing needs, over a frame sink."""
-
-    def __init__(self, system: int, component: int) -> None:
-        self.sink = _Frames()
-        self.mav = mavlink.MAVLink(self.sink, srcSystem=system, srcComponent=component)
-        self.mav.robust_parsing = True
-
-    setup_signing = mavutil.mavfile.setup_signing
-
-    def heartbeat(self) -> bytes:
-        self.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, 8, 0, 0, 4)
-        return self.sink.frames[-1]
-
-    def receive(self, frame: bytes) -> str:
-        msg = self.mav.parse_char(frame)
-        return "none" if msg is None else msg.get_type()
-
-
 def _pair(key: bytes):
-    sender = _Endpoint(1, 191)
+    sender = Endpoint(1, 191)
     sender.setup_signing(key, sign_outgoing=True, link_id=3)
-    receiver = _Endpoint(1, 1)
+    receiver = Endpoint(1, 1)
     guard = SignatureGuard(receiver, SigningSession(key), link_id=0)
     return sender, receiver, guard
 
 
 def _forged_far_future(system: int, component: int, link_id: int) -> bytes:
-    attacker = _Endpoint(system, component)
+    attacker = Endpoint(system, component)
     attacker.setup_signing(os.urandom(32), sign_outgoing=True, link_id=link_id)
     attacker.mav.signing.timestamp = FAR_FUTURE
     return attacker.heartbeat()
@@ -69,9 +40,9 @@ def test_guard_accepts_genuine_and_rejects_forged_replayed_unsigned():
     first = sender.heartbeat()
     assert receiver.receive(first) == "HEARTBEAT"
     assert receiver.receive(first) == "BAD_DATA"  # the same frame again: a replay
-    unsigned = _Endpoint(1, 191).heartbeat()
+    unsigned = Endpoint(1, 191).heartbeat()
     assert receiver.receive(unsigned) == "BAD_DATA"
-    wrong_key = _Endpoint(1, 191)
+    wrong_key = Endpoint(1, 191)
     wrong_key.setup_signing(os.urandom(32), link_id=3)
     assert receiver.receive(wrong_key.heartbeat()) == "BAD_DATA"
     tampered = bytearray(sender.heartbeat())
@@ -95,9 +66,9 @@ def test_far_future_forgery_does_not_lock_out_the_sender():
 def test_plain_pymavlink_is_locked_out_by_the_same_forgery():
     """The weakness the guard exists for (if pymavlink fixes it, this test says so)."""
     key = os.urandom(32)
-    sender = _Endpoint(1, 191)
+    sender = Endpoint(1, 191)
     sender.setup_signing(key, link_id=3)
-    receiver = _Endpoint(1, 1)
+    receiver = Endpoint(1, 1)
     receiver.setup_signing(key, link_id=0)
     assert receiver.receive(sender.heartbeat()) == "HEARTBEAT"
     assert receiver.receive(_forged_far_future(1, 191, 3)) == "BAD_DATA"
@@ -106,9 +77,9 @@ def test_plain_pymavlink_is_locked_out_by_the_same_forgery():
 
 def test_signed_frames_sent_through_the_guard_verify():
     key = os.urandom(32)
-    a = _Endpoint(1, 1)
+    a = Endpoint(1, 1)
     SignatureGuard(a, SigningSession(key), link_id=1)
-    b = _Endpoint(1, 191)
+    b = Endpoint(1, 191)
     SignatureGuard(b, SigningSession(key), link_id=2)
     frame = a.heartbeat()
     assert signature_valid(key, frame)
@@ -165,4 +136,4 @@ def test_load_key_explains_bad_files(tmp_path):
     with pytest.raises(ValueError, match="32 bytes"):
         SigningSession(b"short")
     with pytest.raises(TypeError, match="SigningSession"):
-        SignatureGuard(_Endpoint(1, 1), b"x" * 32)
+        SignatureGuard(Endpoint(1, 1), b"x" * 32)

@@ -7,8 +7,8 @@ import os
 import stat
 
 import pytest
+from mavframes import Endpoint
 
-from quadlink.mav import mavlink, mavutil
 from quadlink.signing import (
     NEW_STREAM_WINDOW_TICKS,
     SAVE_INTERVAL_S,
@@ -24,33 +24,6 @@ KEY = bytes(range(32))
 NOW_S = 1_765_000_000.0  # a Unix time in December 2025
 
 
-class _Frames:
-    def __init__(self) -> None:
-        self.frames: list[bytes] = []
-
-    def write(self, buf: bytes) -> None:
-        self.frames.append(bytes(buf))
-
-
-class _Endpoint:
-    """A pymavlink MAVLink object over a frame sink (the part of a connection signing uses)."""
-
-    def __init__(self, system: int, component: int) -> None:
-        self.sink = _Frames()
-        self.mav = mavlink.MAVLink(self.sink, srcSystem=system, srcComponent=component)
-        self.mav.robust_parsing = True
-
-    setup_signing = mavutil.mavfile.setup_signing
-
-    def heartbeat(self) -> bytes:
-        self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 4)
-        return self.sink.frames[-1]
-
-    def receive(self, frame: bytes) -> str:
-        msg = self.mav.parse_char(frame)
-        return "none" if msg is None else msg.get_type()
-
-
 class _Clock:
     """A settable wall clock (Unix seconds)."""
 
@@ -61,8 +34,8 @@ class _Clock:
         return self.t_s
 
 
-def _signer(session: SigningSession, link_id: int = 0, system: int = 255) -> _Endpoint:
-    sender = _Endpoint(system, 190)
+def _signer(session: SigningSession, link_id: int = 0, system: int = 255) -> Endpoint:
+    sender = Endpoint(system, 190)
     SignatureGuard(sender, session, link_id)
     return sender
 
@@ -75,7 +48,7 @@ def test_ticks_count_10_us_since_2015():
 
 def test_a_frame_heard_on_one_link_is_a_replay_on_every_other_link():
     vehicle = SigningSession(KEY)
-    api, gcs = _Endpoint(1, 1), _Endpoint(1, 1)
+    api, gcs = Endpoint(1, 1), Endpoint(1, 1)
     api_guard, gcs_guard = SignatureGuard(api, vehicle, 0), SignatureGuard(gcs, vehicle, 1)
     arm = _signer(SigningSession(KEY)).heartbeat()
     assert api.receive(arm) == "HEARTBEAT"
@@ -86,7 +59,7 @@ def test_a_frame_heard_on_one_link_is_a_replay_on_every_other_link():
 
 def test_separate_tables_per_link_accept_the_same_replay():
     """What the shared table prevents: pymavlink's own per-connection tables accept it."""
-    api, gcs = _Endpoint(1, 1), _Endpoint(1, 1)
+    api, gcs = Endpoint(1, 1), Endpoint(1, 1)
     api.setup_signing(KEY, link_id=0)
     gcs.setup_signing(KEY, link_id=1)
     arm = _signer(SigningSession(KEY)).heartbeat()
@@ -95,7 +68,7 @@ def test_separate_tables_per_link_accept_the_same_replay():
 
 def test_newer_frames_of_a_stream_pass_on_any_link_and_streams_are_kept_apart():
     vehicle = SigningSession(KEY)
-    links = [_Endpoint(1, 1) for _ in range(2)]
+    links = [Endpoint(1, 1) for _ in range(2)]
     for i, link in enumerate(links):
         SignatureGuard(link, vehicle, i)
     sender = _signer(SigningSession(KEY), link_id=4)
@@ -108,7 +81,7 @@ def test_newer_frames_of_a_stream_pass_on_any_link_and_streams_are_kept_apart():
 def test_a_new_stream_more_than_a_minute_behind_is_refused():
     clock = _Clock()
     vehicle = SigningSession(KEY, clock=clock)
-    link = _Endpoint(1, 1)
+    link = Endpoint(1, 1)
     guard = SignatureGuard(link, vehicle)
     old = _signer(SigningSession(KEY, clock=_Clock(NOW_S - 61.0))).heartbeat()
     recent = _signer(SigningSession(KEY, clock=_Clock(NOW_S - 59.0)), link_id=1).heartbeat()
@@ -141,7 +114,7 @@ def test_a_clock_stepped_back_never_takes_the_timestamps_back():
 def test_an_accepted_frame_from_ahead_moves_our_timestamp_up():
     """pymavlink's rule: a process never signs behind what it accepted."""
     session = SigningSession(KEY, clock=_Clock())
-    link = _Endpoint(1, 1)
+    link = Endpoint(1, 1)
     SignatureGuard(link, session)
     ahead = _signer(SigningSession(KEY, clock=_Clock(NOW_S + 100.0))).heartbeat()
     assert link.receive(ahead) == "HEARTBEAT"
