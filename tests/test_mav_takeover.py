@@ -1,10 +1,7 @@
-"""The offboard takes over a vehicle that is already flying, and hands it back.
-
-A ground station (pymavlink, on the vehicle's GCS link) arms the vehicle and takes off with the
-vehicle's own AUTO.TAKEOFF (every parameter NaN, as MAVSDK sends it); it then hovers in
-AUTO.LOITER at the default 2.5 m. ``offboard`` started then flies its mission from there, with
-no arming and no take-off of its own (a smooth move from where the vehicle hovers to the
-mission's start), and at the end hands the vehicle back in AUTO.LOITER, still flying."""
+"""The vehicle's own loops and modes around the offboard, with real processes: a take-over of a
+vehicle a ground station took off (pymavlink, every parameter NaN as MAVSDK sends them), flown
+from where it hovers with no arming and no take-off of its own and handed back in AUTO.LOITER,
+still flying; and PX4's OFFBOARD rules for position setpoints, their loss failing safe."""
 
 from __future__ import annotations
 
@@ -77,3 +74,59 @@ def test_offboard_takes_over_a_hovering_vehicle_and_hands_it_back(tmp_path, spaw
     assert plant.poll() is None
     tail = read_csv(tmp_path / "truth.csv")
     assert tail["armed"][-1] == 1 and -tail["z_m"][-1] > 1.3  # still flying, the vehicle's own
+
+
+def _position_target(conn, z_m: float) -> None:
+    conn.mav.set_position_target_local_ned_send(
+        0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 2552, 0.0, 0.0, z_m, 0, 0, 0, 0, 0, 0, 0.0, 0.0
+    )
+
+
+def _command_while_streaming(conn, command: int, *params: float, z_m: float = -1.0) -> int:
+    """Send a COMMAND_LONG while streaming position targets at 20 Hz; the ACK's result."""
+    p = list(params) + [math.nan] * (7 - len(params))
+    conn.mav.command_long_send(1, 1, command, 0, *p)
+    deadline = time.monotonic() + WAIT_S
+    while time.monotonic() < deadline:
+        _position_target(conn, z_m)
+        ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.05)
+        if ack is not None and ack.command == command:
+            return ack.result
+    pytest.fail(f"no COMMAND_ACK for {command}")
+
+
+def test_position_setpoints_follow_px4s_offboard_rules_and_their_loss_fails_safe(spawn, ports):
+    """OFFBOARD is refused before setpoints stream; with SET_POSITION_TARGET_LOCAL_NED streaming
+    it is accepted, the vehicle arms and its own loops fly it to the setpoint; when the stream
+    stops, the offboard-loss failsafe lands it, as for actuator targets."""
+    plant = spawn("plant_sitl", [arg for url in plant_links(ports) for arg in ("--mavlink", url)],
+                  "plant")  # fmt: skip
+    api = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports[1]}", source_system=255)
+    offboard = (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
+    try:
+        assert api.wait_heartbeat(timeout=WAIT_S) is not None
+        api.mav.command_long_send(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, *offboard, 0, 0, 0, 0)
+        ack = api.recv_match(type="COMMAND_ACK", blocking=True, timeout=WAIT_S)
+        assert ack.result == mavlink.MAV_RESULT_DENIED  # nothing streams yet
+        for _ in range(10):
+            _position_target(api, -1.0)
+            time.sleep(0.05)
+        assert _command_while_streaming(api, mavlink.MAV_CMD_DO_SET_MODE, *offboard) == 0
+        assert _command_while_streaming(api, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == 0
+        deadline = time.monotonic() + WAIT_S
+        z = 0.0
+        while time.monotonic() < deadline and abs(z + 1.0) > 0.05:
+            _position_target(api, -1.0)
+            pos = api.recv_match(type="LOCAL_POSITION_NED", blocking=True, timeout=0.05)
+            z = pos.z if pos is not None else z
+        assert abs(z + 1.0) <= 0.05, z  # flown there by the vehicle's loops
+        texts = []
+        while time.monotonic() < deadline and not any("Disarmed: landed" in t for t in texts):
+            msg = api.recv_match(type="STATUSTEXT", blocking=True, timeout=0.5)  # no stream
+            if msg is not None:
+                texts.append(msg.text)
+        assert any("Failsafe: no offboard target" in t for t in texts), texts
+        assert any("Disarmed: landed" in t for t in texts), texts
+    finally:
+        api.close()
+    assert "Mode AUTO.LAND: offboard lost" in plant.out_path.read_text()
