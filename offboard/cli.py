@@ -16,6 +16,7 @@ from offboard.estimation import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, offboard_est
 from offboard.link import ExpectedVehicle, LinkError, VehicleLink
 from offboard.missions import MISSIONS, get_mission
 from offboard.nominal_vehicle import load_vehicle
+from offboard.outputs import OUTPUTS
 from offboard.runner import FlightError, OffboardConfig, OffboardRunner
 from offboard.sequencer import HAND_BACKS
 from quadlink.durable import DurableLog
@@ -112,6 +113,15 @@ def build_parser() -> argparse.ArgumentParser:
         "is switched to AUTO.LOITER and flies on), land (to AUTO.LAND: it lands and disarms by "
         "itself); auto (default): none from the ground, hold for a vehicle that was already "
         "flying when the offboard started (it is taken over where it is, without a take-off)",
+    )
+    p.add_argument(
+        "--output",
+        choices=OUTPUTS,
+        default="actuators",
+        help="what answers each sample: actuators (default, the paper's full controller: "
+        "SET_ACTUATOR_CONTROL_TARGET, PX4 <= 1.13 and plant-sitl), attitude (SET_ATTITUDE_TARGET:"
+        " the paper's q_d, omega_d and thrust; the vehicle's attitude loop flies it), rates "
+        "(SET_ATTITUDE_TARGET body rates from the paper's attitude error, and thrust)",
     )
     p.add_argument("--log", metavar="FILE", help="CSV of what was flown (vehicle time)")
     p.add_argument("--tlog", metavar="FILE", help=".tlog of the raw MAVLink traffic")
@@ -218,6 +228,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             telemetry_timeout_s=args.telemetry_timeout,
             latency_s=None if args.latency_ms is None else args.latency_ms / 1000.0,
             hand_back=args.hand_back,
+            output=args.output,
         )
         priority = set_nice(args.nice)
     except (ValueError, OSError, TypeError) as exc:

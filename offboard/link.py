@@ -83,6 +83,9 @@ class TelemetryAssembler:
         return None
 
 
+ATTITUDE_IGNORE = 128
+"""SET_ATTITUDE_TARGET type_mask bit: the attitude is not used (body rates only)."""
+
 MAX_REFUSED_LISTED = 8
 """Distinct refused vehicles (system, component, address) named; more are only counted, so
 that heartbeats from many forged ids cannot grow the list or the log."""
@@ -285,6 +288,24 @@ class VehicleLink:
         self.conn.mav.set_actuator_control_target_send(
             int(stamp_us), 0, self.target_system, self.target_component, list(controls)
         )
+
+    def send_attitude_target(
+        self,
+        stamp_us: int,
+        q_xyzw: Sequence[float],
+        w_body_rad_s: Sequence[float],
+        thrust: float,
+        rates_only: bool,
+    ) -> None:
+        """SET_ATTITUDE_TARGET: attitude (scalar last, body FRD to NED) with body-rate
+        feed-forward, or body rates alone (``rates_only``), and normalised collective thrust;
+        ``time_boot_ms`` is the answered sample's stamp (lockstep vehicles match it)."""
+        x, y, z, w = (float(c) for c in q_xyzw)
+        mask = ATTITUDE_IGNORE if rates_only else 0
+        self.conn.mav.set_attitude_target_send(
+            int(stamp_us) // 1000, self.target_system, self.target_component, mask,
+            [w, x, y, z], *(float(c) for c in w_body_rad_s), float(thrust),
+        )  # fmt: skip
 
     def send_timesync(self, tc1_ns: int, ts1_ns: int) -> None:
         """A TIMESYNC (``tc1`` 0: a request the vehicle answers with its clock)."""

@@ -31,6 +31,7 @@ from offboard.latency import PROBE_SETTLE_S, LatencyCompensation, LatencyProbe
 from offboard.link import Telemetry, TelemetryAssembler, VehicleLink
 from offboard.missions import Mission
 from offboard.nominal_vehicle import NominalVehicle
+from offboard.outputs import OUTPUTS, AttitudeOutput, attitude_output
 from offboard.predictor import predict_state
 from offboard.sequencer import (
     Action,
@@ -78,12 +79,15 @@ class OffboardConfig:
     latency_s: float | None = None
     latency_probe_s: float = 2.0
     hand_back: str = "auto"
+    output: str = "actuators"
 
     def __post_init__(self) -> None:
         if self.latency_s is not None and not (
             math.isfinite(self.latency_s) and 0.0 <= self.latency_s <= 0.5
         ):
             raise ValueError(f"latency_s must be between 0 and 0.5 s, got {self.latency_s}")
+        if self.output not in OUTPUTS:
+            raise ValueError(f"output must be one of {', '.join(OUTPUTS)}, not {self.output!r}")
         for name in ("rate_hz", "heartbeat_timeout_s", "telemetry_timeout_s", "command_timeout_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -272,13 +276,10 @@ class OffboardRunner:
         else:
             state = None
             cmd = Command(0.0, np.zeros(3), False)
-        controls = controls_from_thrust_torque(
-            cmd.thrust_n, cmd.torque_nm, self.vehicle.thrust_max_n, self.vehicle.torque_max_nm
-        )
         if self.latency.asks(tel.stamp_us, self.sequencer.stream_since_us):
             # just before the target, so that it is handled when the target is (lockstep too)
             self.link.send_timesync(0, LatencyProbe.ts1_for(tel.stamp_us))
-        self.link.send_actuator_target(tel.stamp_us, controls)
+        self._send_target(tel, cmd, active)
         self.latency.sent(cmd.thrust_n, cmd.torque_nm)
         rep.targets_sent += 1
         self._last_cmd = cmd
@@ -288,6 +289,27 @@ class OffboardRunner:
             self.flight_log.write(tel, t_m, active, ref, state, q_d, cmd)
         idle = self.commands.idle
         self._act(self.sequencer.after_target(tel.stamp_us, idle, self._latency_known))
+
+    def _send_target(self, tel: Telemetry, cmd: Command, active: bool) -> None:
+        """The sample's answer in the ``--output`` chosen (``offboard.outputs``)."""
+        v = self.vehicle
+        if self.config.output == "actuators":
+            controls = controls_from_thrust_torque(
+                cmd.thrust_n, cmd.torque_nm, v.thrust_max_n, v.torque_max_nm
+            )
+            self.link.send_actuator_target(tel.stamp_us, controls)
+            return
+        if active:
+            d = self.controller.diagnostics()
+            out = attitude_output(
+                self.config.output, cmd.thrust_n, v.thrust_max_n, d.q_d, d.omega_d, d.e_q, d.q4e
+            )
+        else:  # motors off: zero thrust, level, still
+            level = None if self.config.output == "rates" else (0.0, 0.0, 0.0, 1.0)
+            out = AttitudeOutput(level, (0.0, 0.0, 0.0), 0.0)
+        rates_only = out.q_xyzw is None
+        q = (0.0, 0.0, 0.0, 1.0) if rates_only else out.q_xyzw
+        self.link.send_attitude_target(tel.stamp_us, q, out.w_body_rad_s, out.thrust, rates_only)
 
     def _update_ahead(self, t_m: float, tel: Telemetry, state: State) -> Command:
         """Latency compensation (``OffboardConfig.latency_s``, rounded to whole control periods):

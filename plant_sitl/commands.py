@@ -244,6 +244,8 @@ class Commands:
         except ValueError as exc:
             self._refuse_target(link, exc, "Setpoint")
             return
+        if target_answered(link, int(msg.time_boot_ms) * 1000, v.timing, v.config.lockstep):
+            v.log(f"lockstep partner on {link.url} ({msg.get_type()}, stamped in ms)")
         v.flight.offboard_target(setpoint)
         if v.commander.target_received(v.now_us):
             link.stats.targets_applied += 1

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from offboard.missions import MISSIONS, Mission, get_mission
+from offboard.outputs import OUTPUTS
 from plant_sitl.true_vehicle import load_vehicle_model
 from tools.metrics import TRANSIENT_S
 from tools.netutil import START_UP_WAIT_S, free_udp_ports, python_module_command, stop_process
@@ -261,6 +262,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--slung-load", type=float, default=0.0, metavar="KG")
     p.add_argument("--out", type=Path, default=Path("out/demo"), metavar="DIR",
                    help="logs, tlog and plots (default out/demo)")  # fmt: skip
+    p.add_argument("--output", choices=OUTPUTS, default="actuators",
+                   help="the offboard's output (offboard --output; default actuators)")  # fmt: skip
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--timeout", type=float, default=600.0, help="wall seconds (default 600)")
     return p
@@ -286,8 +289,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     plant_args += ["--mass-scale", str(args.mass_scale), "--inertia-scale",
                    str(args.inertia_scale), "--slung-load", str(args.slung_load)]  # fmt: skip
     timing = "lockstep" if plant_args[0] == "--lockstep" else f"{plant_args[1]}x real time"
-    print(f"quad-demo: flying {mission.name} over MAVLink ({timing}); logs in {args.out}")
-    run = fly_loopback(args.out, args.mission, params, plant_args, timeout_s=args.timeout)
+    print(f"quad-demo: flying {mission.name} over MAVLink ({timing}, output {args.output}); "
+          f"logs in {args.out}")  # fmt: skip
+    run = fly_loopback(args.out, args.mission, params, plant_args, [f"--output={args.output}"],
+                       timeout_s=args.timeout)  # fmt: skip
     if run.offboard_rc != 0:
         print(run.output(), file=sys.stderr)
         print(f"quad-demo: the offboard failed (exit {run.offboard_rc})", file=sys.stderr)

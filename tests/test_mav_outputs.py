@@ -1,0 +1,39 @@
+"""The offboard's attitude and body-rate outputs (SET_ATTITUDE_TARGET, what PX4 >= 1.14 takes
+from an offboard computer) flying the paper's scenario in lockstep against plant-sitl, whose own
+attitude and rate loops close the inner loop. Each must track within 2 times what the full
+controller (``--output actuators``, 4.56 mm) does; the bounds sit just above today's figures."""
+
+from __future__ import annotations
+
+import pytest
+
+from offboard.missions import get_mission
+from plant_sitl.true_vehicle import load_vehicle_model
+from quadlink.mav import mavutil
+from tools.demo import fly_loopback, read_csv, score_run
+from tools.simulation import get_case
+
+ACTUATORS_RMSE_M = 4.56e-3  # test_mav_loop: the paper scenario with --output actuators
+TODAY_M = {"attitude": 6.76e-3, "rates": 7.19e-3}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("output", ["attitude", "rates"])
+def test_paper_scenario_with_an_attitude_or_rate_output(tmp_path, output):
+    run = fly_loopback(tmp_path, "paper", plant_args=["--lockstep"],
+                       offboard_args=[f"--output={output}"], timeout_s=900)  # fmt: skip
+    assert run.offboard_rc == 0 and run.plant_rc == 0, run.output()
+    case = get_case("nominal")
+    loop = score_run(run, get_mission("paper"), case, load_vehicle_model().motor_thrust_max_n)
+    rmse = loop.metrics.rmse_m
+    assert rmse <= 2.0 * ACTUATORS_RMSE_M, loop.metrics  # the issue's bound
+    assert rmse <= TODAY_M[output] * 1.05, loop.metrics  # today's figure plus 5 % (lockstep)
+    truth = read_csv(run.truth_log)
+    assert truth["armed"][-1] == 0 and abs(truth["z_m"][-1]) < 0.01  # landed and disarmed
+    sent = set()
+    tlog = mavutil.mavlink_connection(str(run.tlog))
+    while (msg := tlog.recv_match()) is not None:
+        if msg.get_srcComponent() == 191:
+            sent.add(msg.get_type())
+    tlog.close()
+    assert "SET_ATTITUDE_TARGET" in sent and "SET_ACTUATOR_CONTROL_TARGET" not in sent
