@@ -150,6 +150,13 @@ class ServerConfig:
             )
 
 
+LOOP_HZ = 250.0
+"""Rate of the vehicle's own loops (built-in modes, OFFBOARD position and attitude setpoints),
+as PX4 runs its multicopter attitude controller; the physics runs at ``physics_hz`` and the
+command is held in between. A tenth of the attitude loop's period at its 12 rad/s bandwidth,
+and a quarter of the work of running them at every 1 kHz tick (they are Python)."""
+
+
 class VehicleServer:
     """The vehicle: dynamics and sensors behind MAVLink links, with modes, arming, failsafe.
 
@@ -223,6 +230,8 @@ class VehicleServer:
             config.offboard_timeout_s, config.failsafe, config.landed_disarm_s
         )
         self.commands = Commands(self)
+        self._loop_ticks = max(1, round(config.physics_hz / LOOP_HZ))
+        self._loop_countdown = 0
         self.battery = Battery()
         self._battery_us = 0
         self._hover_thrust_n = vehicle.mass_kg * GRAVITY_M_S2
@@ -322,8 +331,14 @@ class VehicleServer:
         if not cmd.armed:
             return
         self.execute(cmd.check_offboard_signal(self.now_us))
-        dt_s = self.tick_us * 1e-6
+        self._loop_countdown -= 1
+        loop_due = self._loop_countdown <= 0
+        if loop_due:  # the vehicle's own loops run at LOOP_HZ, the command held in between
+            self._loop_countdown = self._loop_ticks
+        dt_s = self._loop_ticks * self.tick_us * 1e-6
         if cmd.offboard_flying:
+            if not loop_due:
+                return
             s = self.sensor_sample()
             command = self.flight.offboard(s.p_ned, s.v_ned, s.q, s.gyro_rad_s, dt_s)
             if command is not None:
@@ -335,7 +350,7 @@ class VehicleServer:
         on_ground = self.on_ground
         if cmd.builtin_command(on_ground) is BuiltinCommand.IDLE:
             self.thrust_n, self.torque_nm = 0.0, np.zeros(3)
-        else:
+        elif loop_due:
             s = self.sensor_sample()
             self.thrust_n, self.torque_nm, done = self.flight.builtin(
                 s.p_ned, s.v_ned, s.q, s.gyro_rad_s, dt_s
@@ -348,7 +363,7 @@ class VehicleServer:
     @property
     def loops_flying(self) -> bool:
         """The vehicle's own loops have the motors (built-in modes, or OFFBOARD position and
-        attitude setpoints): they run at every tick."""
+        attitude setpoints): the physics goes tick by tick (they run at LOOP_HZ)."""
         cmd = self.commander
         return cmd.builtin_flying or (
             cmd.offboard_flying and self.flight.offboard_setpoint is not None

@@ -14,7 +14,7 @@ from tools.demo import fly_loopback, read_csv, score_run
 from tools.simulation import get_case
 
 ACTUATORS_RMSE_M = 4.56e-3  # test_mav_loop: the paper scenario with --output actuators
-TODAY_M = {"attitude": 6.76e-3, "rates": 7.19e-3}
+TODAY_M = {"attitude": 6.78e-3, "rates": 7.19e-3}
 
 
 @pytest.mark.slow
