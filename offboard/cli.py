@@ -16,7 +16,7 @@ from offboard.estimation import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, offboard_est
 from offboard.link import ExpectedVehicle, LinkError, VehicleLink
 from offboard.missions import MISSIONS, get_mission
 from offboard.nominal_vehicle import load_vehicle
-from offboard.outputs import OUTPUTS
+from offboard.outputs import CHOICES
 from offboard.runner import FlightError, OffboardConfig, OffboardRunner
 from offboard.sequencer import HAND_BACKS
 from quadlink.durable import DurableLog
@@ -116,9 +116,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--output",
-        choices=OUTPUTS,
+        choices=CHOICES,
         default="actuators",
-        help="what answers each sample: actuators (default, the paper's full controller: "
+        help="what answers each sample: auto (the best the vehicle takes, from its heartbeat "
+        "and AUTOPILOT_VERSION, said at start), actuators (default, the paper's full controller: "
         "SET_ACTUATOR_CONTROL_TARGET, PX4 <= 1.13 and plant-sitl), attitude (SET_ATTITUDE_TARGET:"
         " the paper's q_d, omega_d and thrust; the vehicle's attitude loop flies it), rates "
         "(SET_ATTITUDE_TARGET body rates from the paper's attitude error, and thrust)",

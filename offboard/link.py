@@ -250,6 +250,23 @@ class VehicleLink:
             "and sending to this address? (plant-sitl pushes to 127.0.0.1:14540 by default)"
         )
 
+    def request_autopilot_version(self, timeout_s: float, tries: int = 3) -> tuple[object, list]:
+        """The vehicle's AUTOPILOT_VERSION (REQUEST_MESSAGE, sent up to ``tries`` times within
+        ``timeout_s``; None if it does not answer), and every other message that arrived
+        meanwhile, in order, for the caller to handle (samples included)."""
+        deadline = time.monotonic() + timeout_s
+        others: list = []
+        for attempt in range(tries):
+            self.send_command(mavlink.MAV_CMD_REQUEST_MESSAGE,
+                              (mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,), attempt)  # fmt: skip
+            until = min(deadline, time.monotonic() + timeout_s / tries)
+            while time.monotonic() < until:
+                for msg in self.receive(min(0.1, max(until - time.monotonic(), 0.0))):
+                    if msg.get_type() == "AUTOPILOT_VERSION" and self.is_from_vehicle(msg):
+                        return msg, others
+                    others.append(msg)
+        return None, others
+
     def _listen_only_to_vehicle(self) -> None:
         """On UDP, connect the socket to the address the vehicle's heartbeat came from: the
         kernel then drops datagrams from anyone else before they cost this process anything

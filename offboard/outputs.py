@@ -21,7 +21,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadlink.mav import mavlink
+
 OUTPUTS = ("actuators", "attitude", "rates")
+CHOICES = ("auto", *OUTPUTS)
+"""``--output`` values: ``auto`` picks the best output the vehicle takes (:func:`choose_output`)."""
+CAPABILITY_SET_ACTUATOR_TARGET = 1024
+"""AUTOPILOT_VERSION capability bit 10 (MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET until the
+message was deprecated): set by a vehicle that takes actuator targets."""
+PX4_WITHOUT_ACTUATOR_TARGETS = (1, 14)
+"""The PX4 release that removed SET_ACTUATOR_CONTROL_TARGET from OFFBOARD control."""
 K_ATT_PER_S = 6.0
 """Gain of the ``rates`` output's attitude loop (1/s): a third of the bandwidth of the rate loop
 it commands (plant-sitl's: 2 zeta omega = 19 1/s), so that the two loops stay apart."""
@@ -59,3 +68,44 @@ def attitude_output(
     if not all(math.isfinite(c) for c in w):
         raise ValueError(f"body rates {w} are not finite")
     return AttitudeOutput(None, w, thrust)
+
+
+def takes_actuator_targets(autopilot: int, version) -> tuple[bool, str]:
+    """Whether a vehicle takes SET_ACTUATOR_CONTROL_TARGET, and why we think so, from its
+    HEARTBEAT's ``autopilot`` and its AUTOPILOT_VERSION (None: it did not answer)."""
+    if version is not None and version.capabilities & CAPABILITY_SET_ACTUATOR_TARGET:
+        return True, "its AUTOPILOT_VERSION says it takes actuator targets"
+    if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        return False, "ArduPilot takes no actuator targets (SET_ACTUATOR_CONTROL_TARGET)"
+    if autopilot == mavlink.MAV_AUTOPILOT_PX4 and version is not None:
+        v = int(version.flight_sw_version)
+        release = ((v >> 24) & 0xFF, (v >> 16) & 0xFF)
+        text = f"PX4 {release[0]}.{release[1]}"
+        if release >= PX4_WITHOUT_ACTUATOR_TARGETS:
+            return False, f"{text} removed actuator targets from OFFBOARD (from 1.14 on)"
+        return True, f"{text} takes actuator targets in OFFBOARD"
+    return True, "no AUTOPILOT_VERSION says otherwise: assuming it takes actuator targets"
+
+
+def choose_output(requested: str, autopilot: int, version) -> tuple[str, str]:
+    """``(output, why)`` for ``--output requested`` on this vehicle (see
+    :func:`takes_actuator_targets`): ``auto`` is the paper's full controller where actuator
+    targets are taken, else the attitude output (it tracks a little better than ``rates``).
+    ValueError, naming ``--output rates``, when actuator targets are asked for and would not be
+    taken, or the vehicle is an ArduPilot (its GUIDED mode and arming are not flown yet)."""
+    if requested not in CHOICES:
+        raise ValueError(f"output must be one of {', '.join(CHOICES)}, not {requested!r}")
+    takes, why = takes_actuator_targets(autopilot, version)
+    if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        raise ValueError(
+            f"{why}; and ArduPilot's GUIDED mode and arming sequence are not flown by this "
+            "offboard yet: only PX4-style vehicles (PX4, plant-sitl)"
+        )
+    if requested == "auto":
+        return ("actuators" if takes else "attitude"), why
+    if requested == "actuators" and not takes:
+        raise ValueError(
+            f"{why}: the vehicle would not take the paper's actuator targets. Fly it with "
+            "--output rates (or --output attitude); nothing was armed"
+        )
+    return requested, why

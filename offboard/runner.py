@@ -31,7 +31,7 @@ from offboard.latency import PROBE_SETTLE_S, LatencyCompensation, LatencyProbe
 from offboard.link import Telemetry, TelemetryAssembler, VehicleLink
 from offboard.missions import Mission
 from offboard.nominal_vehicle import NominalVehicle
-from offboard.outputs import OUTPUTS, AttitudeOutput, attitude_output
+from offboard.outputs import CHOICES, AttitudeOutput, attitude_output, choose_output
 from offboard.predictor import predict_state
 from offboard.sequencer import (
     Action,
@@ -80,14 +80,15 @@ class OffboardConfig:
     latency_probe_s: float = 2.0
     hand_back: str = "auto"
     output: str = "actuators"
+    version_timeout_s: float = 3.0
 
     def __post_init__(self) -> None:
         if self.latency_s is not None and not (
             math.isfinite(self.latency_s) and 0.0 <= self.latency_s <= 0.5
         ):
             raise ValueError(f"latency_s must be between 0 and 0.5 s, got {self.latency_s}")
-        if self.output not in OUTPUTS:
-            raise ValueError(f"output must be one of {', '.join(OUTPUTS)}, not {self.output!r}")
+        if self.output not in CHOICES:
+            raise ValueError(f"output must be one of {', '.join(CHOICES)}, not {self.output!r}")
         for name in ("rate_hz", "heartbeat_timeout_s", "telemetry_timeout_s", "command_timeout_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -174,6 +175,8 @@ class OffboardRunner:
         self._last_stamp_us = -1
         self._last_cmd: Command | None = None
         self._heartbeat_wall_s = -math.inf
+        self.output = config.output if config.output != "auto" else "actuators"
+        """The output flown (``offboard.outputs``): set from the vehicle once it is found."""
 
     @property
     def latency_compensated_s(self) -> float:
@@ -293,7 +296,7 @@ class OffboardRunner:
     def _send_target(self, tel: Telemetry, cmd: Command, active: bool) -> None:
         """The sample's answer in the ``--output`` chosen (``offboard.outputs``)."""
         v = self.vehicle
-        if self.config.output == "actuators":
+        if self.output == "actuators":
             controls = controls_from_thrust_torque(
                 cmd.thrust_n, cmd.torque_nm, v.thrust_max_n, v.torque_max_nm
             )
@@ -302,10 +305,10 @@ class OffboardRunner:
         if active:
             d = self.controller.diagnostics()
             out = attitude_output(
-                self.config.output, cmd.thrust_n, v.thrust_max_n, d.q_d, d.omega_d, d.e_q, d.q4e
+                self.output, cmd.thrust_n, v.thrust_max_n, d.q_d, d.omega_d, d.e_q, d.q4e
             )
         else:  # motors off: zero thrust, level, still
-            level = None if self.config.output == "rates" else (0.0, 0.0, 0.0, 1.0)
+            level = None if self.output == "rates" else (0.0, 0.0, 0.0, 1.0)
             out = AttitudeOutput(level, (0.0, 0.0, 0.0), 0.0)
         rates_only = out.q_xyzw is None
         q = (0.0, 0.0, 0.0, 1.0) if rates_only else out.q_xyzw
@@ -355,7 +358,17 @@ class OffboardRunner:
             f"{'' if where is None else f' at {where[0]}:{where[1]}'} "
             f"(autopilot {hb.autopilot}, mode {px4.mode_name(hb.custom_mode)})"
         )
+        version, early = self.link.request_autopilot_version(cfg.version_timeout_s)
+        try:
+            self.output, why = choose_output(cfg.output, hb.autopilot, version)
+        except ValueError as exc:
+            raise FlightError(str(exc)) from None
+        self._say(f"output {self.output}: {why}")
         self._act(seq.on_vehicle_found(bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)))
+        for msg in early:  # what came while the version was asked for, samples included
+            tel = self._on_message(msg)
+            if tel is not None:
+                self._on_sample(tel)
         last_sample_wall = time.monotonic()
         while seq.phase is not Phase.DONE:
             now = time.monotonic()

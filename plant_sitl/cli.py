@@ -48,6 +48,14 @@ def _home(text: str) -> tuple[float, float, float]:
     return lat, lon, alt
 
 
+def _version(text: str) -> tuple[int, int, int]:
+    parts = text.split(".")
+    if not (2 <= len(parts) <= 3 and all(x.isdigit() and int(x) < 256 for x in parts)):
+        raise argparse.ArgumentTypeError(f"--px4-version wants X.Y or X.Y.Z, got {text!r}")
+    major, minor, patch = (int(x) for x in [*parts, "0"][:3])
+    return major, minor, patch
+
+
 def _instance(text: str) -> int:
     if not text.isdigit() or int(text) > 254:
         raise argparse.ArgumentTypeError(f"want an instance number 0-254, got {text!r}")
@@ -103,6 +111,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="LAT,LON,ALT",
         help="where the vehicle starts: degrees, degrees, metres AMSL (default PX4 SITL's, "
         f"{HOME_LAT_DEG},{HOME_LON_DEG},{HOME_ALT_M:g})",
+    )
+    p.add_argument(
+        "--px4-version",
+        type=_version,
+        metavar="X.Y[.Z]",
+        help="behave as this PX4 release towards an offboard: from 1.14 on it takes no actuator "
+        "targets (only position, attitude and rate setpoints), as PX4 (default: plant-sitl's "
+        "own, which takes them)",
     )
     p.add_argument("--vehicle", metavar="FILE", help="truth vehicle TOML (default: AR.Drone 2.0)")
     timing = p.add_mutually_exclusive_group()
@@ -237,6 +253,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             duration_s=args.duration,
             system_id=args.instance + 1 if args.system_id is None else args.system_id,
             home=args.home,
+            px4_version=args.px4_version,
         )
         signing = SigningSession.from_key_file(args.signing_key) if args.signing_key else None
         priority = set_nice(args.nice)

@@ -260,6 +260,10 @@ class Commands:
         if target_answered(link, msg.time_usec, v.timing, v.config.lockstep):
             v.log(f"lockstep partner on {link.url}")
         try:
+            if not v.takes_actuator_targets:
+                raise ValueError(
+                    "PX4 >= 1.14 takes no actuator targets in OFFBOARD (send SET_ATTITUDE_TARGET)"
+                )
             if msg.group_mlx != 0:
                 raise ValueError(f"group {msg.group_mlx} not supported (only group 0)")
             thrust_n, torque_nm = thrust_torque_from_controls(

@@ -105,6 +105,10 @@ class ServerConfig:
     home : tuple
         Geodetic origin of the local NED frame, (lat_deg, lon_deg, alt_m AMSL): where the
         vehicle starts (PX4 SITL's default place).
+    px4_version : tuple or None
+        Behave as this PX4 release (major, minor, patch) in what it takes from an offboard: from
+        1.14 on, no actuator targets (refused and counted; AUTOPILOT_VERSION says the release
+        and lacks the actuator-target capability). None: plant-sitl's own, which takes them.
     """
 
     links: tuple[str, ...] = DEFAULT_LINKS
@@ -120,6 +124,7 @@ class ServerConfig:
     system_id: int = 1
     component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1
     home: tuple[float, float, float] = (HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M)
+    px4_version: tuple[int, int, int] | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.physics_hz) and self.physics_hz > 0):
@@ -359,6 +364,11 @@ class VehicleServer:
                 self.execute(cmd.mode_done(done))
         self.apply_motors()
         self.execute(cmd.check_landing(self.now_us, on_ground))
+
+    @property
+    def takes_actuator_targets(self) -> bool:
+        """False when emulating PX4 >= 1.14, which removed actuator targets from OFFBOARD."""
+        return self.config.px4_version is None or self.config.px4_version < (1, 14, 0)
 
     @property
     def loops_flying(self) -> bool:

@@ -223,14 +223,16 @@ def _actuator_control_target(v: VehicleServer, link: Link) -> None:
 def _autopilot_version(v: VehicleServer, link: Link) -> None:
     caps = (
         mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-        | CAPABILITY_SET_ACTUATOR_TARGET
+        | (CAPABILITY_SET_ACTUATOR_TARGET if v.takes_actuator_targets else 0)
         | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
         | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
         | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
         | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
         | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
     )
-    version = (0 << 24) | (1 << 16) | (0 << 8) | mavlink.FIRMWARE_VERSION_TYPE_DEV
+    major, minor, patch = v.config.px4_version or (0, 1, 0)
+    kind = mavlink.FIRMWARE_VERSION_TYPE_DEV if v.config.px4_version is None else 255  # OFFICIAL
+    version = (major << 24) | (minor << 16) | (patch << 8) | kind
     link.conn.mav.autopilot_version_send(
         caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.config.system_id
     )

@@ -37,3 +37,36 @@ def test_paper_scenario_with_an_attitude_or_rate_output(tmp_path, output):
             sent.add(msg.get_type())
     tlog.close()
     assert "SET_ATTITUDE_TARGET" in sent and "SET_ACTUATOR_CONTROL_TARGET" not in sent
+
+
+SHORT_HOVER = {"altitude_m": 0.5, "hold_s": 1.0, "t_takeoff_s": 0.3, "climb_s": 1.0}
+
+
+def test_a_vehicle_that_takes_no_actuator_targets_is_refused_before_anything_spins(tmp_path):
+    """Against plant-sitl behaving as PX4 1.14 (no actuator targets in OFFBOARD; its
+    AUTOPILOT_VERSION says the release and lacks the capability), the default output stops
+    before take-off with a message naming --output rates; the vehicle never armed."""
+    run = fly_loopback(tmp_path, "hover", SHORT_HOVER, ["--lockstep", "--px4-version", "1.14"],
+                       timeout_s=300)  # fmt: skip
+    out = run.offboard_out.read_text()
+    assert run.offboard_rc == 1, run.output()
+    assert "PX4 1.14 removed actuator targets" in out and "--output rates" in out, out
+    assert "nothing was armed" in out
+    assert "Armed: " not in run.plant_out.read_text()
+
+
+@pytest.mark.parametrize(
+    ("plant_args", "chosen", "why"),
+    [
+        (["--px4-version", "1.14"], "attitude", "PX4 1.14 removed actuator targets"),
+        ([], "actuators", "its AUTOPILOT_VERSION says it takes actuator targets"),
+    ],
+)
+def test_auto_output_picks_what_the_vehicle_takes_and_flies(tmp_path, plant_args, chosen, why):
+    run = fly_loopback(tmp_path, "hover", SHORT_HOVER, ["--lockstep", *plant_args],
+                       offboard_args=["--output=auto"], timeout_s=300)  # fmt: skip
+    out = run.offboard_out.read_text()
+    assert run.offboard_rc == 0, run.output()
+    assert f"output {chosen}: {why}" in out, out
+    truth = read_csv(run.truth_log)
+    assert max(-truth["z_m"]) > 0.4 and truth["armed"][-1] == 0  # flew, landed, disarmed

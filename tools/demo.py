@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from offboard.missions import MISSIONS, Mission, get_mission
-from offboard.outputs import OUTPUTS
+from offboard.outputs import CHOICES
 from plant_sitl.true_vehicle import load_vehicle_model
 from tools.metrics import TRANSIENT_S
 from tools.netutil import START_UP_WAIT_S, free_udp_ports, python_module_command, stop_process
@@ -262,7 +262,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--slung-load", type=float, default=0.0, metavar="KG")
     p.add_argument("--out", type=Path, default=Path("out/demo"), metavar="DIR",
                    help="logs, tlog and plots (default out/demo)")  # fmt: skip
-    p.add_argument("--output", choices=OUTPUTS, default="actuators",
+    p.add_argument("--output", choices=CHOICES, default="actuators",
                    help="the offboard's output (offboard --output; default actuators)")  # fmt: skip
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--timeout", type=float, default=600.0, help="wall seconds (default 600)")
