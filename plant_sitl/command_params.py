@@ -24,6 +24,7 @@ REQUIRED: dict[int, tuple[int, ...]] = {
     mavlink.MAV_CMD_NAV_LAND: (),  # all optional: land here, heading kept
     mavlink.MAV_CMD_NAV_TAKEOFF: (),  # altitude NaN: the default take-off altitude
     mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: (),
+    mavlink.MAV_CMD_DO_REPOSITION: (),  # lat/lon NaN: here; altitude NaN: the current one
     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: (1, 2),  # message id, interval
     mavlink.MAV_CMD_GET_MESSAGE_INTERVAL: (1,),
     mavlink.MAV_CMD_REQUEST_MESSAGE: (1,),  # message id; params 2-7 message-specific

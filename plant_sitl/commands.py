@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from plant_sitl.clock import target_answered
 from plant_sitl.command_params import (
     REQUIRED,
@@ -23,9 +25,10 @@ from plant_sitl.command_params import (
 )
 from plant_sitl.commander import AUTO_LAND, AUTO_TAKEOFF, Decision
 from plant_sitl.link import Link, interval_us_from_hz
+from plant_sitl.navigator import LOITER
 from plant_sitl.rotation import yaw_from_quat
 from plant_sitl.setpoints import setpoint_from_attitude_target, setpoint_from_position_target
-from plant_sitl.streams import STREAMS, send
+from plant_sitl.streams import STREAMS, geodetic_from_ned, ned_from_geodetic, send
 from quadlink import px4
 from quadlink.actuators import thrust_torque_from_controls
 from quadlink.mav import mavlink
@@ -150,6 +153,8 @@ class Commands:
             self._takeoff(link, msg, command)
         elif cmd == mavlink.MAV_CMD_NAV_LAND:
             self._request_mode(link, msg, cmd, AUTO_LAND)
+        elif cmd == mavlink.MAV_CMD_DO_REPOSITION:
+            self._reposition(link, msg, command)
         elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self._request_mode(link, msg, cmd, (px4.MAIN_AUTO, px4.SUB_AUTO_RTL))
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
@@ -199,6 +204,36 @@ class Commands:
                            f"above the vehicle ({here_amsl:.1f} m AMSL; NaN: default)")  # fmt: skip
                 return
         self._request_mode(link, msg, cmd, AUTO_TAKEOFF, alt_m)
+
+    def _reposition(self, link: Link, msg, command: Command) -> None:
+        """MAV_CMD_DO_REPOSITION (as PX4: AUTO.LOITER at the given place): params 5/6
+        latitude/longitude (NaN: where it is), param7 altitude AMSL, or above home in a
+        relative-altitude COMMAND_INT frame (NaN: the current one). The ground speed (param1)
+        and the yaw (param4) are not used: the position loop's limits apply, the heading is
+        held."""
+        v, cmd = self.vehicle, command.command
+        if not v.commander.armed or v.on_ground:
+            self._deny(link, msg, cmd, "Reposition denied: not flying")
+            return
+        here = v.sensor_sample().p_ned
+        home = v.config.home
+        lat, lon, _ = geodetic_from_ned(here, home)
+        alt = home[2] - float(here[2])
+        if command.given(7):
+            alt = command.params[6]
+            if command.frame in _RELATIVE_ALT_FRAMES:
+                alt += home[2] - float(v.flight.navigator.home_ned[2])
+        target = ned_from_geodetic(command.param(5, lat), command.param(6, lon), alt, home)
+        if target[2] > -MIN_TAKEOFF_ALT_M:
+            self._deny(link, msg, cmd, f"Reposition denied: {alt:.1f} m AMSL is at the ground")
+            return
+        decision = v.commander.request_mode(LOITER, v.now_us, _requester(msg))
+        if not decision.ok:
+            self._deny(link, msg, cmd, decision.refusal)
+            return
+        v.execute(decision.events)
+        v.flight.navigator.reposition(np.array(target))
+        self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
 
     def _request_mode(
         self, link: Link, msg, cmd: int | None, mode: tuple[int, int], alt_m: float | None = None

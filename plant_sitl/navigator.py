@@ -80,6 +80,11 @@ class Navigator:
             self._target_z = min(float(p_ned[2]), float(self.home_ned[2]) - s.rtl_return_alt_m)
             self._rtl_climbed = False
 
+    def reposition(self, p_ned: np.ndarray) -> None:
+        """MAV_CMD_DO_REPOSITION: AUTO.LOITER holding ``p_ned`` instead of where it was
+        entered (the position loop flies there at its speed limit)."""
+        self._hold = np.array(p_ned, dtype=float)
+
     def setpoint(self, p_ned: np.ndarray) -> tuple[Setpoint, tuple[int, int] | None]:
         """The setpoint for the estimate ``p_ned``, and the next mode when this one is done
         (None: carry on)."""

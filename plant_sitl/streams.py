@@ -163,6 +163,17 @@ def _global_position_int(v: VehicleServer, link: Link) -> None:
     )
 
 
+def ned_from_geodetic(
+    lat_deg: float, lon_deg: float, alt_m: float, origin: Sequence[float]
+) -> tuple[float, float, float]:
+    """The local NED point (m) of a geodetic one, flat-earth about ``origin`` (the inverse of
+    :func:`geodetic_from_ned`)."""
+    lat0, lon0, alt0 = (float(c) for c in origin)
+    north = math.radians(lat_deg - lat0) * EARTH_RADIUS_M
+    east = math.radians(lon_deg - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
+    return north, east, alt0 - alt_m
+
+
 def _gps_raw_int(v: VehicleServer, link: Link) -> None:
     """A healthy 3-D fix at the estimated position (the simulated position sensor)."""
     s = v.sensor_sample()

@@ -1,7 +1,7 @@
 """MAVSDK (the ``mavsdk`` package, native binding) flies plant-sitl as it flies PX4 SITL: arm,
 take off to 1.5 m (its take-off altitude set through the PARAM protocol), hold, an OFFBOARD
-position setpoint, an OFFBOARD body-rate setpoint, land, disarm. Every command MAVSDK sends
-carries NaN in the parameters it leaves unset; each is accepted."""
+position setpoint, an OFFBOARD body-rate setpoint, a goto_location, land, disarm. Every
+command MAVSDK sends carries NaN in the parameters it leaves unset; each is accepted."""
 
 from __future__ import annotations
 
@@ -28,6 +28,7 @@ class _Latest:
         self.armed = None
         self.mode = None
         self.attitude = None
+        self.position = None
 
 
 async def _follow(stream, latest: _Latest, attr: str) -> None:
@@ -79,6 +80,7 @@ async def _fly_with(sdk, port: int) -> dict[str, float]:
         asyncio.ensure_future(_follow(telemetry.subscribe_armed(), latest, "armed")),
         asyncio.ensure_future(_follow(telemetry.subscribe_flight_mode(), latest, "mode")),
         asyncio.ensure_future(_follow(telemetry.subscribe_attitude_euler(), latest, "attitude")),
+        asyncio.ensure_future(_follow(telemetry.subscribe_position(), latest, "position")),
     ]
     figures = {}
     try:
@@ -105,6 +107,13 @@ async def _fly_with(sdk, port: int) -> dict[str, float]:
         att = latest.attitude
         figures["rate_tilt_deg"] = max(abs(att.roll_deg), abs(att.pitch_deg))
         await offboard.stop()
+        # goto_location (MAV_CMD_DO_REPOSITION): 1 m east, same altitude AMSL
+        here, ned = latest.position, _ned(latest)
+        east_deg = math.degrees(1.0 / (6_378_137.0 * math.cos(math.radians(here.latitude_deg))))
+        await action.goto_location(here.latitude_deg, here.longitude_deg + east_deg,
+                                   here.absolute_altitude_m, math.nan)  # fmt: skip
+        goal = (ned[0], ned[1] + 1.0, ned[2])
+        await _until(lambda: math.dist(goal, _ned(latest)) < 0.1, "the goto_location reached")
         await action.land()
         await _until(lambda: not latest.armed, "the disarm after landing")
         figures["landed_down_m"] = latest.ned.position.down_m
