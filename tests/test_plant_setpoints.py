@@ -159,3 +159,15 @@ def test_return_climbs_flies_home_and_lands():
     assert math.hypot(at_land[0], at_land[1]) <= 0.35 and at_land[2] == pytest.approx(-2, abs=0.15)
     assert min(p[2] for p, _ in log) >= -2.2  # no higher than the return altitude
     assert log[-1][0][2] > at_land[2] + 1.0  # descending
+
+
+def test_geodetic_and_local_positions_convert_both_ways_about_the_home():
+    from plant_sitl.streams import geodetic_from_ned, ned_from_geodetic
+
+    home = (35.6586, 139.7454, 40.0)
+    for p in ((0.0, 0.0, 0.0), (12.5, -3.0, -2.0), (-100.0, 250.0, -30.0)):
+        lat, lon, alt = geodetic_from_ned(p, home)
+        assert ned_from_geodetic(lat, lon, alt, home) == pytest.approx(p, abs=1e-6)
+    lat, lon, alt = geodetic_from_ned((111.0, 0.0, -5.0), home)
+    assert lat - home[0] == pytest.approx(111.0 / 6_378_137.0 * 180 / math.pi)
+    assert alt == pytest.approx(45.0)
