@@ -93,7 +93,7 @@ def vehicle_parameters(v: VehicleServer) -> list[Parameter]:
 
     obl_codes = {name: code for code, name in OBL_ACTIONS.items()}
     g, s = (lambda f: lambda: getattr(ap.gains, f)), (lambda f: lambda: getattr(nav.settings, f))
-    p = v.quad.perturbations
+    p, n = v.quad.perturbations, v.sensors.noise
     return [
         Parameter("COM_OF_LOSS_T", REAL32, lambda: cmd.offboard_timeout_s,
                   lambda x: setattr(cmd, "offboard_timeout_s", x), 0.05, 60.0,
@@ -140,4 +140,10 @@ def vehicle_parameters(v: VehicleServer) -> list[Parameter]:
                   doc="true/file inertia"),
         Parameter("SIM_SLUNG_KG", REAL32, lambda: p.slung_load_kg, None, doc="slung load, kg"),
         Parameter("SIM_DRAG", INT32, lambda: int(p.drag), None, doc="aerodynamic drag on"),
+        Parameter("SIM_GPS_NOISE_M", REAL32, lambda: n.position_m, None,
+                  doc="position sensor white noise, 1 sigma, m"),
+        Parameter("SIM_GYRO_NOISE", REAL32, lambda: n.gyro_rad_s, None,
+                  doc="gyro white noise, 1 sigma, rad/s"),
+        Parameter("SIM_ACC_NOISE", REAL32, lambda: n.accel_m_s2, None,
+                  doc="accelerometer white noise, 1 sigma, m/s^2"),
     ]  # fmt: skip

@@ -141,7 +141,7 @@ def test_message_interval_and_requests(vehicle):
     home = mavlink.MAVLINK_MSG_ID_HOME_POSITION
     assert command(api, mavlink.MAV_CMD_REQUEST_MESSAGE, home, seen=seen) == ok
     assert seen["HOME_POSITION"].latitude != 0
-    assert command(api, mavlink.MAV_CMD_DO_REPOSITION) == unsupported
+    assert command(api, mavlink.MAV_CMD_DO_SET_SERVO) == unsupported
 
 
 def test_offboard_and_arming_refused_without_signal_then_ground_station_arms(vehicle):
@@ -382,3 +382,52 @@ def test_a_stalled_vehicle_slips_its_schedule_instead_of_bursting(tmp_path):
     report = json.loads(stats.read_text())
     assert report["slips"] >= 1 and report["slipped_s"] >= 0.09, report
     assert "slips" in (tmp_path / "plant.out").read_text()
+
+
+def _param_values(conn, count_hint: int = 0, timeout_s: float = 5.0) -> dict:
+    """PARAM_VALUEs after a PARAM_REQUEST_LIST, by name (value, type, count, index)."""
+    while conn.recv_match(blocking=False) is not None:  # what queued up while nobody read
+        pass
+    conn.mav.param_request_list_send(1, 1)
+    seen, deadline = {}, time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        m = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.1)
+        if m is not None:
+            seen[m.param_id] = m
+            if len(seen) == m.param_count:
+                return seen
+    pytest.fail(f"only {len(seen)} PARAM_VALUEs")
+
+
+def _param_set(conn, name: str, value: float, kind: int):
+    while conn.recv_match(blocking=False) is not None:
+        pass
+    conn.mav.param_set_send(1, 1, name.encode(), value, kind)
+    return recv(conn, "PARAM_VALUE", timeout_s=5.0, cond=lambda m: m.param_id == name)
+
+
+def test_parameters_are_listed_read_and_set_as_the_param_protocol_says(vehicle):
+    """Every PARAM_VALUE carries the full count and its own index (all indices once); names
+    are unique and at most 16 characters; a set takes effect and is echoed; a read-only, an
+    out-of-range or a wrongly typed set is answered with the unchanged value; INT32 values
+    travel byte-wise (PX4)."""
+    import struct
+
+    _, api, _ = vehicle
+    real, int32 = mavlink.MAV_PARAM_TYPE_REAL32, mavlink.MAV_PARAM_TYPE_INT32
+    params = _param_values(api)
+    count = next(iter(params.values())).param_count
+    assert sorted(m.param_index for m in params.values()) == list(range(count)) and count >= 25
+    assert all(len(name) <= 16 for name in params)
+    sys_id = params["MAV_SYS_ID"]
+    assert sys_id.param_type == int32
+    assert struct.unpack("<i", struct.pack("<f", sys_id.param_value))[0] == 1
+    assert _param_set(api, "MPC_TKO_SPEED", 1.7, real).param_value == pytest.approx(1.7)
+    assert _param_values(api)["MPC_TKO_SPEED"].param_value == pytest.approx(1.7)
+    hover = params["MPC_THR_HOVER"].param_value
+    assert _param_set(api, "MPC_THR_HOVER", 0.9, real).param_value == pytest.approx(hover)
+    assert _param_set(api, "MPC_TKO_SPEED", 50.0, real).param_value == pytest.approx(1.7)
+    assert _param_set(api, "MPC_TKO_SPEED", 1.0, int32).param_value == pytest.approx(1.7)
+    api.mav.param_request_read_send(1, 1, b"", params["MIS_TAKEOFF_ALT"].param_index)
+    read = recv(api, "PARAM_VALUE", cond=lambda m: m.param_id == "MIS_TAKEOFF_ALT")
+    assert read.param_value == pytest.approx(2.5)
