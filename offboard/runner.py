@@ -365,10 +365,13 @@ class OffboardRunner:
             raise FlightError(str(exc)) from None
         self._say(f"output {self.output}: {why}")
         self._act(seq.on_vehicle_found(bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)))
-        for msg in early:  # what came while the version was asked for, samples included
-            tel = self._on_message(msg)
+        latest = None  # what came while the version was asked for: all handled, but only
+        for msg in early:  # the newest sample answered (older ones are stale: answering them
+            tel = self._on_message(msg)  # now would make the latency probe measure the wait)
             if tel is not None:
-                self._on_sample(tel)
+                latest = tel
+        if latest is not None:
+            self._on_sample(latest)
         last_sample_wall = time.monotonic()
         while seq.phase is not Phase.DONE:
             now = time.monotonic()
