@@ -263,7 +263,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                   file=sys.stderr)  # fmt: skip
             return 1
         print(
-            f"offboard: done: {report.samples} samples, {report.targets_sent} actuator targets, "
+            f"offboard: done: {report.samples} samples, {report.targets_sent} targets, "
             f"vehicle time {report.t_first_s:.2f}-{report.t_last_s:.2f} s; {_ending(runner)} "
             f"(cpu {time.process_time() - cpu0:.3f} s in {time.perf_counter() - wall0:.3f} s)",
             file=sys.stderr,

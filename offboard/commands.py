@@ -16,7 +16,7 @@ from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 
 from offboard.sequencer import FlightError, Request
-from quadlink import px4
+from quadlink import arducopter, px4
 from quadlink.mav import mavlink
 
 STREAM_IDS = (
@@ -25,6 +25,9 @@ STREAM_IDS = (
     mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
 )
 """The streams the offboard flies on; it sets each to the control rate."""
+STATE_STREAM_HZ = {mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0}
+"""The vehicle-state streams it also asks for, at their rate (the landed state: ArduPilot
+sends it only on request)."""
 
 MAV_COMMANDS: dict[Request, tuple[int, tuple[float, ...]]] = {
     Request.OFFBOARD: (
@@ -43,8 +46,45 @@ MAV_COMMANDS: dict[Request, tuple[int, tuple[float, ...]]] = {
         (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, px4.MAIN_AUTO, px4.SUB_AUTO_LAND),
     ),
 }
-"""The sequencer's requests (``offboard.sequencer.Request``) as COMMAND_LONGs: command and
-first parameters (21196: the forced disarm of PX4 and ArduPilot)."""
+"""The sequencer's requests (``offboard.sequencer.Request``) as COMMAND_LONGs to PX4: command
+and first parameters (21196: the forced disarm of PX4 and ArduPilot)."""
+
+_ARDUCOPTER_MODES = {
+    Request.OFFBOARD: arducopter.GUIDED,
+    Request.HOLD: arducopter.LOITER,
+    Request.LAND: arducopter.LAND,
+}
+
+
+def mav_commands(autopilot: int) -> dict[Request, tuple[int, tuple[float, ...], str]]:
+    """The sequencer's requests as ``(command, params, what)`` for the vehicle's autopilot
+    (HEARTBEAT ``autopilot``): ArduPilot's GUIDED, LOITER and LAND for PX4's OFFBOARD,
+    AUTO.LOITER and AUTO.LAND; arming the same."""
+    table = {r: (*MAV_COMMANDS[r], r.value) for r in MAV_COMMANDS}
+    if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        for request, mode in _ARDUCOPTER_MODES.items():
+            params = (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
+            table[request] = (
+                mavlink.MAV_CMD_DO_SET_MODE,
+                params,
+                f"{arducopter.mode_name(mode)} mode",
+            )
+    return table
+
+
+def is_offboard_mode(autopilot: int, custom_mode: int) -> bool:
+    """True when a HEARTBEAT's ``custom_mode`` is the mode in which the offboard flies (PX4's
+    OFFBOARD, ArduCopter's GUIDED or GUIDED_NOGPS)."""
+    if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        return int(custom_mode) in arducopter.GUIDED_MODES
+    return px4.modes_from_custom_mode(custom_mode)[0] == px4.MAIN_OFFBOARD
+
+
+def mode_name(autopilot: int, custom_mode: int) -> str:
+    """The vehicle's name of a HEARTBEAT's ``custom_mode``."""
+    if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        return arducopter.mode_name(custom_mode)
+    return px4.mode_name(custom_mode)
 
 
 def stream_rate_commands(rate_hz: float) -> list[tuple[int, tuple[float, ...], str]]:
@@ -57,6 +97,13 @@ def stream_rate_commands(rate_hz: float) -> list[tuple[int, tuple[float, ...], s
             f"{mavlink.mavlink_map[msg_id].msgname} at {rate_hz:g} Hz",
         )
         for msg_id in STREAM_IDS
+    ] + [
+        (
+            mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+            (msg_id, round(1e6 / hz)),
+            f"{mavlink.mavlink_map[msg_id].msgname} at {hz:g} Hz",
+        )
+        for msg_id, hz in STATE_STREAM_HZ.items()
     ]
 
 

@@ -250,22 +250,71 @@ class VehicleLink:
             "and sending to this address? (plant-sitl pushes to 127.0.0.1:14540 by default)"
         )
 
-    def request_autopilot_version(self, timeout_s: float, tries: int = 3) -> tuple[object, list]:
-        """The vehicle's AUTOPILOT_VERSION (REQUEST_MESSAGE, sent up to ``tries`` times within
-        ``timeout_s``; None if it does not answer), and every other message that arrived
-        meanwhile, in order, for the caller to handle (samples included)."""
+    def exchange(
+        self,
+        send: Callable[[int], None],
+        answers: Callable[[object], bool],
+        timeout_s: float,
+        tries: int = 3,
+    ) -> tuple[object, list]:
+        """Ask the vehicle something: ``send(attempt)`` up to ``tries`` times within
+        ``timeout_s`` until a message of the vehicle ``answers``; returns it (None: no answer)
+        and every other message that arrived meanwhile, in order, for the caller to handle
+        (samples included)."""
         deadline = time.monotonic() + timeout_s
         others: list = []
         for attempt in range(tries):
-            self.send_command(mavlink.MAV_CMD_REQUEST_MESSAGE,
-                              (mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,), attempt)  # fmt: skip
+            send(attempt)
             until = min(deadline, time.monotonic() + timeout_s / tries)
             while time.monotonic() < until:
                 for msg in self.receive(min(0.1, max(until - time.monotonic(), 0.0))):
-                    if msg.get_type() == "AUTOPILOT_VERSION" and self.is_from_vehicle(msg):
+                    if self.is_from_vehicle(msg) and answers(msg):
                         return msg, others
                     others.append(msg)
         return None, others
+
+    def request_autopilot_version(self, timeout_s: float, tries: int = 3) -> tuple[object, list]:
+        """The vehicle's AUTOPILOT_VERSION (REQUEST_MESSAGE; None if it does not answer) and
+        the messages that came meanwhile (:meth:`exchange`)."""
+        return self.exchange(
+            lambda attempt: self.send_command(
+                mavlink.MAV_CMD_REQUEST_MESSAGE,
+                (mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,),
+                attempt,
+            ),
+            lambda msg: msg.get_type() == "AUTOPILOT_VERSION",
+            timeout_s,
+            tries,
+        )
+
+    def read_param(self, name: str, timeout_s: float, tries: int = 3) -> tuple[object, list]:
+        """The vehicle's PARAM_VALUE of ``name`` (PARAM_REQUEST_READ; None: no answer, e.g. the
+        vehicle has no such parameter) and the messages that came meanwhile."""
+        raw = name.encode("ascii")
+        return self.exchange(
+            lambda _: self.conn.mav.param_request_read_send(
+                self.target_system, self.target_component, raw, -1
+            ),
+            lambda msg: msg.get_type() == "PARAM_VALUE" and _param_name(msg) == name,
+            timeout_s,
+            tries,
+        )
+
+    def write_param(
+        self, name: str, field: float, kind: int, timeout_s: float, tries: int = 3
+    ) -> tuple[object, list]:
+        """PARAM_SET ``name`` to the float ``field`` (already encoded as the vehicle wants) of
+        MAV_PARAM_TYPE ``kind``; returns the vehicle's PARAM_VALUE echo (None: no answer) and
+        the messages that came meanwhile."""
+        raw = name.encode("ascii")
+        return self.exchange(
+            lambda _: self.conn.mav.param_set_send(
+                self.target_system, self.target_component, raw, field, kind
+            ),
+            lambda msg: msg.get_type() == "PARAM_VALUE" and _param_name(msg) == name,
+            timeout_s,
+            tries,
+        )
 
     def _listen_only_to_vehicle(self) -> None:
         """On UDP, connect the socket to the address the vehicle's heartbeat came from: the
@@ -337,3 +386,9 @@ class VehicleLink:
             0,
             mavlink.MAV_STATE_ACTIVE,
         )
+
+
+def _param_name(msg) -> str:
+    raw = msg.param_id
+    text = raw.decode("ascii", "replace") if isinstance(raw, bytes) else str(raw)
+    return text.split("\x00", 1)[0]

@@ -10,8 +10,10 @@
   feed-forward is the paper's omega_d) and the thrust, as a SET_ATTITUDE_TARGET with the
   attitude ignored: the vehicle's own rate loop does the rest.
 
-Thrust travels normalised as PX4 takes it: the fraction of the maximum collective thrust of the
-nominal vehicle (its file's ``thrust_max_n``), clipped to [0, 1].
+Thrust travels normalised as PX4 and ArduPilot (GUID_OPTIONS bit 3) take it: the fraction of
+the maximum collective thrust, clipped to [0, 1]. The maximum is the nominal mass's weight over
+the vehicle's hover thrust parameter where it has one (``offboard.prepare``), else the nominal
+vehicle file's ``thrust_max_n``.
 """
 
 from __future__ import annotations
@@ -92,15 +94,10 @@ def choose_output(requested: str, autopilot: int, version) -> tuple[str, str]:
     :func:`takes_actuator_targets`): ``auto`` is the paper's full controller where actuator
     targets are taken, else the attitude output (it tracks a little better than ``rates``).
     ValueError, naming ``--output rates``, when actuator targets are asked for and would not be
-    taken, or the vehicle is an ArduPilot (its GUIDED mode and arming are not flown yet)."""
+    taken."""
     if requested not in CHOICES:
         raise ValueError(f"output must be one of {', '.join(CHOICES)}, not {requested!r}")
     takes, why = takes_actuator_targets(autopilot, version)
-    if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
-        raise ValueError(
-            f"{why}; and ArduPilot's GUIDED mode and arming sequence are not flown by this "
-            "offboard yet: only PX4-style vehicles (PX4, plant-sitl)"
-        )
     if requested == "auto":
         return ("actuators" if takes else "attitude"), why
     if requested == "actuators" and not takes:

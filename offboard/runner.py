@@ -23,7 +23,13 @@ from typing import TYPE_CHECKING, TextIO
 import numpy as np
 
 from estimators.kinematics import v_body_from_ned
-from offboard.commands import MAV_COMMANDS, CommandClient, stream_rate_commands
+from offboard.commands import (
+    CommandClient,
+    is_offboard_mode,
+    mav_commands,
+    mode_name,
+    stream_rate_commands,
+)
 from offboard.control import Command, LyapunovController, Reference, State
 from offboard.flightlog import FlightLog
 from offboard.inputs import state_from_telemetry
@@ -33,6 +39,7 @@ from offboard.missions import Mission
 from offboard.nominal_vehicle import NominalVehicle
 from offboard.outputs import CHOICES, AttitudeOutput, attitude_output, choose_output
 from offboard.predictor import predict_state
+from offboard.prepare import ensure_thrust_as_thrust, thrust_scale
 from offboard.sequencer import (
     Action,
     ClearCommands,
@@ -46,7 +53,6 @@ from offboard.sequencer import (
     Send,
     StartMission,
 )
-from quadlink import px4
 from quadlink.actuators import controls_from_thrust_torque
 from quadlink.mav import mavlink
 from quadlink.quat import yaw_from_q_xyzw
@@ -177,6 +183,11 @@ class OffboardRunner:
         self._heartbeat_wall_s = -math.inf
         self.output = config.output if config.output != "auto" else "actuators"
         """The output flown (``offboard.outputs``): set from the vehicle once it is found."""
+        self.thrust_max_n = vehicle.thrust_max_n
+        """The attitude and rate outputs' thrust scale (N): set from the vehicle (prepare)."""
+        self.autopilot = mavlink.MAV_AUTOPILOT_PX4
+        """The vehicle's HEARTBEAT ``autopilot``: its modes (``offboard.commands``)."""
+        self.mav_commands = mav_commands(self.autopilot)
 
     @property
     def latency_compensated_s(self) -> float:
@@ -213,7 +224,7 @@ class OffboardRunner:
                 case Say(text):
                     self._say(text)
                 case Send(request):
-                    self.commands.submit(*MAV_COMMANDS[request], request.value, request)
+                    self.commands.submit(*self.mav_commands[request], request)
                 case ClearCommands():
                     self.commands.clear()
                 case ConfigureStreams():
@@ -237,9 +248,9 @@ class OffboardRunner:
                 self._act(seq.on_command_answer(p.tag, answer.accepted, p.what, answer.result_name))
         elif kind == "HEARTBEAT":
             armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            main, _ = px4.modes_from_custom_mode(msg.custom_mode)
-            mode = px4.mode_name(msg.custom_mode)
-            self._act(seq.on_heartbeat(armed, main == px4.MAIN_OFFBOARD, mode))
+            in_offboard = is_offboard_mode(self.autopilot, msg.custom_mode)
+            mode = mode_name(self.autopilot, msg.custom_mode)
+            self._act(seq.on_heartbeat(armed, in_offboard, mode))
         elif kind == "EXTENDED_SYS_STATE":
             seq.on_landed_state(msg.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND)
         elif kind == "STATUSTEXT":
@@ -305,7 +316,7 @@ class OffboardRunner:
         if active:
             d = self.controller.diagnostics()
             out = attitude_output(
-                self.output, cmd.thrust_n, v.thrust_max_n, d.q_d, d.omega_d, d.e_q, d.q4e
+                self.output, cmd.thrust_n, self.thrust_max_n, d.q_d, d.omega_d, d.e_q, d.q4e
             )
         else:  # motors off: zero thrust, level, still
             level = None if self.output == "rates" else (0.0, 0.0, 0.0, 1.0)
@@ -328,6 +339,20 @@ class OffboardRunner:
         t_ahead = t_m + len(commands) * period
         ahead = State(p, v_body_from_ned(np.array(q), np.array(v_ned)), q, w)
         return self.controller.update(t_ahead, ahead, self.sequencer.mission.reference(t_ahead))
+
+    def _prepare(self, autopilot: int, version) -> list:
+        """The attitude and rate outputs' thrust scale, and ArduCopter's GUID_OPTIONS
+        (``offboard.prepare``); returns the messages that came meanwhile."""
+        if self.output == "actuators":
+            return []
+        timeout_s = self.config.version_timeout_s
+        scale, early = thrust_scale(self.link, autopilot, version, self.vehicle.mass_kg,
+                                    self.vehicle.thrust_max_n, timeout_s)  # fmt: skip
+        self.thrust_max_n = scale.thrust_max_n
+        self._say(f"thrust normalised by {scale.thrust_max_n:.3f} N, from {scale.source}")
+        if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+            early += ensure_thrust_as_thrust(self.link, version, timeout_s, self._say)
+        return early
 
     # --- main loop ----------------------------------------------------------------------------
     def run(self) -> FlightReport:
@@ -353,10 +378,12 @@ class OffboardRunner:
             cfg.heartbeat_timeout_s, on_refused=lambda why: self._say(f"refused {why}")
         )
         where = self.link.vehicle_address
+        self.autopilot = hb.autopilot
+        self.mav_commands = mav_commands(hb.autopilot)
         self._say(
             f"vehicle {self.link.target_system}/{self.link.target_component} found"
             f"{'' if where is None else f' at {where[0]}:{where[1]}'} "
-            f"(autopilot {hb.autopilot}, mode {px4.mode_name(hb.custom_mode)})"
+            f"({autopilot_name(hb.autopilot)}, mode {mode_name(hb.autopilot, hb.custom_mode)})"
         )
         version, early = self.link.request_autopilot_version(cfg.version_timeout_s)
         try:
@@ -364,6 +391,7 @@ class OffboardRunner:
         except ValueError as exc:
             raise FlightError(str(exc)) from None
         self._say(f"output {self.output}: {why}")
+        early += self._prepare(hb.autopilot, version)
         self._act(seq.on_vehicle_found(bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)))
         latest = None  # what came while the version was asked for: all handled, but only
         for msg in early:  # the newest sample answered (older ones are stale: answering them
@@ -393,3 +421,9 @@ class OffboardRunner:
                 last_sample_wall = now
             self._act(seq.on_wall_clock(now, now - last_sample_wall))
         return self.report
+
+
+def autopilot_name(autopilot: int) -> str:
+    """A HEARTBEAT ``autopilot`` said plainly ("PX4", "ArduPilot", or its number)."""
+    names = {mavlink.MAV_AUTOPILOT_PX4: "PX4", mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ArduPilot"}
+    return names.get(autopilot, f"autopilot {autopilot}")

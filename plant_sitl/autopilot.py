@@ -168,6 +168,26 @@ class BuiltinAutopilot:
             return thrust_n, np.clip(self.J @ alpha, -self.torque_max_nm, self.torque_max_nm)
         return thrust_n, self._attitude(rotation_matrix(np.asarray(sp.q)), q, w_body, w_d)
 
+    def track_climb(
+        self,
+        q_d: tuple[float, float, float, float] | None,
+        w_ff: tuple[float, float, float],
+        climb_m_s: float,
+        v_ned: np.ndarray,
+        q: np.ndarray,
+        w_body: np.ndarray,
+    ) -> tuple[float, np.ndarray]:
+        """``(thrust_n, torque_nm)`` for an attitude ``q_d`` (None: the body rates ``w_ff``
+        alone) with a climb rate instead of a thrust (ArduCopter's SET_ATTITUDE_TARGET without
+        GUID_OPTIONS bit 3): the vertical velocity loop sets the thrust, tilt-compensated."""
+        g = self.gains
+        a_down = g.k_v_per_s * (-float(climb_m_s) - float(v_ned[2]))
+        a_down = float(np.clip(a_down, -g.a_max_m_s2, g.a_max_m_s2))
+        cos_tilt = max(float(rotation_matrix(q)[2, 2]), 0.5)
+        f_up = max(self.mass_kg * (GRAVITY_M_S2 - a_down), 0.1 * self.mass_kg * GRAVITY_M_S2)
+        thrust = min(f_up / cos_tilt, self.thrust_max_n) / self.thrust_max_n
+        return self.track_attitude(AttitudeSetpoint(thrust, q_d, tuple(w_ff)), q, w_body)
+
     def _thrust_vector(
         self, a_des: np.ndarray, yaw_d: float, q: np.ndarray
     ) -> tuple[float, np.ndarray]:

@@ -13,8 +13,10 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from plant_sitl.ardupilot_streams import ARDUPILOT_RATES_HZ
+from plant_sitl.config import AUTOPILOTS
 from plant_sitl.dynamics import Perturbations, Quadrotor
-from plant_sitl.link import DEFAULT_LINKS, DEFAULT_LISTEN_ADDRESS, default_links
+from plant_sitl.link import DEFAULT_LINKS, DEFAULT_LISTEN_ADDRESS, ardupilot_links, default_links
 from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.server import ServerConfig, VehicleServer
 from plant_sitl.streams import DEFAULT_RATES_HZ, HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, STREAMS
@@ -73,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="plant-sitl",
         description="Simulated quadrotor behind MAVLink 2 endpoints, behaving like a PX4 SITL "
-        "vehicle (component 1).",
+        "vehicle (component 1), or an ArduCopter one (--autopilot ardupilot).",
     )
     p.add_argument(
         "--mavlink",
@@ -193,6 +195,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="JSON of timing figures at exit (latency, jitter, lockstep speed, CPU time)",
     )
     p.add_argument(
+        "--autopilot",
+        choices=AUTOPILOTS,
+        default="px4",
+        help="behave as this autopilot: px4 (default; PX4's modes, OFFBOARD, parameters) or "
+        "ardupilot (ArduCopter's modes, arming, GUIDED with its timeouts and thrust options, "
+        "parameters, stream requests; default links TCP 5760 and UDP out to 14550 as "
+        "ArduPilot SITL; takes no actuator targets)",
+    )
+    p.add_argument(
         "--nice",
         type=int,
         default=DEFAULT_NICE,
@@ -220,7 +231,8 @@ def sensor_noise(vehicle_noise: SensorNoise, noise: bool, bias: bool) -> SensorN
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the vehicle until SIGINT/SIGTERM or ``--duration``."""
     args = build_parser().parse_args(argv)
-    rates = dict(DEFAULT_RATES_HZ)
+    ardupilot = args.autopilot == "ardupilot"
+    rates = dict(ARDUPILOT_RATES_HZ if ardupilot else DEFAULT_RATES_HZ)
     rates.update(dict(args.rate))
     if args.listen_address is not None and args.mavlink:
         print(
@@ -229,7 +241,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    links = args.mavlink or default_links(
+    links = args.mavlink or (ardupilot_links if ardupilot else default_links)(
         args.listen_address or DEFAULT_LISTEN_ADDRESS, args.instance
     )
     try:
@@ -254,6 +266,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             system_id=args.instance + 1 if args.system_id is None else args.system_id,
             home=args.home,
             px4_version=args.px4_version,
+            autopilot=args.autopilot,
         )
         signing = SigningSession.from_key_file(args.signing_key) if args.signing_key else None
         priority = set_nice(args.nice)
@@ -281,8 +294,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: server.stop())
         mode = "lockstep" if args.lockstep else f"{args.speed:g}x real time"
+        flavour = "ArduCopter" if ardupilot else "PX4"
         print(
-            f"plant-sitl: {vehicle.name}, system {config.system_id}, on {', '.join(config.links)} "
+            f"plant-sitl: {vehicle.name} as {flavour}, system {config.system_id}, on "
+            f"{', '.join(config.links)} "
             f"({mode}; {priority}"
             f"{'; signed' if signing else ''})",
             file=sys.stderr,

@@ -69,19 +69,31 @@ class ArmingChanged:
 
 @dataclass(frozen=True)
 class ModeChanged:
-    """The vehicle entered ``mode`` (PX4 main, sub), for the reason ``why``."""
+    """The vehicle entered a mode, for the reason ``why``: ``mode`` is what the vehicle's loops
+    fly (a PX4 (main, sub) pair, the navigator's behaviour), ``name`` the mode as the autopilot
+    calls it (None: PX4's name of ``mode``)."""
 
     mode: tuple[int, int]
     why: str
     takeoff_alt_m: float | None = None  # AUTO.TAKEOFF: metres above the ground (None: default)
+    name: str | None = None
 
     @property
     def text(self) -> str:
         """The operator's message."""
-        return f"Mode {px4.MODE_NAMES[self.mode]}: {self.why}"
+        return f"Mode {self.name or px4.MODE_NAMES[self.mode]}: {self.why}"
 
 
-Event = Notice | ArmingChanged | ModeChanged
+@dataclass(frozen=True)
+class Engaged:
+    """The loops start flying ``mode`` (a PX4 behaviour) within the same autopilot mode (e.g.
+    ArduCopter's take-off and final descent inside GUIDED and RTL): no message, no heartbeat."""
+
+    mode: tuple[int, int]
+    takeoff_alt_m: float | None = None
+
+
+Event = Notice | ArmingChanged | ModeChanged | Engaged
 
 
 @dataclass(frozen=True)
@@ -127,6 +139,9 @@ class Commander:
         Simulated seconds on the ground in AUTO.LAND before the automatic disarm.
     """
 
+    LAND = AUTO_LAND
+    RTL = (px4.MAIN_AUTO, px4.SUB_AUTO_RTL)
+
     def __init__(
         self, offboard_timeout_s: float = 0.5, failsafe: str = "land", landed_disarm_s: float = 0.5
     ) -> None:
@@ -148,6 +163,22 @@ class Commander:
     def mode_name(self) -> str:
         """Readable PX4 mode name."""
         return px4.MODE_NAMES[self.mode]
+
+    @property
+    def custom_mode(self) -> int:
+        """HEARTBEAT ``custom_mode`` of the current mode."""
+        return px4.custom_mode(*self.mode)
+
+    def mode_from_custom_mode(self, custom_mode: int) -> tuple[int, int]:
+        """The mode a SET_MODE ``custom_mode`` asks for."""
+        main, sub = px4.modes_from_custom_mode(custom_mode)
+        return self.mode_from_command(main, sub)
+
+    @staticmethod
+    def mode_from_command(param2: float, param3: float) -> tuple[int, int]:
+        """The mode MAV_CMD_DO_SET_MODE's param2 (main) and param3 (sub) ask for."""
+        main, sub = int(param2), int(param3)
+        return main, sub if main == px4.MAIN_AUTO else 0
 
     @property
     def in_offboard(self) -> bool:

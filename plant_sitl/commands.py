@@ -11,10 +11,12 @@ every command gets a COMMAND_ACK with an honest result, every refusal a STATUSTE
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from plant_sitl.ardupilot_streams import request_data_stream
 from plant_sitl.clock import target_answered
 from plant_sitl.command_params import (
     REQUIRED,
@@ -23,13 +25,17 @@ from plant_sitl.command_params import (
     from_command_long,
     invalid_reason,
 )
-from plant_sitl.commander import AUTO_LAND, AUTO_TAKEOFF, Decision
+from plant_sitl.commander import AUTO_TAKEOFF, Decision
 from plant_sitl.link import Link, interval_us_from_hz
 from plant_sitl.navigator import LOITER
 from plant_sitl.rotation import yaw_from_quat
 from plant_sitl.setpoints import setpoint_from_attitude_target, setpoint_from_position_target
-from plant_sitl.streams import STREAMS, geodetic_from_ned, ned_from_geodetic, send
-from quadlink import px4
+from plant_sitl.streams import (
+    STREAMS,
+    geodetic_from_ned,
+    ned_from_geodetic,
+    send,
+)
 from quadlink.actuators import thrust_torque_from_controls
 from quadlink.mav import mavlink
 
@@ -74,8 +80,10 @@ class Commands:
             self._command(link, msg, from_command_int(msg))
         elif kind == "SET_MODE":
             if msg.target_system in (0, v.config.system_id):
-                main, sub = px4.modes_from_custom_mode(msg.custom_mode)
-                self._request_mode(link, msg, None, (main, sub if main == px4.MAIN_AUTO else 0))
+                mode = v.commander.mode_from_custom_mode(msg.custom_mode)
+                self._request_mode(link, msg, None, mode)
+        elif kind == "REQUEST_DATA_STREAM" and v.ardupilot:
+            request_data_stream(link, msg, v.config.system_id)
         elif kind == "TIMESYNC":
             if msg.tc1 == 0:  # a request: answer with the vehicle clock in ns, as PX4 does
                 link.conn.mav.timesync_send(v.now_us * 1000, msg.ts1)
@@ -110,8 +118,10 @@ class Commands:
         )
 
     def _deny(self, link: Link, msg, command: int, text: str) -> None:
+        """A refusal: DENIED as PX4 answers, FAILED as ArduPilot does."""
         self.vehicle.statustext(mavlink.MAV_SEVERITY_WARNING, text)
-        self._ack(link, msg, command, mavlink.MAV_RESULT_DENIED)
+        refused = mavlink.MAV_RESULT_FAILED if self.vehicle.ardupilot else mavlink.MAV_RESULT_DENIED
+        self._ack(link, msg, command, refused)
 
     def _decide(self, link: Link, msg, command: int | None, decision: Decision) -> None:
         """Carry out the commander's decision on a request; ``command`` None: SET_MODE (no
@@ -145,18 +155,22 @@ class Commands:
             self._arm_disarm(link, msg, command)
         elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             if not int(command.param(1, 0)) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                self._deny(link, msg, cmd, "Mode denied: only PX4 custom modes")
+                self._deny(link, msg, cmd, "Mode denied: only custom modes")
                 return
-            main, sub = int(command.param(2, 0)), int(command.param(3, 0))
-            self._request_mode(link, msg, cmd, (main, sub if main == px4.MAIN_AUTO else 0))
+            mode = v.commander.mode_from_command(command.param(2, 0), command.param(3, 0))
+            self._request_mode(link, msg, cmd, mode)
+        elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF and v.ardupilot:
+            self._guided_takeoff(link, msg, command)
         elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
             self._takeoff(link, msg, command)
         elif cmd == mavlink.MAV_CMD_NAV_LAND:
-            self._request_mode(link, msg, cmd, AUTO_LAND)
+            self._request_mode(link, msg, cmd, v.commander.LAND)
+        elif cmd == mavlink.MAV_CMD_DO_REPOSITION and v.ardupilot:
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_UNSUPPORTED)
         elif cmd == mavlink.MAV_CMD_DO_REPOSITION:
             self._reposition(link, msg, command)
         elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            self._request_mode(link, msg, cmd, (px4.MAIN_AUTO, px4.SUB_AUTO_RTL))
+            self._request_mode(link, msg, cmd, v.commander.RTL)
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             self._set_message_interval(link, msg, int(command.param(1, 0)), command.param(2, 0))
         elif cmd == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
@@ -204,6 +218,18 @@ class Commands:
                            f"above the vehicle ({here_amsl:.1f} m AMSL; NaN: default)")  # fmt: skip
                 return
         self._request_mode(link, msg, cmd, AUTO_TAKEOFF, alt_m)
+
+    def _guided_takeoff(self, link: Link, msg, command: Command) -> None:
+        """MAV_CMD_NAV_TAKEOFF as ArduCopter takes it: in GUIDED, armed and landed, climb to
+        param7 metres (above home; NaN or less than 0.5 m: refused) and hold, in GUIDED."""
+        v, cmd = self.vehicle, command.command
+        alt_m = command.param(7, math.nan)
+        above_home = float(v.flight.navigator.home_ned[2]) - float(v.sensor_sample().p_ned[2])
+        if not alt_m - above_home >= MIN_TAKEOFF_ALT_M:
+            self._deny(link, msg, cmd, f"Takeoff failed: {alt_m:g} m is not above the vehicle")
+            return
+        decision = v.commander.request_takeoff(v.on_ground, alt_m - above_home)
+        self._decide(link, msg, cmd, decision)
 
     def _reposition(self, link: Link, msg, command: Command) -> None:
         """MAV_CMD_DO_REPOSITION (as PX4: AUTO.LOITER at the given place): params 5/6
@@ -259,8 +285,12 @@ class Commands:
 
     # --- OFFBOARD setpoints -----------------------------------------------------------------
     def _refuse_target(self, link: Link, exc: ValueError, kind: str) -> None:
+        """Count a refused setpoint; say why at most once per TARGET_REFUSAL_REPORT_US (PX4's
+        flavour: ArduPilot says nothing, it ignores what it does not take)."""
         v = self.vehicle
         link.stats.targets_refused += 1
+        if v.ardupilot:
+            return
         if v.now_us - self._refusal_reported_us >= TARGET_REFUSAL_REPORT_US:
             self._refusal_reported_us = v.now_us
             v.statustext(mavlink.MAV_SEVERITY_WARNING, f"{kind} refused: {exc}")
@@ -281,7 +311,10 @@ class Commands:
             return
         if target_answered(link, int(msg.time_boot_ms) * 1000, v.timing, v.config.lockstep):
             v.log(f"lockstep partner on {link.url} ({msg.get_type()}, stamped in ms)")
-        v.flight.offboard_target(setpoint)
+        if not v.flight.takes(setpoint):  # GUIDED_NOGPS and a position target
+            link.stats.targets_ignored += 1
+            return
+        v.flight.offboard_target(setpoint, v.now_us)
         if v.commander.target_received(v.now_us):
             link.stats.targets_applied += 1
         else:
@@ -295,6 +328,8 @@ class Commands:
         if target_answered(link, msg.time_usec, v.timing, v.config.lockstep):
             v.log(f"lockstep partner on {link.url}")
         try:
+            if v.ardupilot:
+                raise ValueError("ArduPilot takes no actuator targets")
             if not v.takes_actuator_targets:
                 raise ValueError(
                     "PX4 >= 1.14 takes no actuator targets in OFFBOARD (send SET_ATTITUDE_TARGET)"

@@ -47,8 +47,17 @@ class FlightModes:
         self.autopilot.landing = mode == LAND
         self.navigator.engage(mode, p_ned, takeoff_alt_m)
 
-    def offboard_target(self, setpoint: OffboardSetpoint | None) -> None:
-        """The offboard's latest setpoint (None: an actuator target)."""
+    guided = False
+    """True for ArduCopter's flavour (``plant_sitl.guided.GuidedFlight``), whose GUIDED mode
+    flies something (a hold) even without a setpoint."""
+
+    def takes(self, setpoint: OffboardSetpoint) -> bool:
+        """Whether this kind of setpoint is flown (PX4's OFFBOARD: every kind)."""
+        return True
+
+    def offboard_target(self, setpoint: OffboardSetpoint | None, now_us: int = 0) -> None:
+        """The offboard's latest setpoint (None: an actuator target), received at ``now_us``
+        (not used: PX4's offboard-loss timeout is the commander's)."""
         self.offboard_setpoint = setpoint
 
     def builtin(

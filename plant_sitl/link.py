@@ -108,6 +108,18 @@ def default_links(
 DEFAULT_LINKS = default_links()
 
 
+def ardupilot_links(
+    listen_address: str = DEFAULT_LISTEN_ADDRESS, instance: int = 0
+) -> tuple[str, ...]:
+    """ArduPilot SITL's ports for vehicle ``instance`` (its ``-I``: ports + 10 N): SERIAL0 as a
+    TCP server on 5760 (one client at a time, as ArduPilot's) and UDP out to 127.0.0.1:14550
+    (where ``sim_vehicle.py``'s MAVProxy sends ground stations)."""
+    return (
+        f"tcpin:{listen_address}:{5760 + 10 * instance}",
+        f"udpout:127.0.0.1:{14550 + 10 * instance}",
+    )
+
+
 def exposure(address: tuple) -> str:
     """How reachable a bound socket address is, said plainly for the start-up line."""
     host = address[0]

@@ -11,7 +11,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from plant_sitl.params import Parameter, decode, encode, vehicle_parameters
+from plant_sitl.params import (
+    Parameter,
+    arducopter_parameters,
+    decode,
+    encode,
+    vehicle_parameters,
+)
 
 if TYPE_CHECKING:
     from plant_sitl.link import Link
@@ -28,13 +34,19 @@ class ParamProtocol:
 
     def __init__(self, vehicle: VehicleServer) -> None:
         self.vehicle = vehicle
-        self.params: list[Parameter] = vehicle_parameters(vehicle)
+        self.bytewise = not vehicle.ardupilot  # ArduPilot: C-cast floats
+        make = arducopter_parameters if vehicle.ardupilot else vehicle_parameters
+        self.params: list[Parameter] = make(vehicle)
         self._index = {p.name: i for i, p in enumerate(self.params)}
 
     def _send(self, link: Link, index: int) -> None:
         p = self.params[index]
         link.conn.mav.param_value_send(
-            p.name.encode("ascii"), encode(p.kind, p.get()), p.kind, len(self.params), index
+            p.name.encode("ascii"),
+            encode(p.kind, p.get(), self.bytewise),
+            p.kind,
+            len(self.params),
+            index,
         )
 
     def handle(self, link: Link, msg) -> bool:
@@ -70,7 +82,7 @@ class ParamProtocol:
             v.report_rejection(f"{p.name}: type {msg.param_type} given, {p.kind} expected")
             self._send(link, index)
             return
-        value = decode(p.kind, msg.param_value)
+        value = decode(p.kind, msg.param_value, self.bytewise)
         reason = p.check(value)
         if reason is not None:
             v.report_rejection(f"Param set denied: {reason}")

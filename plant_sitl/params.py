@@ -25,6 +25,8 @@ if TYPE_CHECKING:
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 INT32 = mavlink.MAV_PARAM_TYPE_INT32
+INT16 = mavlink.MAV_PARAM_TYPE_INT16
+_INTEGERS = (INT16, INT32)
 
 OBL_ACTIONS = {4: "land", 7: "kill"}
 """COM_OBL_RC_ACT values this vehicle has (PX4: 4 Land, 7 Disarm; its 0 Position, 3 Return,
@@ -49,23 +51,24 @@ class Parameter:
             return f"{self.name} is read-only"
         if not math.isfinite(value):
             return f"{self.name} must be finite, not {value}"
-        if self.kind == INT32 and value != int(value):
+        if self.kind in _INTEGERS and value != int(value):
             return f"{self.name} is an integer, not {value}"
         if not self.low <= value <= self.high:
             return f"{self.name} must be within [{self.low:g}, {self.high:g}], not {value:g}"
         return None
 
 
-def encode(kind: int, value: float) -> float:
-    """The PARAM_VALUE/PARAM_SET float field carrying ``value`` (INT32 byte-wise)."""
-    if kind == INT32:
+def encode(kind: int, value: float, bytewise: bool = True) -> float:
+    """The PARAM_VALUE/PARAM_SET float field carrying ``value``: INT32 byte-wise as PX4
+    sends it, or (``bytewise`` False) every type as the float of its value, as ArduPilot."""
+    if kind == INT32 and bytewise:
         return struct.unpack("<f", struct.pack("<i", int(value)))[0]
     return float(value)
 
 
-def decode(kind: int, field: float) -> float:
+def decode(kind: int, field: float, bytewise: bool = True) -> float:
     """The value a PARAM_SET float field carries for a parameter of type ``kind``."""
-    if kind == INT32:
+    if kind == INT32 and bytewise:
         return float(struct.unpack("<i", struct.pack("<f", field))[0])
     return float(field)
 
@@ -93,7 +96,6 @@ def vehicle_parameters(v: VehicleServer) -> list[Parameter]:
 
     obl_codes = {name: code for code, name in OBL_ACTIONS.items()}
     g, s = (lambda f: lambda: getattr(ap.gains, f)), (lambda f: lambda: getattr(nav.settings, f))
-    p, n = v.quad.perturbations, v.sensors.noise
     return [
         Parameter("COM_OF_LOSS_T", REAL32, lambda: cmd.offboard_timeout_s,
                   lambda x: setattr(cmd, "offboard_timeout_s", x), 0.05, 60.0,
@@ -135,6 +137,14 @@ def vehicle_parameters(v: VehicleServer) -> list[Parameter]:
                   0.3, 2.0, "attitude loop damping"),
         Parameter("MPC_THR_HOVER", REAL32, lambda: hover, None, doc="hover thrust / maximum"),
         Parameter("MAV_SYS_ID", INT32, lambda: v.config.system_id, None, doc="system id"),
+        *simulation_parameters(v),
+    ]  # fmt: skip
+
+
+def simulation_parameters(v: VehicleServer) -> list[Parameter]:
+    """The simulation's own read-only settings (``SIM_*``), in either flavour."""
+    p, n = v.quad.perturbations, v.sensors.noise
+    return [
         Parameter("SIM_MASS_SCALE", REAL32, lambda: p.mass_scale, None, doc="true/file mass"),
         Parameter("SIM_INERTIA_SCL", REAL32, lambda: p.inertia_scale, None,
                   doc="true/file inertia"),
@@ -146,4 +156,44 @@ def vehicle_parameters(v: VehicleServer) -> list[Parameter]:
                   doc="gyro white noise, 1 sigma, rad/s"),
         Parameter("SIM_ACC_NOISE", REAL32, lambda: n.accel_m_s2, None,
                   doc="accelerometer white noise, 1 sigma, m/s^2"),
+    ]  # fmt: skip
+
+
+def arducopter_parameters(v: VehicleServer) -> list[Parameter]:
+    """The parameters of ``--autopilot ardupilot``, under ArduCopter's names and units (cm,
+    cm/s, centidegrees), in PARAM_VALUE index order."""
+    cmd, nav, ap, flight = v.commander, v.flight.navigator, v.flight.autopilot, v.flight
+    hover = v.vehicle.mass_kg * GRAVITY_M_S2 / v.thrust_max_n
+
+    def land_speed(cm_s: float) -> None:
+        _replace(nav, "settings", "land_speed_m_s")(cm_s / 100.0)
+        _replace(ap, "gains", "descent_rate_m_s")(cm_s / 100.0)
+
+    def guided(f: str, scale: float = 1.0):
+        return (lambda: getattr(flight.settings, f) * scale,
+                lambda x: _replace(flight, "settings", f)(x / scale))  # fmt: skip
+
+    return [
+        Parameter("GUID_OPTIONS", INT32, *guided("options"), 0, 2**16 - 1,
+                  "GUIDED options; bit 3 (8): SET_ATTITUDE_TARGET thrust is thrust"),
+        Parameter("GUID_TIMEOUT", REAL32, *guided("timeout_s"), 0.1, 5.0,
+                  "GUIDED setpoint timeout, s"),
+        Parameter("WPNAV_SPEED_UP", REAL32, *guided("speed_up_m_s", 100.0), 10.0, 1000.0,
+                  "climb at SET_ATTITUDE_TARGET thrust 1, cm/s"),
+        Parameter("WPNAV_SPEED_DN", REAL32, *guided("speed_down_m_s", 100.0), 10.0, 500.0,
+                  "descent at SET_ATTITUDE_TARGET thrust 0, cm/s"),
+        Parameter("DISARM_DELAY", INT16, lambda: cmd.disarm_delay_s,
+                  lambda x: setattr(cmd, "disarm_delay_s", x), 0, 127,
+                  "disarm this long on the ground, s (0: never)"),
+        Parameter("LAND_SPEED", REAL32, lambda: nav.settings.land_speed_m_s * 100.0, land_speed,
+                  30.0, 200.0, "final descent, cm/s"),
+        Parameter("RTL_ALT", INT32, lambda: round(nav.settings.rtl_return_alt_m * 100.0),
+                  lambda x: _replace(nav, "settings", "rtl_return_alt_m")(x / 100.0), 50, 300000,
+                  "return altitude above home, cm"),
+        Parameter("ANGLE_MAX", INT16, lambda: round(math.degrees(ap.gains.tilt_max_rad) * 100),
+                  lambda x: _replace(ap, "gains", "tilt_max_rad")(math.radians(x / 100.0)),
+                  1000, 8000, "tilt limit, centidegrees"),
+        Parameter("MOT_THST_HOVER", REAL32, lambda: hover, None, doc="hover thrust / maximum"),
+        Parameter("SYSID_THISMAV", INT16, lambda: v.config.system_id, None, doc="system id"),
+        *simulation_parameters(v),
     ]  # fmt: skip

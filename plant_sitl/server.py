@@ -16,32 +16,32 @@ the loops, which also fly OFFBOARD position and attitude setpoints).
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
 from typing import TextIO
 
 import numpy as np
 
 from plant_sitl import streams
+from plant_sitl.arducopter import ArduCopterCommander
 from plant_sitl.autopilot import BuiltinAutopilot
 from plant_sitl.battery import Battery
 from plant_sitl.clock import Pacer, TimingStats, awaiting, wait_for_answers
 from plant_sitl.commander import (
-    FAILSAFES,
     ArmingChanged,
     BuiltinCommand,
     Commander,
+    Engaged,
     Event,
     ModeChanged,
     Notice,
 )
 from plant_sitl.commands import Commands
+from plant_sitl.config import ServerConfig
 from plant_sitl.flight import FlightModes
+from plant_sitl.guided import GuidedFlight
 from plant_sitl.link import (
-    DEFAULT_LINKS,
     Link,
     RejectionReports,
     interval_us_from_hz,
@@ -50,11 +50,6 @@ from plant_sitl.link import (
 )
 from plant_sitl.param_protocol import ParamProtocol
 from plant_sitl.streams import (
-    DEFAULT_RATES_HZ,
-    HOME_ALT_M,
-    HOME_LAT_DEG,
-    HOME_LON_DEG,
-    STREAMS,
     euler_from_q,
 )
 from plant_sitl.vehicle_model import GRAVITY_M_S2
@@ -71,88 +66,6 @@ _SEVERITY = {
     "warning": mavlink.MAV_SEVERITY_WARNING,
     "critical": mavlink.MAV_SEVERITY_CRITICAL,
 }
-
-
-@dataclass(frozen=True)
-class ServerConfig:
-    """Links, timing, streams and failsafe of the vehicle server.
-
-    Parameters
-    ----------
-    links : tuple of str
-        One pymavlink URL per link; ``udpin:HOST:PORT@PUSH_HOST:PUSH_PORT`` binds and pushes
-        (default: PX4 SITL's offboard and ground-station ports).
-    physics_hz : float
-        Physics rate in Hz; 1e6 / physics_hz must be a whole number of µs (the tick).
-    rates_hz : dict of str to float
-        Default stream rate in Hz of each message of ``STREAMS`` on every link (0 disables).
-    speed : float
-        Simulated seconds per wall second in real-time mode (> 0; 1 is real time).
-    lockstep : bool
-        Let the physics wait for the actuator target answering each HIGHRES_IMU sample.
-    lockstep_wait_s : float
-        Wall seconds to wait for a silent lockstep partner before running on the wall clock.
-    offboard_timeout_s : float
-        Simulated seconds without a valid actuator target after which OFFBOARD fails safe.
-    failsafe : str
-        On offboard loss: "land" (AUTO.LAND, then disarm) or "kill" (disarm at once).
-    landed_disarm_s : float
-        Simulated seconds on the ground in AUTO.LAND before the automatic disarm.
-    duration_s : float or None
-        Simulated seconds after which ``VehicleServer.run`` returns (None: until stopped).
-    system_id, component_id : int
-        The vehicle's MAVLink system and component ids.
-    home : tuple
-        Geodetic origin of the local NED frame, (lat_deg, lon_deg, alt_m AMSL): where the
-        vehicle starts (PX4 SITL's default place).
-    px4_version : tuple or None
-        Behave as this PX4 release (major, minor, patch) in what it takes from an offboard: from
-        1.14 on, no actuator targets (refused and counted; AUTOPILOT_VERSION says the release
-        and lacks the actuator-target capability). None: plant-sitl's own, which takes them.
-    """
-
-    links: tuple[str, ...] = DEFAULT_LINKS
-    physics_hz: float = 1000.0
-    rates_hz: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_RATES_HZ))
-    speed: float = 1.0
-    lockstep: bool = False
-    lockstep_wait_s: float = 1.0
-    offboard_timeout_s: float = 0.5
-    failsafe: str = "land"
-    landed_disarm_s: float = 0.5
-    duration_s: float | None = None
-    system_id: int = 1
-    component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1
-    home: tuple[float, float, float] = (HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M)
-    px4_version: tuple[int, int, int] | None = None
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.physics_hz) and self.physics_hz > 0):
-            raise ValueError(f"physics rate must be > 0 Hz, got {self.physics_hz}")
-        if (1e6 / self.physics_hz) != round(1e6 / self.physics_hz):
-            raise ValueError(
-                f"physics rate {self.physics_hz} Hz gives no whole number of µs per tick: "
-                "use e.g. 1000, 500 or 2000 Hz"
-            )
-        if not (math.isfinite(self.speed) and self.speed > 0):
-            raise ValueError(f"--speed must be > 0, got {self.speed}")
-        if self.failsafe not in FAILSAFES:
-            raise ValueError(f"unknown failsafe {self.failsafe!r}: use 'land' or 'kill'")
-        if not self.offboard_timeout_s > 0:
-            raise ValueError(f"offboard timeout must be > 0 s, got {self.offboard_timeout_s}")
-        if not self.links:
-            raise ValueError("the vehicle needs at least one MAVLink link")
-        lat, lon, alt = self.home
-        if not (abs(lat) <= 89.0 and abs(lon) <= 180.0 and math.isfinite(alt)):
-            raise ValueError(
-                f"home {self.home} must be latitude -89..89, longitude -180..180 degrees and "
-                "a finite altitude in metres"
-            )
-        unknown = sorted(set(self.rates_hz) - set(STREAMS))
-        if unknown:
-            raise ValueError(
-                f"unknown stream(s) {', '.join(unknown)}; streamable: {', '.join(STREAMS)}"
-            )
 
 
 LOOP_HZ = 250.0
@@ -215,11 +128,11 @@ class VehicleServer:
         self.tick_us = round(1e6 / config.physics_hz)
         self.thrust_max_n = float(vehicle.thrust_max_n)
         self.torque_max_nm = np.asarray(vehicle.torque_max_nm, dtype=float)
-        self.flight = FlightModes(
-            BuiltinAutopilot(
-                vehicle.mass_kg, vehicle.inertia_kg_m2, self.thrust_max_n, self.torque_max_nm
-            )
+        loops = BuiltinAutopilot(
+            vehicle.mass_kg, vehicle.inertia_kg_m2, self.thrust_max_n, self.torque_max_nm
         )
+        self.ardupilot = config.autopilot == "ardupilot"
+        self.flight = GuidedFlight(loops) if self.ardupilot else FlightModes(loops)
         self.log = log or (lambda text: print(f"plant-sitl: {text}", file=sys.stderr, flush=True))
         self.links = [
             Link(u, config.system_id, config.component_id, config.rates_hz, self.tick_us,
@@ -231,8 +144,10 @@ class VehicleServer:
         if truth_log is not None:
             truth_log.write(",".join(TRUTH_LOG_COLUMNS) + "\n")
         self.now_us = 0
-        self.commander = Commander(
-            config.offboard_timeout_s, config.failsafe, config.landed_disarm_s
+        self.commander = (
+            ArduCopterCommander()
+            if self.ardupilot
+            else Commander(config.offboard_timeout_s, config.failsafe, config.landed_disarm_s)
         )
         self.commands = Commands(self)
         self._loop_ticks = max(1, round(config.physics_hz / LOOP_HZ))
@@ -311,9 +226,11 @@ class VehicleServer:
                 else:
                     self.flight.armed_at(self.sensor_sample().p_ned)
                 self.apply_motors()
-            elif isinstance(ev, ModeChanged):
+            elif isinstance(ev, ModeChanged | Engaged):
                 est = self.sensor_sample()
                 self.flight.engage(ev.mode, est.p_ned, est.q, ev.takeoff_alt_m)
+                if isinstance(ev, Engaged):
+                    continue
             self.statustext(mavlink.MAV_SEVERITY_INFO, ev.text)
             for link in self.links:
                 streams.heartbeat(self, link)
@@ -341,6 +258,9 @@ class VehicleServer:
         if loop_due:  # the vehicle's own loops run at LOOP_HZ, the command held in between
             self._loop_countdown = self._loop_ticks
         dt_s = self._loop_ticks * self.tick_us * 1e-6
+        if cmd.offboard_flying and self.flight.guided:
+            self._guided(loop_due, dt_s)
+            return
         if cmd.offboard_flying:
             if not loop_due:
                 return
@@ -365,9 +285,25 @@ class VehicleServer:
         self.apply_motors()
         self.execute(cmd.check_landing(self.now_us, on_ground))
 
+    def _guided(self, loop_due: bool, dt_s: float) -> None:
+        """ArduCopter's GUIDED (``plant_sitl.guided``), and its land detector."""
+        on_ground = self.on_ground
+        if loop_due:
+            s = self.sensor_sample()
+            self.thrust_n, self.torque_nm, done = self.flight.fly_guided(
+                s.p_ned, s.v_ned, s.q, s.gyro_rad_s, dt_s, self.now_us, on_ground
+            )
+            if done is not None:
+                self.execute(self.commander.mode_done(done))
+            self.apply_motors()
+        self.execute(self.commander.check_landing(self.now_us, on_ground))
+
     @property
     def takes_actuator_targets(self) -> bool:
-        """False when emulating PX4 >= 1.14, which removed actuator targets from OFFBOARD."""
+        """False for ArduPilot, which never took them, and when emulating PX4 >= 1.14, which
+        removed them from OFFBOARD."""
+        if self.ardupilot:
+            return False
         return self.config.px4_version is None or self.config.px4_version < (1, 14, 0)
 
     @property
@@ -376,7 +312,8 @@ class VehicleServer:
         attitude setpoints): the physics goes tick by tick (they run at LOOP_HZ)."""
         cmd = self.commander
         return cmd.builtin_flying or (
-            cmd.offboard_flying and self.flight.offboard_setpoint is not None
+            cmd.offboard_flying
+            and (self.flight.guided or self.flight.offboard_setpoint is not None)
         )
 
     def _emit_streams(self) -> None:

@@ -19,7 +19,6 @@ import numpy as np
 from plant_sitl.clock import sample_sent
 from plant_sitl.commander import LandedState
 from plant_sitl.rotation import rotation_matrix
-from quadlink import px4
 from quadlink.actuators import controls_from_thrust_torque
 from quadlink.mav import mavlink
 from quadlink.quat import q_mavlink_from_xyzw
@@ -98,18 +97,25 @@ def geodetic_from_ned(
 
 # --- encoders: one message each, from the vehicle's state at its current tick -----------------
 def heartbeat(v: VehicleServer, link: Link) -> None:
-    """HEARTBEAT: armed flag, PX4 custom mode, CRITICAL while the failsafe flies."""
+    """HEARTBEAT: armed flag, the autopilot's custom mode, CRITICAL while a failsafe flies;
+    ArduPilot's flavour also sets the flags ArduCopter sets (stabilised, manual input, and
+    guided in its autopilot modes)."""
     cmd = v.commander
     base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if cmd.armed:
         base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    autopilot = mavlink.MAV_AUTOPILOT_PX4
+    if v.ardupilot:
+        autopilot = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+        base |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+        if cmd.autopilot_flying:
+            base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
     if cmd.failsafe_active:
         status = mavlink.MAV_STATE_CRITICAL
     else:
         status = mavlink.MAV_STATE_ACTIVE if cmd.armed else mavlink.MAV_STATE_STANDBY
-    custom_mode = px4.custom_mode(*cmd.mode)
     link.conn.mav.heartbeat_send(
-        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, custom_mode, status
+        mavlink.MAV_TYPE_QUADROTOR, autopilot, base, cmd.custom_mode, status
     )
 
 
@@ -231,7 +237,14 @@ def _actuator_control_target(v: VehicleServer, link: Link) -> None:
     link.conn.mav.actuator_control_target_send(v.now_us, 0, controls)
 
 
+ARDUCOPTER_VERSION = (4, 5, 7)
+"""The ArduCopter release ``--autopilot ardupilot`` says it is in AUTOPILOT_VERSION."""
+
+
 def _autopilot_version(v: VehicleServer, link: Link) -> None:
+    if v.ardupilot:
+        _ardupilot_version(v, link)
+        return
     caps = (
         mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
         | (CAPABILITY_SET_ACTUATOR_TARGET if v.takes_actuator_targets else 0)
@@ -244,6 +257,25 @@ def _autopilot_version(v: VehicleServer, link: Link) -> None:
     major, minor, patch = v.config.px4_version or (0, 1, 0)
     kind = mavlink.FIRMWARE_VERSION_TYPE_DEV if v.config.px4_version is None else 255  # OFFICIAL
     version = (major << 24) | (minor << 16) | (patch << 8) | kind
+    link.conn.mav.autopilot_version_send(
+        caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.config.system_id
+    )
+
+
+def _ardupilot_version(v: VehicleServer, link: Link) -> None:
+    """ArduCopter's AUTOPILOT_VERSION: its capabilities (no actuator targets; parameters as
+    C-cast floats) and release."""
+    caps = (
+        mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+        | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+        | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+        | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+        | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+        | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+        | mavlink.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
+    )
+    major, minor, patch = ARDUCOPTER_VERSION
+    version = (major << 24) | (minor << 16) | (patch << 8) | mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
     link.conn.mav.autopilot_version_send(
         caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.config.system_id
     )

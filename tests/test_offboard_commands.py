@@ -9,10 +9,13 @@ from offboard.commands import (
     MAV_COMMANDS,
     STREAM_IDS,
     CommandClient,
+    is_offboard_mode,
+    mav_commands,
+    mode_name,
     stream_rate_commands,
 )
 from offboard.sequencer import FlightError, Request
-from quadlink import px4
+from quadlink import arducopter, px4
 from quadlink.mav import mavlink
 
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
@@ -148,8 +151,39 @@ def test_the_sequencers_requests_as_command_longs():
 
 def test_stream_rates_set_every_stream_to_the_control_rate():
     commands = stream_rate_commands(100.0)
-    assert [c[1][0] for c in commands] == list(STREAM_IDS)
+    flown, state = commands[: len(STREAM_IDS)], commands[len(STREAM_IDS) :]
+    assert [c[1][0] for c in flown] == list(STREAM_IDS)
     assert all(c[0] == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL for c in commands)
-    assert all(c[1][1] == 10_000 for c in commands)  # µs
+    assert all(c[1][1] == 10_000 for c in flown)  # µs
     assert commands[2][2] == "HIGHRES_IMU at 100 Hz"
     assert stream_rate_commands(250.0)[0][1][1] == 4_000
+    # the landed state at 1 Hz whatever the control rate (ArduPilot sends it only on request)
+    assert state == [
+        (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 1e6),
+         "EXTENDED_SYS_STATE at 1 Hz")
+    ]  # fmt: skip
+
+
+def test_arducopter_modes_stand_in_for_px4s():
+    px4_table = mav_commands(mavlink.MAV_AUTOPILOT_PX4)
+    ac_table = mav_commands(mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
+    custom = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    assert px4_table[Request.OFFBOARD] == (
+        SET_MODE,
+        (custom, px4.MAIN_OFFBOARD, 0),
+        "OFFBOARD mode",
+    )
+    assert ac_table[Request.OFFBOARD] == (SET_MODE, (custom, arducopter.GUIDED), "GUIDED mode")
+    assert ac_table[Request.HOLD] == (SET_MODE, (custom, arducopter.LOITER), "LOITER mode")
+    assert ac_table[Request.LAND] == (SET_MODE, (custom, arducopter.LAND), "LAND mode")
+    for request in (Request.ARM, Request.DISARM, Request.FORCED_DISARM):
+        assert ac_table[request] == px4_table[request]  # arming is the same command
+    ardupilot, px4_ap = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_AUTOPILOT_PX4
+    assert is_offboard_mode(ardupilot, arducopter.GUIDED)
+    assert is_offboard_mode(ardupilot, arducopter.GUIDED_NOGPS)
+    assert not is_offboard_mode(ardupilot, arducopter.LOITER)
+    assert not is_offboard_mode(ardupilot, px4.custom_mode(px4.MAIN_OFFBOARD))
+    assert is_offboard_mode(px4_ap, px4.custom_mode(px4.MAIN_OFFBOARD))
+    assert not is_offboard_mode(px4_ap, arducopter.GUIDED)
+    assert mode_name(ardupilot, 20) == "GUIDED_NOGPS" and mode_name(ardupilot, 99) == "MODE(99)"
+    assert mode_name(px4_ap, px4.custom_mode(px4.MAIN_AUTO, px4.SUB_AUTO_LAND)) == "AUTO.LAND"

@@ -23,7 +23,13 @@ from offboard.missions import MISSIONS, Mission, get_mission
 from offboard.outputs import CHOICES
 from plant_sitl.true_vehicle import load_vehicle_model
 from tools.metrics import TRANSIENT_S
-from tools.netutil import START_UP_WAIT_S, free_udp_ports, python_module_command, stop_process
+from tools.netutil import (
+    START_UP_WAIT_S,
+    free_tcp_port,
+    free_udp_ports,
+    python_module_command,
+    stop_process,
+)
 from tools.simulation import Case, CaseResult, FlightLog, format_table, metrics_of
 
 
@@ -59,11 +65,21 @@ def plant_links(ports: Sequence[int]) -> list[str]:
     ]
 
 
-def start_plant(workdir: Path, ports: Sequence[int], args: Sequence[str]) -> subprocess.Popen:
-    """``plant-sitl`` on the loopback ports, truth log and console output in ``workdir``."""
+def ardupilot_links(tcp_port: int, ports: Sequence[int]) -> list[str]:
+    """``--mavlink`` URLs of ``--autopilot ardupilot`` as ArduPilot SITL lays them out, on other
+    ports: SERIAL0 a TCP server on ``tcp_port`` (the offboard's), UDP out to ports[3] (the
+    ground station's)."""
+    return [f"tcpin:127.0.0.1:{tcp_port}", f"udpout:127.0.0.1:{ports[3]}"]
+
+
+def start_plant(
+    workdir: Path, ports: Sequence[int], args: Sequence[str], links: Sequence[str] | None = None
+) -> subprocess.Popen:
+    """``plant-sitl`` on the loopback ports (or ``links``), truth log and console output in
+    ``workdir``."""
     cmd = ["--truth-log", str(workdir / "truth.csv"), "--stats", str(workdir / "plant_stats.json"),
            *args]  # fmt: skip
-    for url in plant_links(ports):
+    for url in links or plant_links(ports):
         cmd += ["--mavlink", url]
     with open(workdir / "plant.out", "w") as out:  # the child keeps its own copy
         return subprocess.Popen(
@@ -79,22 +95,34 @@ def fly_loopback(
     plant_args: Sequence[str] = ("--lockstep",),
     offboard_args: Sequence[str] = (),
     timeout_s: float = 300.0,
+    autopilot: str = "px4",
 ) -> LoopbackRun:
     """Fly ``mission`` with ``plant-sitl`` and ``offboard`` as separate processes on free
-    loopback ports; both are stopped (and reaped) whatever happens."""
+    loopback ports; both are stopped (and reaped) whatever happens. ``autopilot`` "ardupilot":
+    the plant behaves as ArduCopter on ArduPilot SITL's link layout (the offboard connects to
+    its TCP server once it listens)."""
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     ports = free_udp_ports(4)
+    links = plant_links(ports)
+    connect = f"udpin:127.0.0.1:{ports[1]}"
+    if autopilot == "ardupilot":
+        tcp_port = free_tcp_port()
+        links = ardupilot_links(tcp_port, ports)
+        connect = f"tcp:127.0.0.1:{tcp_port}"
+        plant_args = [*plant_args, "--autopilot", "ardupilot"]
     params = [f"--param={k}={v}" for k, v in (mission_params or {}).items()]
     off_cmd = python_module_command(
         "offboard",
-        [f"--connect=udpin:127.0.0.1:{ports[1]}", f"--mission={mission}", *params,
+        [f"--connect={connect}", f"--mission={mission}", *params,
          "--log", str(workdir / "flown.csv"), "--tlog", str(workdir / "flight.tlog"),
          f"--heartbeat-timeout={START_UP_WAIT_S:g}", *offboard_args],
     )  # fmt: skip
     t0 = time.perf_counter()
-    plant = start_plant(workdir, ports, plant_args)
+    plant = start_plant(workdir, ports, plant_args, links)
     try:
+        if autopilot == "ardupilot":
+            wait_for_text(workdir / "plant.out", "listening on", START_UP_WAIT_S, plant)
         with open(workdir / "offboard.out", "w") as out:
             offboard = subprocess.Popen(
                 off_cmd, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL
@@ -111,9 +139,21 @@ def fly_loopback(
     return LoopbackRun(
         plant_rc, offboard_rc, workdir / "truth.csv", workdir / "flown.csv",
         workdir / "flight.tlog", workdir / "plant.out", workdir / "offboard.out",
-        workdir / "plant_stats.json", wall,
-        plant_links(ports)[1],
+        workdir / "plant_stats.json", wall, links[1],
     )  # fmt: skip
+
+
+def wait_for_text(path: Path, text: str, timeout_s: float, proc: subprocess.Popen) -> None:
+    """Wait until ``text`` appears in the file ``path`` written by ``proc`` (RuntimeError when
+    ``proc`` exits first or ``timeout_s`` passes)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if path.exists() and text in path.read_text():
+            return
+        if proc.poll() is not None:
+            raise RuntimeError(f"{path.name}: the process exited before saying {text!r}")
+        time.sleep(0.05)
+    raise RuntimeError(f"{path.name}: no {text!r} within {timeout_s:g} s")
 
 
 def link_summary(stats: dict) -> str:

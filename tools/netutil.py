@@ -32,6 +32,13 @@ def free_udp_ports(count: int, host: str = "127.0.0.1") -> list[int]:
             s.close()
 
 
+def free_tcp_port(host: str = "127.0.0.1") -> int:
+    """A TCP port that is free on ``host`` right now (the OS picks it)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
 def python_module_command(module: str, args: Sequence[str]) -> list[str]:
     """The command line that runs ``python -m module args...`` with this interpreter."""
     return [sys.executable, "-m", module, *args]

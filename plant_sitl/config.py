@@ -1,0 +1,108 @@
+"""The vehicle server's configuration: links, timing, streams, failsafe, autopilot flavour."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from plant_sitl.commander import FAILSAFES
+from plant_sitl.link import DEFAULT_LINKS
+from plant_sitl.streams import DEFAULT_RATES_HZ, HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, STREAMS
+from quadlink.mav import mavlink
+
+AUTOPILOTS = ("px4", "ardupilot")
+"""The autopilots the vehicle behaves as (``ServerConfig.autopilot``)."""
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    """Links, timing, streams and failsafe of the vehicle server.
+
+    Parameters
+    ----------
+    links : tuple of str
+        One pymavlink URL per link; ``udpin:HOST:PORT@PUSH_HOST:PUSH_PORT`` binds and pushes
+        (default: PX4 SITL's offboard and ground-station ports).
+    physics_hz : float
+        Physics rate in Hz; 1e6 / physics_hz must be a whole number of µs (the tick).
+    rates_hz : dict of str to float
+        Default stream rate in Hz of each message of ``STREAMS`` on every link (0 disables).
+    speed : float
+        Simulated seconds per wall second in real-time mode (> 0; 1 is real time).
+    lockstep : bool
+        Let the physics wait for the actuator target answering each HIGHRES_IMU sample.
+    lockstep_wait_s : float
+        Wall seconds to wait for a silent lockstep partner before running on the wall clock.
+    offboard_timeout_s : float
+        Simulated seconds without a valid actuator target after which OFFBOARD fails safe.
+    failsafe : str
+        On offboard loss: "land" (AUTO.LAND, then disarm) or "kill" (disarm at once).
+    landed_disarm_s : float
+        Simulated seconds on the ground in AUTO.LAND before the automatic disarm.
+    duration_s : float or None
+        Simulated seconds after which ``VehicleServer.run`` returns (None: until stopped).
+    system_id, component_id : int
+        The vehicle's MAVLink system and component ids.
+    home : tuple
+        Geodetic origin of the local NED frame, (lat_deg, lon_deg, alt_m AMSL): where the
+        vehicle starts (PX4 SITL's default place).
+    px4_version : tuple or None
+        Behave as this PX4 release (major, minor, patch) in what it takes from an offboard: from
+        1.14 on, no actuator targets (refused and counted; AUTOPILOT_VERSION says the release
+        and lacks the actuator-target capability). None: plant-sitl's own, which takes them.
+    autopilot : str
+        "px4" (PX4's modes, arming and OFFBOARD) or "ardupilot" (ArduCopter's modes, arming,
+        GUIDED, parameters and streams: ``plant_sitl.arducopter``, ``plant_sitl.guided``).
+    """
+
+    links: tuple[str, ...] = DEFAULT_LINKS
+    physics_hz: float = 1000.0
+    rates_hz: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_RATES_HZ))
+    speed: float = 1.0
+    lockstep: bool = False
+    lockstep_wait_s: float = 1.0
+    offboard_timeout_s: float = 0.5
+    failsafe: str = "land"
+    landed_disarm_s: float = 0.5
+    duration_s: float | None = None
+    system_id: int = 1
+    component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1
+    home: tuple[float, float, float] = (HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M)
+    px4_version: tuple[int, int, int] | None = None
+    autopilot: str = "px4"
+
+    def __post_init__(self) -> None:
+        if self.autopilot not in AUTOPILOTS:
+            raise ValueError(f"unknown autopilot {self.autopilot!r}: use px4 or ardupilot")
+        if self.autopilot == "ardupilot" and self.px4_version is not None:
+            raise ValueError("a PX4 version is for --autopilot px4 only")
+        if not (math.isfinite(self.physics_hz) and self.physics_hz > 0):
+            raise ValueError(f"physics rate must be > 0 Hz, got {self.physics_hz}")
+        if (1e6 / self.physics_hz) != round(1e6 / self.physics_hz):
+            raise ValueError(
+                f"physics rate {self.physics_hz} Hz gives no whole number of µs per tick: "
+                "use e.g. 1000, 500 or 2000 Hz"
+            )
+        if not (math.isfinite(self.speed) and self.speed > 0):
+            raise ValueError(f"--speed must be > 0, got {self.speed}")
+        if self.failsafe not in FAILSAFES:
+            raise ValueError(f"unknown failsafe {self.failsafe!r}: use 'land' or 'kill'")
+        if not self.offboard_timeout_s > 0:
+            raise ValueError(f"offboard timeout must be > 0 s, got {self.offboard_timeout_s}")
+        if not self.links:
+            raise ValueError("the vehicle needs at least one MAVLink link")
+        lat, lon, alt = self.home
+        if not (abs(lat) <= 89.0 and abs(lon) <= 180.0 and math.isfinite(alt)):
+            raise ValueError(
+                f"home {self.home} must be latitude -89..89, longitude -180..180 degrees and "
+                "a finite altitude in metres"
+            )
+        unknown = sorted(set(self.rates_hz) - set(STREAMS))
+        if unknown:
+            raise ValueError(
+                f"unknown stream(s) {', '.join(unknown)}; streamable: {', '.join(STREAMS)}"
+            )
+
+
+AUTOPILOTS = ("px4", "ardupilot")
+"""The autopilots the vehicle behaves as (``ServerConfig.autopilot``)."""

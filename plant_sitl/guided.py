@@ -1,0 +1,128 @@
+"""ArduCopter's GUIDED and GUIDED_NOGPS, as ``plant-sitl --autopilot ardupilot`` flies them.
+
+Pure (no I/O). What ArduCopter's ``mode_guided.cpp`` does with the offboard's setpoints, in
+small (``GuidedSettings`` holds its parameters):
+
+* entered, GUIDED holds where it is (on the ground: motors at idle) until a setpoint comes;
+  MAV_CMD_NAV_TAKEOFF climbs (the commander's take-off behaviour) and then holds;
+* SET_ATTITUDE_TARGET: an attitude with body-rate feed-forward, or body rates alone, with
+  the thrust field read as ArduCopter reads it: as thrust (fraction of the maximum) when
+  GUID_OPTIONS bit 3 is set, else as a climb rate (0.5 holds the altitude, 1 climbs at
+  WPNAV_SPEED_UP, 0 descends at WPNAV_SPEED_DN). With no new one for GUID_TIMEOUT, the vehicle
+  levels at its heading and holds its altitude;
+* SET_POSITION_TARGET_LOCAL_NED (GUIDED only; GUIDED_NOGPS ignores them): a position target is
+  held for good; velocity and acceleration targets time out after GUID_TIMEOUT and the vehicle
+  stops where it is;
+* on the ground, a setpoint that does not climb (thrust or climb rate not positive) keeps the
+  motors at idle, as ArduCopter's ground handling.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from plant_sitl.arducopter import GUIDED_NOGPS_BEHAVIOUR
+from plant_sitl.autopilot import AttitudeSetpoint, Setpoint
+from plant_sitl.flight import FlightModes, OffboardSetpoint
+from plant_sitl.navigator import LOITER, TAKEOFF
+from plant_sitl.rotation import yaw_from_quat
+from quadlink import px4
+
+GUIDED_OPTION_THRUST_AS_THRUST = 8
+"""GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET's thrust is thrust, not a climb rate."""
+
+
+@dataclass(frozen=True)
+class GuidedSettings:
+    """GUIDED's parameters (SI; ArduCopter's parameter in brackets, in its units there)."""
+
+    options: int = 0  # [GUID_OPTIONS]
+    timeout_s: float = 3.0  # [GUID_TIMEOUT]
+    speed_up_m_s: float = 2.5  # [WPNAV_SPEED_UP, cm/s]
+    speed_down_m_s: float = 1.5  # [WPNAV_SPEED_DN, cm/s]
+
+    @property
+    def thrust_as_thrust(self) -> bool:
+        """True when SET_ATTITUDE_TARGET's thrust is read as thrust (GUID_OPTIONS bit 3)."""
+        return bool(int(self.options) & GUIDED_OPTION_THRUST_AS_THRUST)
+
+
+def climb_rate_from_thrust(thrust: float, settings: GuidedSettings) -> float:
+    """ArduCopter's climb rate (m/s, up) for SET_ATTITUDE_TARGET's thrust field when it is not
+    read as thrust: 0.5 holds, above climbs up to WPNAV_SPEED_UP, below descends up to
+    WPNAV_SPEED_DN."""
+    t = min(max(float(thrust), 0.0), 1.0)
+    if t >= 0.5:
+        return (t - 0.5) * 2.0 * settings.speed_up_m_s
+    return -(0.5 - t) * 2.0 * settings.speed_down_m_s
+
+
+def _velocity_only(sp: Setpoint) -> bool:
+    return all(math.isnan(c) for c in sp.p_ned)
+
+
+class GuidedFlight(FlightModes):
+    """The vehicle's loops in ArduCopter's flavour: the built-in modes as ``FlightModes``, and
+    GUIDED's setpoints with their timeouts (module docstring)."""
+
+    guided = True
+
+    def __init__(self, autopilot, navigator=None, settings: GuidedSettings | None = None) -> None:
+        super().__init__(autopilot, navigator)
+        self.settings = settings or GuidedSettings()
+        self.nogps = False
+        self.target_us: int | None = None
+
+    def engage(self, mode, p_ned, q, takeoff_alt_m: float | None = None) -> None:
+        """A new behaviour; GUIDED (and GUIDED_NOGPS) start holding where the vehicle is, with
+        no setpoint."""
+        if mode[0] == px4.MAIN_OFFBOARD:
+            self.nogps = mode == GUIDED_NOGPS_BEHAVIOUR
+            self.offboard_setpoint = None
+            self.target_us = None
+            mode = LOITER
+        elif mode == TAKEOFF:
+            self.offboard_setpoint = None
+        super().engage(mode, p_ned, q, takeoff_alt_m)
+
+    def takes(self, setpoint: OffboardSetpoint) -> bool:
+        """Whether GUIDED takes this kind of setpoint now (GUIDED_NOGPS: attitude only)."""
+        return isinstance(setpoint, AttitudeSetpoint) or not self.nogps
+
+    def offboard_target(self, setpoint: OffboardSetpoint | None, now_us: int = 0) -> None:
+        """The offboard's latest setpoint, received at ``now_us``."""
+        self.offboard_setpoint = setpoint
+        self.target_us = now_us
+
+    def fly_guided(
+        self, p_ned, v_ned, q, w_body, dt_s: float, now_us: int, on_ground: bool
+    ) -> tuple[float, np.ndarray, tuple[int, int] | None]:
+        """``(thrust_n, torque_nm, next_behaviour)`` in GUIDED for the estimate."""
+        sp = self.offboard_setpoint
+        ap = self.autopilot
+        age_s = math.inf if self.target_us is None else (now_us - self.target_us) * 1e-6
+        stale = age_s > self.settings.timeout_s
+        if isinstance(sp, AttitudeSetpoint):
+            if stale:  # level at the heading, hold the altitude
+                yaw = yaw_from_quat(q)
+                level = (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
+                return (*ap.track_climb(level, (0.0, 0.0, 0.0), 0.0, v_ned, q, w_body), None)
+            if self.settings.thrust_as_thrust:
+                if on_ground and sp.thrust <= 0.0:
+                    return 0.0, np.zeros(3), None
+                return (*ap.track_attitude(sp, q, w_body), None)
+            climb = climb_rate_from_thrust(sp.thrust, self.settings)
+            if on_ground and climb <= 0.0:
+                return 0.0, np.zeros(3), None
+            return (*ap.track_climb(sp.q, sp.w_body_rad_s, climb, v_ned, q, w_body), None)
+        if isinstance(sp, Setpoint):
+            if stale and _velocity_only(sp):  # stop where it is
+                self.offboard_setpoint = Setpoint(tuple(float(c) for c in p_ned))
+                sp = self.offboard_setpoint
+            return (*ap.track(sp, p_ned, v_ned, q, w_body, dt_s), None)
+        if on_ground and self.navigator.mode != TAKEOFF:
+            return 0.0, np.zeros(3), None
+        return self.builtin(p_ned, v_ned, q, w_body, dt_s)
