@@ -1,7 +1,9 @@
-"""The offboard's attitude and body-rate outputs (SET_ATTITUDE_TARGET, what PX4 >= 1.14 takes
-from an offboard computer) flying the paper's scenario in lockstep against plant-sitl, whose own
-attitude and rate loops close the inner loop. Each must track within 2 times what the full
-controller (``--output actuators``, 4.56 mm) does; the bounds sit just above today's figures."""
+"""The offboard's attitude and body-rate outputs (SET_ATTITUDE_TARGET, what PX4 >= 1.14 and
+ArduPilot take from an offboard computer) flying the paper's scenario in lockstep against
+plant-sitl as PX4 (OFFBOARD, over UDP) and as ArduCopter (GUIDED, over TCP as ArduPilot SITL),
+whose own attitude and rate loops close the inner loop. Each must track within 2 times what the
+full controller (``--output actuators``, 4.56 mm) does; the bounds sit just above today's
+figures."""
 
 from __future__ import annotations
 
@@ -14,20 +16,28 @@ from tools.demo import fly_loopback, read_csv, score_run
 from tools.simulation import get_case
 
 ACTUATORS_RMSE_M = 4.56e-3  # test_mav_loop: the paper scenario with --output actuators
-TODAY_M = {"attitude": 6.78e-3, "rates": 7.19e-3}
+TODAY_M = {
+    ("px4", "attitude"): 6.78e-3,
+    ("px4", "rates"): 7.19e-3,
+    ("ardupilot", "attitude"): 6.62e-3,
+    ("ardupilot", "rates"): 7.10e-3,
+}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("output", ["attitude", "rates"])
-def test_paper_scenario_with_an_attitude_or_rate_output(tmp_path, output):
+@pytest.mark.parametrize(("autopilot", "output"), sorted(TODAY_M))
+def test_paper_scenario_with_an_attitude_or_rate_output(tmp_path, autopilot, output):
     run = fly_loopback(tmp_path, "paper", plant_args=["--lockstep"],
-                       offboard_args=[f"--output={output}"], timeout_s=900)  # fmt: skip
+                       offboard_args=[f"--output={output}"], timeout_s=900,
+                       autopilot=autopilot)  # fmt: skip
     assert run.offboard_rc == 0 and run.plant_rc == 0, run.output()
+    hover = "MOT_THST_HOVER" if autopilot == "ardupilot" else "MPC_THR_HOVER"
+    assert f"thrust normalised by 12.000 N, from the vehicle's {hover} 0.4087" in run.output()
     case = get_case("nominal")
     loop = score_run(run, get_mission("paper"), case, load_vehicle_model().motor_thrust_max_n)
     rmse = loop.metrics.rmse_m
     assert rmse <= 2.0 * ACTUATORS_RMSE_M, loop.metrics  # the issue's bound
-    assert rmse <= TODAY_M[output] * 1.05, loop.metrics  # today's figure plus 5 % (lockstep)
+    assert rmse <= TODAY_M[autopilot, output] * 1.05, loop.metrics  # today's + 5 % (lockstep)
     truth = read_csv(run.truth_log)
     assert truth["armed"][-1] == 0 and abs(truth["z_m"][-1]) < 0.01  # landed and disarmed
     sent = set()
@@ -55,16 +65,32 @@ def test_a_vehicle_that_takes_no_actuator_targets_is_refused_before_anything_spi
     assert "Armed: " not in run.plant_out.read_text()
 
 
+def test_actuator_targets_to_an_ardupilot_are_refused_before_anything_spins(tmp_path):
+    """ArduPilot never took SET_ACTUATOR_CONTROL_TARGET (it ignores them without a word): the
+    default output stops at its heartbeat, naming --output rates; nothing armed."""
+    run = fly_loopback(tmp_path, "hover", SHORT_HOVER, ["--lockstep"], timeout_s=300,
+                       autopilot="ardupilot")  # fmt: skip
+    out = run.offboard_out.read_text()
+    assert run.offboard_rc == 1, run.output()
+    assert "ArduPilot takes no actuator targets" in out and "--output rates" in out, out
+    assert "nothing was armed" in out
+    assert "Armed: " not in run.plant_out.read_text()
+
+
 @pytest.mark.parametrize(
-    ("plant_args", "chosen", "why"),
+    ("autopilot", "plant_args", "chosen", "why"),
     [
-        (["--px4-version", "1.14"], "attitude", "PX4 1.14 removed actuator targets"),
-        ([], "actuators", "its AUTOPILOT_VERSION says it takes actuator targets"),
+        ("px4", ["--px4-version", "1.14"], "attitude", "PX4 1.14 removed actuator targets"),
+        ("px4", [], "actuators", "its AUTOPILOT_VERSION says it takes actuator targets"),
+        ("ardupilot", [], "attitude", "ArduPilot takes no actuator targets"),
     ],
 )
-def test_auto_output_picks_what_the_vehicle_takes_and_flies(tmp_path, plant_args, chosen, why):
+def test_auto_output_picks_what_the_vehicle_takes_and_flies(
+    tmp_path, autopilot, plant_args, chosen, why
+):
     run = fly_loopback(tmp_path, "hover", SHORT_HOVER, ["--lockstep", *plant_args],
-                       offboard_args=["--output=auto"], timeout_s=300)  # fmt: skip
+                       offboard_args=["--output=auto"], timeout_s=300,
+                       autopilot=autopilot)  # fmt: skip
     out = run.offboard_out.read_text()
     assert run.offboard_rc == 0, run.output()
     assert f"output {chosen}: {why}" in out, out
