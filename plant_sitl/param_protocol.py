@@ -78,7 +78,7 @@ class ParamProtocol:
 
     def _set(self, link: Link, index: int, msg) -> None:
         v, p = self.vehicle, self.params[index]
-        if msg.param_type != p.kind:
+        if self.bytewise and msg.param_type != p.kind:  # ArduPilot takes any type's float
             v.report_rejection(f"{p.name}: type {msg.param_type} given, {p.kind} expected")
             self._send(link, index)
             return

@@ -13,7 +13,8 @@ import pexpect
 import pytest
 
 from quadlink.mav import mavlink, mavutil
-from tools.demo import plant_links
+from tools.demo import plant_links, wait_for_text
+from tools.netutil import START_UP_WAIT_S, free_tcp_port
 
 WAIT_S = 60.0  # MAVProxy answers within a second here; a slow, loaded machine has room
 
@@ -82,3 +83,39 @@ def test_mavproxy_reads_and_sets_a_parameter_changes_mode_and_sends_nan_params(m
     assert ack == mavlink.MAV_RESULT_ACCEPTED
     out = plant.out_path.read_text()
     assert "param MIS_TAKEOFF_ALT = 1.8" in out and "Mode AUTO.LOITER" in out, out
+
+
+def test_mavproxy_shows_the_arducopter_plant_by_its_mode_names(spawn, tmp_path):
+    """As with ArduPilot SITL: MAVProxy on the plant's TCP port asks for its streams, names its
+    modes as ArduCopter's (STABILIZE at boot, GUIDED after ``mode GUIDED``, which MAVProxy
+    sends by ArduCopter's number) and reads and sets its parameters as C-cast floats (MAVProxy
+    sends an integer's PARAM_SET as REAL32: ArduPilot, and the plant, take it whatever the
+    type field says)."""
+    port = free_tcp_port()
+    args = ["--autopilot", "ardupilot", "--mavlink", f"tcpin:127.0.0.1:{port}"]
+    plant = spawn("plant_sitl", args, "plant")
+    wait_for_text(plant.out_path, "listening on", START_UP_WAIT_S, plant)
+    mp = pexpect.spawn(
+        sys.executable,
+        ["-m", "MAVProxy.mavproxy", f"--master=tcp:127.0.0.1:{port}",
+         f"--state-basedir={tmp_path}", "--default-modules=param,mode,cmdlong,arm"],
+        encoding="utf-8", timeout=WAIT_S, logfile=open(tmp_path / "mavproxy.out", "w"),  # noqa: SIM115
+    )  # fmt: skip
+    try:
+        mp.expect(r"STABILIZE> Mode STABILIZE")
+        mp.expect(r"Received (\d+) parameters")
+        assert int(mp.match.group(1)) >= 15
+        mp.sendline("param show GUID_OPTIONS")
+        mp.expect(r"GUID_OPTIONS\s+0\b")
+        mp.sendline("param set GUID_OPTIONS 8")
+        mp.sendline("param show GUID_OPTIONS")
+        mp.expect(r"GUID_OPTIONS\s+8\b")
+        mp.sendline("mode GUIDED")
+        mp.expect("GUIDED>")
+        mp.sendline("mode LAND")
+        mp.expect("LAND>")
+    finally:
+        mp.terminate(force=True)
+        mp.logfile.close()
+    out = plant.out_path.read_text()
+    assert "Mode GUIDED: by 255/" in out and "param GUID_OPTIONS = 8" in out, out
