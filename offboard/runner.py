@@ -31,6 +31,7 @@ from offboard.commands import (
     stream_rate_commands,
 )
 from offboard.control import Command, LyapunovController, Reference, State
+from offboard.control.position import GRAVITY_M_S2
 from offboard.flightlog import FlightLog
 from offboard.inputs import state_from_telemetry
 from offboard.latency import PROBE_SETTLE_S, LatencyCompensation, LatencyProbe
@@ -40,6 +41,7 @@ from offboard.nominal_vehicle import NominalVehicle
 from offboard.outputs import CHOICES, AttitudeOutput, attitude_output, choose_output
 from offboard.predictor import predict_state
 from offboard.prepare import ensure_thrust_as_thrust, thrust_scale
+from offboard.response import MotorResponseCheck
 from offboard.sequencer import (
     Action,
     ClearCommands,
@@ -188,6 +190,8 @@ class OffboardRunner:
         self.autopilot = mavlink.MAV_AUTOPILOT_PX4
         """The vehicle's HEARTBEAT ``autopilot``: its modes (``offboard.commands``)."""
         self.mav_commands = mav_commands(self.autopilot)
+        self.response = MotorResponseCheck(vehicle.mass_kg * GRAVITY_M_S2)
+        """The take-off's no-response check (``offboard.response``)."""
 
     @property
     def latency_compensated_s(self) -> float:
@@ -287,6 +291,8 @@ class OffboardRunner:
                 cmd = self.controller.update(t_m, state, ref)
             else:
                 cmd = self._update_ahead(t_m, tel, state)
+            if not self.sequencer.takeover and (why := self._response_check(tel, cmd)):
+                self._act(self.sequencer.on_no_response(self._no_response_text(why)))
         else:
             state = None
             cmd = Command(0.0, np.zeros(3), False)
@@ -303,6 +309,17 @@ class OffboardRunner:
             self.flight_log.write(tel, t_m, active, ref, state, q_d, cmd)
         idle = self.commands.idle
         self._act(self.sequencer.after_target(tel.stamp_us, idle, self._latency_known))
+
+    def _response_check(self, tel: Telemetry, cmd: Command) -> str | None:
+        return self.response.update(tel.t_s, float(tel.p_ned[2]), cmd.thrust_n)
+
+    def _no_response_text(self, why: str) -> str:
+        if self.output == "actuators":
+            return (
+                f"{why}: does it take the arming but not the actuator targets (then fly it with "
+                "--output rates), or is it far heavier than the nominal vehicle?"
+            )
+        return f"{why} (output {self.output}): is it far heavier than the nominal vehicle?"
 
     def _send_target(self, tel: Telemetry, cmd: Command, active: bool) -> None:
         """The sample's answer in the ``--output`` chosen (``offboard.outputs``)."""

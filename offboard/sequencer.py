@@ -189,6 +189,8 @@ class FlightSequencer:
         self.aborts = 0
         self.landed = False
         self.last_text = ""
+        self.abandoned: str | None = None
+        """Why the flight was given up on the ground (it fails once disarmed)."""
         self._last_sample: tuple[int, float] | None = None
         self._landing_from_abort = False
         self._motors_off_since_us: int | None = None
@@ -252,8 +254,18 @@ class FlightSequencer:
             if not in_offboard:
                 return self._fail(f"the vehicle left OFFBOARD during the flight (now {mode})")
         if self.disarm_requested and not armed:
+            if self.abandoned is not None:
+                return self._fail(self.abandoned)
             self.phase = Phase.DONE
         return []
+
+    def on_no_response(self, reason: str) -> list[Action]:
+        """The vehicle did not respond to the targets on the ground (``offboard.response``):
+        the motors get zero, it is disarmed, and then the flight fails with ``reason``."""
+        if self.phase is not Phase.FLYING:
+            return []
+        self.abandoned = f"{reason} (disarmed on the ground)"
+        return [Say(f"{reason}; disarming"), *self._request_disarm()]
 
     def on_command_answer(
         self, request: Request, accepted: bool, what: str, result: str

@@ -96,3 +96,19 @@ def test_auto_output_picks_what_the_vehicle_takes_and_flies(
     assert f"output {chosen}: {why}" in out, out
     truth = read_csv(run.truth_log)
     assert max(-truth["z_m"]) > 0.4 and truth["armed"][-1] == 0  # flew, landed, disarmed
+
+
+def test_a_take_off_that_never_leaves_the_ground_is_given_up_and_disarmed(tmp_path):
+    """The last refusal signal a vehicle can give is none at all: the motors do not answer. A
+    vehicle ten times the nominal mass cannot lift off with what the controller asks; after
+    1.5 s of more than 1.1 times the nominal weight asked for on the ground, the offboard
+    disarms it and exits 1, naming --output rates for the vehicle that ignores the targets."""
+    run = fly_loopback(tmp_path, "hover", SHORT_HOVER, ["--lockstep", "--mass-scale", "10"],
+                       timeout_s=300)  # fmt: skip
+    out = run.offboard_out.read_text()
+    assert run.offboard_rc == 1, run.output()
+    assert "no motor response: 1.5 s" in out and "--output rates" in out, out
+    assert "(disarmed on the ground)" in out
+    truth = read_csv(run.truth_log)
+    assert max(-truth["z_m"]) < 0.05 and truth["armed"][-1] == 0
+    assert "Disarmed: by" in run.plant_out.read_text()

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from offboard.missions import get_mission, with_landing
+from offboard.response import MotorResponseCheck
 from offboard.sequencer import (
     ClearCommands,
     ConfigureStreams,
@@ -343,3 +344,37 @@ def test_a_disarmed_vehicle_in_time_is_done():
     seq.on_wall_clock(60.0, 0.0)
     seq.on_heartbeat(False, True, "OFFBOARD")
     assert seq.phase is Phase.DONE
+
+
+# --- no motor response ------------------------------------------------------------------------
+def test_the_motor_response_check_counts_only_thrust_above_the_weight_and_a_rise_ends_it():
+    check = MotorResponseCheck(weight_n=5.0, window_s=1.5, rise_m=0.05, thrust_ratio=1.1)
+    assert check.update(0.0, 0.0, 9.0) is None  # the first sample: where it armed
+    t = 0.0
+    for _ in range(100):  # 1 s at the weight: not pushing
+        t += 0.01
+        assert check.update(t, 0.0, 5.4) is None
+    pushed, reason = 0.0, None
+    while reason is None and pushed < 3.0:  # pushing, 1 cm up: not left the ground
+        t, pushed = t + 0.01, pushed + 0.01
+        reason = check.update(t, -0.01, 6.0)
+    assert 1.49 < pushed < 1.52  # the window, not the second at the weight
+    assert reason.startswith("no motor response: 1.5 s")
+    assert check.done and check.update(t + 0.01, 0.0, 6.0) is None  # said once
+    risen = MotorResponseCheck(weight_n=5.0)
+    risen.update(0.0, 0.0, 9.0)
+    assert risen.update(0.01, -0.06, 9.0) is None and risen.done  # it flies: never checked again
+    assert risen.update(5.0, 0.0, 9.0) is None
+
+
+def test_no_response_disarms_on_the_ground_and_then_fails():
+    seq, t0 = _flying()
+    actions = seq.on_no_response("no motor response: 1.5 s")
+    assert actions == [Say("no motor response: 1.5 s; disarming"), Send(Request.DISARM)]
+    assert seq.phase is Phase.DISARMING
+    assert seq.on_sample(_at(t0, 3.0), 3.0, np.zeros(3)).active is False  # motors at zero
+    assert seq.on_heartbeat(False, True, "OFFBOARD") == [
+        Fail("no motor response: 1.5 s (disarmed on the ground)")
+    ]
+    assert seq.phase is Phase.FAILED
+    assert _streaming().on_no_response("x") == []  # not flying: nothing
