@@ -219,3 +219,15 @@ def test_guided_nogps_takes_attitude_targets_only_and_a_new_guided_forgets_the_l
     flight.offboard_target(AttitudeSetpoint(0.5), T0)
     flight.engage(GUIDED_BEHAVIOUR, np.zeros(3), LEVEL)
     assert flight.offboard_setpoint is None and flight.takes(Setpoint((0.0, 0.0, -1.0)))
+
+
+def test_the_mode_table_is_the_one_ground_stations_use():
+    """quadlink.arducopter's names are pymavlink's (MAVProxy's, QGroundControl's) for every
+    number both have."""
+    from quadlink.mav import mavutil
+
+    theirs = mavutil.mode_mapping_acm
+    assert {n: theirs[n] for n in ac.MODE_NAMES if n in theirs} == {
+        n: name for n, name in ac.MODE_NAMES.items() if n in theirs
+    }
+    assert {ac.GUIDED, ac.GUIDED_NOGPS, ac.LAND, ac.LOITER, ac.RTL, ac.STABILIZE} <= set(theirs)

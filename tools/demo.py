@@ -304,6 +304,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="logs, tlog and plots (default out/demo)")  # fmt: skip
     p.add_argument("--output", choices=CHOICES, default="actuators",
                    help="the offboard's output (offboard --output; default actuators)")  # fmt: skip
+    p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
+                   help="the plant behaves as PX4 (default; UDP) or ArduCopter (plant-sitl "
+                   "--autopilot ardupilot; TCP as ArduPilot SITL)")  # fmt: skip
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--timeout", type=float, default=600.0, help="wall seconds (default 600)")
     return p
@@ -329,17 +332,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     plant_args += ["--mass-scale", str(args.mass_scale), "--inertia-scale",
                    str(args.inertia_scale), "--slung-load", str(args.slung_load)]  # fmt: skip
     timing = "lockstep" if plant_args[0] == "--lockstep" else f"{plant_args[1]}x real time"
-    print(f"quad-demo: flying {mission.name} over MAVLink ({timing}, output {args.output}); "
-          f"logs in {args.out}")  # fmt: skip
+    print(f"quad-demo: flying {mission.name} over MAVLink ({timing}, output {args.output}, "
+          f"{args.autopilot}); logs in {args.out}")  # fmt: skip
     run = fly_loopback(args.out, args.mission, params, plant_args, [f"--output={args.output}"],
-                       timeout_s=args.timeout)  # fmt: skip
+                       timeout_s=args.timeout, autopilot=args.autopilot)  # fmt: skip
     if run.offboard_rc != 0:
         print(run.output(), file=sys.stderr)
         print(f"quad-demo: the offboard failed (exit {run.offboard_rc})", file=sys.stderr)
         return 1
     perturb = {"mass_scale": args.mass_scale, "inertia_scale": args.inertia_scale,
                "slung_load_kg": args.slung_load}  # fmt: skip
-    case = Case("loopback", "plant-sitl + offboard over UDP", perturb, noise=args.noise)
+    over = "TCP" if args.autopilot == "ardupilot" else "UDP"
+    case = Case("loopback", f"plant-sitl + offboard over {over}", perturb, noise=args.noise)
     try:
         result = score_run(run, mission, case, load_vehicle_model().motor_thrust_max_n)
     except ValueError as exc:
