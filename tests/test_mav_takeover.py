@@ -62,7 +62,7 @@ def test_offboard_takes_over_a_hovering_vehicle_and_hands_it_back(tmp_path, spaw
     assert log.count("Armed: ") == 1, log  # the ground station's: the offboard armed nothing
     assert "Mode OFFBOARD: by 1/191" in log and "Mode AUTO.LOITER: by 1/191" in log, log
     flight = read_csv(flown)
-    truth = read_csv(tmp_path / "truth.csv")
+    truth = _truth_until(tmp_path / "truth.csv", flight["t_s"][-1])
     first = np.searchsorted(truth["t_s"], flight["t_s"][0])
     assert -truth["z_m"][first] == pytest.approx(2.5, abs=0.15)  # taken over at 2.5 m
     assert np.min(-truth["z_m"][first:]) > 1.0  # never near the ground: no take-off, no landing
@@ -74,6 +74,18 @@ def test_offboard_takes_over_a_hovering_vehicle_and_hands_it_back(tmp_path, spaw
     assert plant.poll() is None
     tail = read_csv(tmp_path / "truth.csv")
     assert tail["armed"][-1] == 1 and -tail["z_m"][-1] > 1.3  # still flying, the vehicle's own
+
+
+def _truth_until(path, t_s: float) -> dict:
+    """The truth log once it holds the row of vehicle time ``t_s``: the running plant writes
+    it out every 0.1 s of wall time, so its last rows may still be on their way."""
+    deadline = time.monotonic() + WAIT_S
+    while time.monotonic() < deadline:
+        truth = read_csv(path)
+        if len(truth["t_s"]) and truth["t_s"][-1] >= t_s:
+            return truth
+        time.sleep(0.1)
+    pytest.fail(f"the truth log never reached t = {t_s} s")
 
 
 def _position_target(conn, z_m: float) -> None:
