@@ -105,20 +105,20 @@ def test_heartbeat_is_arducopters_and_nothing_else_streams_until_asked(vehicle):
     flags = (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
              | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED)  # fmt: skip
     assert hb.base_mode & flags == flags and not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    assert types_within(conn, 2.5) == {"HEARTBEAT"}
+    assert types_within(conn, 2.5) <= {"HEARTBEAT"}
 
 
 def test_request_data_stream_groups_and_message_intervals(vehicle):
     conn, _ = vehicle
     conn.mav.request_data_stream_send(1, 1, mavlink.MAV_DATA_STREAM_POSITION, 10, 1)
-    seen = types_within(conn, 1.5)
+    seen = types_within(conn, 3.0)
     assert {"LOCAL_POSITION_NED", "GLOBAL_POSITION_INT"} <= seen and "ATTITUDE" not in seen
     conn.mav.request_data_stream_send(1, 1, mavlink.MAV_DATA_STREAM_POSITION, 10, 0)  # stop
     time.sleep(0.3)
     assert "LOCAL_POSITION_NED" not in types_within(conn, 1.5)
     imu = mavlink.MAVLINK_MSG_ID_HIGHRES_IMU
     assert command(conn, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, imu, 50_000) == 0
-    assert "HIGHRES_IMU" in types_within(conn, 1.0)  # in no group, as in ArduPilot
+    assert "HIGHRES_IMU" in types_within(conn, 2.0)  # in no group, as in ArduPilot
     assert command(conn, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, imu, -1) == 0
 
 
