@@ -10,7 +10,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from quadlink.mav import mavutil
+from tools.demo import wait_for_text
 from tools.mavtail import TelemetryTail, euler_deg_from_mavlink_q, format_snapshot
+from tools.netutil import START_UP_WAIT_S, free_tcp_port
 
 mavlink = mavutil.mavlink
 
@@ -106,3 +108,26 @@ def test_no_traffic_is_an_error(ports):
         capture_output=True, text=True, timeout=180,  # a failure bound (slow start-up)
     )  # fmt: skip
     assert out.returncode == 1 and "no MAVLink traffic" in out.stderr
+
+
+def test_an_ardupilot_is_asked_for_its_streams_as_mavproxy_does(spawn, tmp_path):
+    """ArduPilot sends a new link nothing but heartbeats: mavtail asks for all its streams at
+    4 Hz (REQUEST_DATA_STREAM, MAV_DATA_STREAM_ALL) and then shows them, modes by ArduCopter's
+    names."""
+    port = free_tcp_port()
+    plant = spawn("plant_sitl", ["--autopilot", "ardupilot", "--mavlink",
+                                 f"tcpin:127.0.0.1:{port}"], "plant")  # fmt: skip
+    wait_for_text(plant.out_path, "listening on", START_UP_WAIT_S, plant)
+    out = subprocess.run(
+        [sys.executable, "-m", "tools.mavtail", f"tcp:127.0.0.1:{port}", "--once", "--json",
+         "--duration", "4"],
+        capture_output=True, text=True, timeout=180,  # a failure bound (slow start-up)
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    snap = json.loads(out.stdout)
+    assert snap["vehicles"]["1/1"]["mode"] == "STABILIZE"
+    assert snap["vehicles"]["1/1"]["autopilot"] == "ARDUPILOTMEGA"
+    for name in ("LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT"):  # time-stamped ones
+        assert snap["messages"][name]["sender_rate_hz"] == pytest.approx(4.0, rel=0.05), name
+    assert "SYS_STATUS" in snap["messages"] and "BATTERY_STATUS" in snap["messages"]
+    assert "HIGHRES_IMU" not in snap["messages"]  # in no group: asked for by interval only

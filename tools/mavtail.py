@@ -256,6 +256,23 @@ def format_snapshot(snap: dict, url: str) -> str:
     return "\n".join(lines)
 
 
+ARDUPILOT_STREAM_HZ = 4
+"""The rate mavtail asks an ArduPilot for all its stream groups at, as MAVProxy does (its
+``streamrate`` 4): ArduPilot sends only heartbeats to a link until a client asks."""
+
+
+def ask_ardupilot_streams(conn, msg, asked: set[tuple[int, int]]) -> None:
+    """On the first heartbeat of an ArduPilot vehicle, ask for all its streams (REQUEST_DATA_STREAM,
+    MAV_DATA_STREAM_ALL at ARDUPILOT_STREAM_HZ); ``asked`` holds who was asked."""
+    if msg.get_type() != "HEARTBEAT" or msg.autopilot != mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        return
+    who = (msg.get_srcSystem(), msg.get_srcComponent())
+    if who in asked:
+        return
+    asked.add(who)
+    conn.mav.request_data_stream_send(*who, mavlink.MAV_DATA_STREAM_ALL, ARDUPILOT_STREAM_HZ, 1)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command-line options."""
     p = argparse.ArgumentParser(
@@ -296,6 +313,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     guard = None if signing is None else SignatureGuard(conn, signing)
     start = time.monotonic()
     next_beat = next_print = start
+    asked: set[tuple[int, int]] = set()
     try:
         while True:
             now = time.monotonic()
@@ -315,6 +333,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             while (msgs := recv_datagram(conn, guard)) is not None:
                 for msg in msgs:
                     tail.add(msg, time.monotonic())
+                    ask_ardupilot_streams(conn, msg, asked)
     except KeyboardInterrupt:
         pass
     finally:
