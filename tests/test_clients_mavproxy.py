@@ -19,17 +19,22 @@ from tools.netutil import START_UP_WAIT_S, free_tcp_port
 WAIT_S = 60.0  # MAVProxy answers within a second here; a slow, loaded machine has room
 
 
+def _start_mavproxy(master: str, tmp_path: Path) -> pexpect.spawn:
+    """MAVProxy on ``master`` with the modules the tests use, its console in tmp_path."""
+    return pexpect.spawn(
+        sys.executable,
+        ["-m", "MAVProxy.mavproxy", f"--master={master}", f"--state-basedir={tmp_path}",
+         "--default-modules=param,mode,cmdlong,arm"],
+        encoding="utf-8", timeout=WAIT_S, logfile=open(tmp_path / "mavproxy.out", "w"),
+    )  # fmt: skip
+
+
 @pytest.fixture
 def mavproxy(spawn, ports, tmp_path):
     """A running plant and a MAVProxy session on its ground-station push port."""
     plant = spawn("plant_sitl", [arg for url in plant_links(ports) for arg in ("--mavlink", url)],
                   "plant")  # fmt: skip
-    session = pexpect.spawn(
-        sys.executable,
-        ["-m", "MAVProxy.mavproxy", f"--master=udpin:127.0.0.1:{ports[3]}",
-         f"--state-basedir={tmp_path}", "--default-modules=param,mode,cmdlong,arm"],
-        encoding="utf-8", timeout=WAIT_S, logfile=open(tmp_path / "mavproxy.out", "w"),  # noqa: SIM115
-    )  # fmt: skip
+    session = _start_mavproxy(f"udpin:127.0.0.1:{ports[3]}", tmp_path)
     try:
         yield plant, session
     finally:
@@ -95,12 +100,7 @@ def test_mavproxy_shows_the_arducopter_plant_by_its_mode_names(spawn, tmp_path):
     args = ["--autopilot", "ardupilot", "--mavlink", f"tcpin:127.0.0.1:{port}"]
     plant = spawn("plant_sitl", args, "plant")
     wait_for_text(plant.out_path, "listening on", START_UP_WAIT_S, plant)
-    mp = pexpect.spawn(
-        sys.executable,
-        ["-m", "MAVProxy.mavproxy", f"--master=tcp:127.0.0.1:{port}",
-         f"--state-basedir={tmp_path}", "--default-modules=param,mode,cmdlong,arm"],
-        encoding="utf-8", timeout=WAIT_S, logfile=open(tmp_path / "mavproxy.out", "w"),  # noqa: SIM115
-    )  # fmt: skip
+    mp = _start_mavproxy(f"tcp:127.0.0.1:{port}", tmp_path)
     try:
         mp.expect(r"STABILIZE> Mode STABILIZE")
         mp.expect(r"Received (\d+) parameters")

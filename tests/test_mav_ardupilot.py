@@ -8,6 +8,7 @@ from __future__ import annotations
 import subprocess
 import time
 
+import mavclient
 import pytest
 
 from quadlink import arducopter as ac
@@ -49,12 +50,7 @@ def drain(conn) -> None:
 
 
 def recv(conn, kind, timeout_s=WAIT_S, cond=lambda m: True):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        msg = conn.recv_match(type=kind, blocking=True, timeout=0.1)
-        if msg is not None and cond(msg):
-            return msg
-    pytest.fail(f"no {kind} within {timeout_s} s")
+    return mavclient.recv(conn, kind, timeout_s, cond)
 
 
 def command(conn, cmd, *params, texts=None):

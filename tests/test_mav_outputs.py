@@ -52,27 +52,25 @@ def test_paper_scenario_with_an_attitude_or_rate_output(tmp_path, autopilot, out
 SHORT_HOVER = {"altitude_m": 0.5, "hold_s": 1.0, "t_takeoff_s": 0.3, "climb_s": 1.0}
 
 
-def test_a_vehicle_that_takes_no_actuator_targets_is_refused_before_anything_spins(tmp_path):
-    """Against plant-sitl behaving as PX4 1.14 (no actuator targets in OFFBOARD; its
-    AUTOPILOT_VERSION says the release and lacks the capability), the default output stops
-    before take-off with a message naming --output rates; the vehicle never armed."""
-    run = fly_loopback(tmp_path, "hover", SHORT_HOVER, ["--lockstep", "--px4-version", "1.14"],
-                       timeout_s=300)  # fmt: skip
+@pytest.mark.parametrize(
+    ("autopilot", "plant_args", "why"),
+    [
+        ("px4", ["--px4-version", "1.14"], "PX4 1.14 removed actuator targets"),
+        ("ardupilot", [], "ArduPilot takes no actuator targets"),
+    ],
+)
+def test_a_vehicle_that_takes_no_actuator_targets_is_refused_before_anything_spins(
+    tmp_path, autopilot, plant_args, why
+):
+    """Against plant-sitl as PX4 1.14 (no actuator targets in OFFBOARD; its AUTOPILOT_VERSION
+    says the release and lacks the capability) and as ArduCopter (which never took them and
+    ignores them without a word), the default output stops before take-off with a message
+    naming --output rates; the vehicle never armed."""
+    run = fly_loopback(tmp_path, "hover", SHORT_HOVER, ["--lockstep", *plant_args],
+                       timeout_s=300, autopilot=autopilot)  # fmt: skip
     out = run.offboard_out.read_text()
     assert run.offboard_rc == 1, run.output()
-    assert "PX4 1.14 removed actuator targets" in out and "--output rates" in out, out
-    assert "nothing was armed" in out
-    assert "Armed: " not in run.plant_out.read_text()
-
-
-def test_actuator_targets_to_an_ardupilot_are_refused_before_anything_spins(tmp_path):
-    """ArduPilot never took SET_ACTUATOR_CONTROL_TARGET (it ignores them without a word): the
-    default output stops at its heartbeat, naming --output rates; nothing armed."""
-    run = fly_loopback(tmp_path, "hover", SHORT_HOVER, ["--lockstep"], timeout_s=300,
-                       autopilot="ardupilot")  # fmt: skip
-    out = run.offboard_out.read_text()
-    assert run.offboard_rc == 1, run.output()
-    assert "ArduPilot takes no actuator targets" in out and "--output rates" in out, out
+    assert why in out and "--output rates" in out, out
     assert "nothing was armed" in out
     assert "Armed: " not in run.plant_out.read_text()
 

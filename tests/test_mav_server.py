@@ -7,6 +7,7 @@ import socket
 import time
 
 import pytest
+from mavclient import recv
 
 from plant_sitl.link import SO_TIMESTAMPNS, Link
 from quadlink.mav import mavutil
@@ -46,16 +47,6 @@ def vehicle(tmp_path_factory):
         gcs.close()
         stop_process(proc, timeout_s=3.0)
         out.close()
-
-
-def recv(conn, kind, timeout_s=3.0, cond=lambda m: True):
-    """The next message of type ``kind`` satisfying ``cond``, or fail."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        msg = conn.recv_match(type=kind, blocking=True, timeout=0.1)
-        if msg is not None and cond(msg):
-            return msg
-    pytest.fail(f"no {kind} within {timeout_s} s")
 
 
 def command(conn, cmd, *params, timeout_s=3.0, texts=None, seen=None):
