@@ -106,3 +106,14 @@ def choose_output(requested: str, autopilot: int, version) -> tuple[str, str]:
             "--output rates (or --output attitude); nothing was armed"
         )
     return requested, why
+
+
+_REFUSAL_WORDS = ("refused", "denied", "not supported", "unsupported", "rejected", "ignored")
+
+
+def refuses_actuator_targets(text: str) -> bool:
+    """Whether a vehicle's STATUSTEXT says it refuses actuator targets (plant-sitl as PX4 >=
+    1.14: "Actuator target refused: ..."; any text naming actuator targets and a refusal)."""
+    low = text.lower()
+    names = "actuator target" in low or "actuator_control" in low or "actuator control" in low
+    return names and any(word in low for word in _REFUSAL_WORDS)

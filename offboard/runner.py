@@ -38,7 +38,13 @@ from offboard.latency import PROBE_SETTLE_S, LatencyCompensation, LatencyProbe
 from offboard.link import Telemetry, TelemetryAssembler, VehicleLink
 from offboard.missions import Mission
 from offboard.nominal_vehicle import NominalVehicle
-from offboard.outputs import CHOICES, AttitudeOutput, attitude_output, choose_output
+from offboard.outputs import (
+    CHOICES,
+    AttitudeOutput,
+    attitude_output,
+    choose_output,
+    refuses_actuator_targets,
+)
 from offboard.predictor import predict_state
 from offboard.prepare import ensure_thrust_as_thrust, thrust_scale
 from offboard.response import MotorResponseCheck
@@ -64,6 +70,8 @@ if TYPE_CHECKING:
 
 __all__ = ["PROBE_SETTLE_S", "FlightError", "FlightReport", "OffboardConfig", "OffboardRunner"]
 
+_BEFORE_ARMING = (Phase.WAIT_VEHICLE, Phase.PRE_ARM_STREAM)
+"""Phases before OFFBOARD and arming are asked for: only zero targets have been sent."""
 COMMAND_WITHOUT_SAMPLES_S = 0.1
 """Wall time without samples after which commands (and their retries) are sent from the loop
 rather than with the next sample's actuator target."""
@@ -259,6 +267,12 @@ class OffboardRunner:
             seq.on_landed_state(msg.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND)
         elif kind == "STATUSTEXT":
             self._act(seq.on_status_text(msg.text))
+            if (self.output == "actuators" and seq.phase in _BEFORE_ARMING
+                    and refuses_actuator_targets(msg.text)):  # fmt: skip
+                raise FlightError(
+                    f"the vehicle refuses the actuator targets ({msg.text!r}): fly it with "
+                    "--output rates (or --output attitude); nothing was armed"
+                )
         elif kind == "TIMESYNC":
             self.latency.on_timesync(msg.tc1, msg.ts1)
         else:

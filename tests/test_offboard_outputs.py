@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from offboard.control.attitude import quaternion_error
-from offboard.outputs import K_ATT_PER_S, attitude_output
+from offboard.outputs import K_ATT_PER_S, attitude_output, refuses_actuator_targets
 
 LEVEL = np.array([0.0, 0.0, 0.0, 1.0])
 
@@ -55,3 +55,18 @@ def test_unknown_output_and_non_finite_rates_are_refused():
         attitude_output("torques", 1.0, 10.0, LEVEL, np.zeros(3), np.zeros(3), 1.0)
     with pytest.raises(ValueError, match="not finite"):
         attitude_output("rates", 1.0, 10.0, LEVEL, np.array([math.nan, 0, 0]), np.zeros(3), 1.0)
+
+
+@pytest.mark.parametrize(
+    ("text", "refuses"),
+    [
+        ("Actuator target refused: PX4 >= 1.14 takes no actuator targets in OFFBOARD", True),
+        ("SET_ACTUATOR_CONTROL_TARGET not supported", True),
+        ("actuator control denied", True),
+        ("Setpoint refused: thrust 1.2 outside [0, 1]", False),  # another setpoint
+        ("Mode OFFBOARD: by 1/191", False),
+        ("Actuator targets applied", False),
+    ],
+)
+def test_a_statustext_refusing_actuator_targets_is_recognised(text, refuses):
+    assert refuses_actuator_targets(text) is refuses
