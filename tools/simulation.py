@@ -415,6 +415,7 @@ def run_case(
     delay_s: float = 0.0,
     latency_s: float = 0.0,
     limits: Limits | None = None,
+    controller=None,
 ) -> CaseResult:
     """Fly one case of a suite and score it against the plant's true state.
 
@@ -446,6 +447,9 @@ def run_case(
         Sample-to-actuation delay and latency compensation, s, as in :func:`simulate`.
     limits : Limits, optional
         Replaces the controller's default ``Limits`` (e.g. ``eta_gate_m_s``, m/s).
+    controller : optional
+        Another controller with ``LyapunovController``'s ``update`` and ``diagnostics`` (a
+        baseline of ``offboard.baselines``); None: the paper's.
 
     Returns
     -------
@@ -465,8 +469,7 @@ def run_case(
         params["t_end_s"] = t_end_s
     mission = get_mission(mission_name, **params)
     noise = SensorNoise.from_vehicle(truth_vehicle) if case.noise else SensorNoise.none()
-    controller = None
-    if limits is not None:
+    if controller is None and limits is not None:
         controller = LyapunovController(nominal_vehicle, rate_hz=rate_hz, limits=limits)
     t0 = time.perf_counter()
     log = simulate(mission, truth_vehicle, nominal_vehicle, case.plant_perturbations(), noise,

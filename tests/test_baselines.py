@@ -1,0 +1,70 @@
+"""The baseline controllers (``offboard.baselines``): their math, and each tracks the paper's
+figure-8 in the nominal case within 2 cm RMSE after the transient (the issue's bound)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from offboard.baselines.se3 import (
+    SE3Controller,
+    SE3Gains,
+    desired_rotation,
+    q_from_rotation,
+    rotation_from_q,
+)
+from offboard.control.types import Reference, State
+from offboard.nominal_vehicle import PAPER_VEHICLE
+from tools.simulation import get_case, run_case
+
+M, G = PAPER_VEHICLE.mass_kg, 9.81
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_quaternion_and_rotation_round_trip(seed):
+    q = np.random.default_rng(seed).normal(size=4)
+    q /= np.linalg.norm(q)
+    R = rotation_from_q(q)
+    assert np.allclose(R @ R.T, np.eye(3)) and np.linalg.det(R) == pytest.approx(1.0)
+    back = q_from_rotation(R)
+    assert np.allclose(back, q) or np.allclose(back, -q)
+
+
+def test_desired_rotation_points_the_thrust_and_keeps_the_heading():
+    A = np.array([1.0, -0.5, -M * G])  # the thrust vector asked for, NED
+    R_d = desired_rotation(A, 0.7)
+    assert np.allclose(R_d[:, 2], -A / np.linalg.norm(A))  # b3 = -A/|A|
+    heading = math.atan2(R_d[1, 0], R_d[0, 0])
+    assert heading == pytest.approx(0.7, abs=0.05)  # b1 about the yaw (tilted)
+    assert np.allclose(R_d.T @ R_d, np.eye(3))
+
+
+def test_hover_on_the_reference_needs_the_weight_and_no_torque():
+    ctrl = SE3Controller(PAPER_VEHICLE)
+    level = np.array([0.0, 0.0, 0.0, 1.0])
+    state = State(np.array([0.0, 0.0, -1.0]), np.zeros(3), level, np.zeros(3))
+    cmd = ctrl.update(0.0, state, Reference(np.array([0.0, 0.0, -1.0])))
+    assert cmd.thrust_n == pytest.approx(M * G) and np.allclose(cmd.torque_nm, 0.0, atol=1e-12)
+    low = State(np.array([0.0, 0.0, -0.9]), np.zeros(3), level, np.zeros(3))  # 10 cm low
+    cmd = ctrl.update(0.0, low, Reference(np.array([0.0, 0.0, -1.0])))
+    assert cmd.thrust_n == pytest.approx(M * G + M * 9.0 * 0.1)  # k_x = m omega_x^2
+    north = State(np.array([0.1, 0.0, -1.0]), np.zeros(3), level, np.zeros(3))  # 10 cm north
+    cmd = ctrl.update(0.0, north, Reference(np.array([0.0, 0.0, -1.0])))
+    assert cmd.torque_nm[1] > 0.0  # nose up (FRD: positive y torque): the thrust tilts south
+
+
+def test_gains_place_the_poles_they_say():
+    ctrl = SE3Controller(PAPER_VEHICLE, gains=SE3Gains(2.0, 0.5, 10.0, 1.0))
+    assert ctrl.k_x == pytest.approx(M * 4.0) and ctrl.k_v == pytest.approx(M * 2.0)
+    J = np.asarray(PAPER_VEHICLE.inertia_kg_m2)
+    assert np.allclose(ctrl.k_R, J * 100.0) and np.allclose(ctrl.k_W, J * 20.0)
+    lee = SE3Gains.lee_2010()
+    assert lee.omega_x_rad_s == pytest.approx(4.0) and lee.zeta_x == pytest.approx(0.7)
+
+
+@pytest.mark.slow
+def test_se3_tracks_the_paper_figure8_nominal_within_2_cm():
+    result = run_case(get_case("nominal"), controller=SE3Controller(PAPER_VEHICLE))
+    assert result.metrics.rmse_m < 0.02, result.metrics
