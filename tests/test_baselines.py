@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from offboard.baselines.indi import INDIController
 from offboard.baselines.se3 import (
     SE3Controller,
     SE3Gains,
@@ -65,6 +66,35 @@ def test_gains_place_the_poles_they_say():
 
 
 @pytest.mark.slow
-def test_se3_tracks_the_paper_figure8_nominal_within_2_cm():
-    result = run_case(get_case("nominal"), controller=SE3Controller(PAPER_VEHICLE))
+@pytest.mark.parametrize("make", [SE3Controller, INDIController], ids=["se3", "indi"])
+def test_each_baseline_tracks_the_paper_figure8_nominal_within_2_cm(make):
+    result = run_case(get_case("nominal"), controller=make(PAPER_VEHICLE))
     assert result.metrics.rmse_m < 0.02, result.metrics
+
+
+@pytest.mark.slow
+def test_indi_takes_up_a_load_picked_up_at_take_off():
+    """What the model lacks is in the measured acceleration: the 50 g load the paper's
+    integrator needs a lap for (45 mm) is taken up at once."""
+    result = run_case(get_case("slung50_takeoff"), controller=INDIController(PAPER_VEHICLE))
+    assert result.metrics.rmse_m < 0.015, result.metrics  # the issue's pick-up bound
+
+
+def test_indi_without_acceleration_estimates_is_the_se3_law():
+    level = np.array([0.0, 0.0, 0.0, 1.0])
+    state = State(np.array([0.1, -0.2, -0.9]), np.array([0.1, 0.0, 0.0]), level, np.zeros(3))
+    ref = Reference(np.array([0.0, 0.0, -1.0]), a=np.array([0.2, 0.0, 0.0]))
+    se3 = SE3Controller(PAPER_VEHICLE).update(0.0, state, ref)
+    indi = INDIController(PAPER_VEHICLE).update(0.0, state, ref)
+    assert indi.thrust_n == se3.thrust_n and np.array_equal(indi.torque_nm, se3.torque_nm)
+
+
+def test_indi_adds_to_what_acts_what_the_measurement_says_is_missing():
+    """On the reference, level, the last command the weight: a measured 1 m/s^2 sag (a load the
+    model lacks) asks for m x 1 N more thrust at once."""
+    level = np.array([0.0, 0.0, 0.0, 1.0])
+    ref = Reference(np.array([0.0, 0.0, -1.0]))
+    ctrl = INDIController(PAPER_VEHICLE)
+    sag = State(ref.p, np.zeros(3), level, np.zeros(3), v_dot_body=np.array([0.0, 0.0, 1.0]),
+                w_dot_body=np.zeros(3))  # fmt: skip
+    assert ctrl.update(0.0, sag, ref).thrust_n == pytest.approx(M * G + M * 1.0)

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from offboard.baselines.indi import INDIController
 from offboard.baselines.se3 import SE3Controller
 from offboard.control import LyapunovController
 from offboard.nominal_vehicle import PAPER_VEHICLE
@@ -32,6 +33,7 @@ from tools.simulation import PAPER_SUITE, CaseResult, run_case
 CONTROLLERS: dict[str, Callable[[float], object]] = {
     "lyapunov": lambda rate_hz: LyapunovController(PAPER_VEHICLE, rate_hz=rate_hz),
     "se3": lambda rate_hz: SE3Controller(PAPER_VEHICLE, rate_hz=rate_hz),
+    "indi": lambda rate_hz: INDIController(PAPER_VEHICLE, rate_hz=rate_hz),
 }
 """The controllers compared, by name: a fresh one for each flight."""
 
