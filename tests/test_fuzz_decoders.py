@@ -224,6 +224,15 @@ HANDLED = [
     mavlink.MAVLink_statustext_message,
 ]
 any_handled = st.sampled_from(HANDLED).flatmap(message_of)
+VEHICLE_INPUTS = [
+    *HANDLED,
+    mavlink.MAVLink_set_attitude_target_message,
+    mavlink.MAVLink_set_position_target_local_ned_message,
+    mavlink.MAVLink_command_int_message,
+    mavlink.MAVLink_param_set_message,
+    mavlink.MAVLink_request_data_stream_message,
+]
+any_vehicle_input = st.sampled_from(VEHICLE_INPUTS).flatmap(message_of)
 
 
 @FUZZ
@@ -251,27 +260,36 @@ def test_crc_valid_frames_of_any_id_with_any_payload_decode_or_are_rejected(cls,
         assert msg.get_type() in ("BAD_DATA", cls.msgname)
 
 
-@pytest.fixture(scope="module")
-def vehicle_server():
-    """A vehicle server with one real loopback link (closed at the end of the module)."""
+@pytest.fixture(scope="module", params=["px4", "ardupilot"])
+def vehicle_server(request):
+    """A vehicle server with one real loopback link (closed at the end of the module), as PX4,
+    and as ArduCopter armed in GUIDED (where its setpoints are flown)."""
     vehicle = load_vehicle_model()
     port = free_udp_ports(1)[0]
-    config = ServerConfig(links=(f"udpin:127.0.0.1:{port}",), offboard_timeout_s=1e6)
+    config = ServerConfig(links=(f"udpin:127.0.0.1:{port}",), offboard_timeout_s=1e6,
+                          autopilot=request.param)  # fmt: skip
     quad = Quadrotor(vehicle, Perturbations(), physics_hz=config.physics_hz)
     sensors = SensorModel(SensorNoise(), 0)
     server = VehicleServer(quad, sensors, vehicle, config, log=lambda text: None)
+    if request.param == "ardupilot":
+        server.execute(server.commander.request_mode(4, 0, "test").events)  # GUIDED
+        server.execute(server.commander.request_arm(0, True, "test").events)
+        assert server.commander.armed and server.commander.in_offboard
     yield server, vehicle
     server.close()
 
 
 @FUZZ
-@given(messages=st.lists(any_handled, min_size=1, max_size=8))
-def test_vehicle_survives_crc_valid_frames_with_any_values(vehicle_server, messages):
+@given(messages=st.lists(any_vehicle_input, min_size=1, max_size=8), aim=st.booleans())
+def test_vehicle_survives_crc_valid_frames_with_any_values(vehicle_server, messages, aim):
     """The plant's handler on decoded frames with NaN, inf, huge or negative fields, wrong
-    targets, unknown commands: it never raises, and what it applies stays finite and in range."""
+    targets, unknown commands, setpoints, parameters and stream requests: it never raises, and
+    what it applies stays finite and in range."""
     server, vehicle = vehicle_server
     link = server.links[0]
     for msg in messages:
+        if aim and hasattr(msg, "target_system"):  # addressed to this vehicle: handled in full
+            msg.target_system = 1
         for decoded in _decode_all(_frame(msg)):
             if decoded.get_type() != "BAD_DATA":
                 # what poll() turns into a STATUSTEXT is a refusal, not a crash
