@@ -21,6 +21,7 @@ from offboard.nominal_vehicle import PAPER_VEHICLE
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.sensors import SensorNoise
 from plant_sitl.true_vehicle import GRAVITY_M_S2, load_vehicle_model
+from tools.bench_campaign import CAMPAIGN_BENCHMARKS
 from tools.bench_estimators import BENCHMARKS as ESTIMATOR_BENCHMARKS
 from tools.bench_mavlink import BENCHMARKS as MAVLINK_BENCHMARKS
 from tools.bench_reliability import BENCHMARKS as RELIABILITY_BENCHMARKS
@@ -120,6 +121,7 @@ BENCHMARKS: list[tuple[str, Callable[[], Figures]]] = [
     *ESTIMATOR_BENCHMARKS,
     *MAVLINK_BENCHMARKS,
     *RELIABILITY_BENCHMARKS,
+    *CAMPAIGN_BENCHMARKS,
 ]
 
 
