@@ -26,17 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from offboard.baselines.se3 import (
-    E3,
-    GRAVITY_M_S2,
-    SE3Controller,
-    SE3Diagnostics,
-    _hat,
-    _vee,
-    desired_rotation,
-    q_from_rotation,
-    rotation_from_q,
-)
+from offboard.baselines.se3 import E3, GRAVITY_M_S2, SE3Controller, _hat, rotation_from_q
 from offboard.control.types import Command, Reference, State
 
 
@@ -60,24 +50,13 @@ class INDIController(SE3Controller):
     def _incremental(self, state: State, ref: Reference) -> Command:
         R = rotation_from_q(state.q)
         W = state.w_body
-        v = R @ state.v_body
         a_meas = R @ (state.v_dot_body + np.cross(W, state.v_body))
-        e_x, e_v = state.p_ned - ref.p, v - ref.v
+        e_x, e_v = state.p_ned - ref.p, R @ state.v_body - ref.v
         a_ref = ref.a - (self.k_x * e_x + self.k_v * e_v) / self.m
         A = -self._thrust_0 * (R @ E3) + self.m * (a_ref - a_meas)
         if A[2] > -0.1 * self.m * GRAVITY_M_S2:  # never ask to push down, nor for nothing
             A[2] = -0.1 * self.m * GRAVITY_M_S2
-        f = float(-A @ (R @ E3))
-        R_d = desired_rotation(A, ref.yaw)
-        W_d, W_d_dot = self._reference_rates(ref)
-        e_R = _vee(R_d.T @ R - R.T @ R_d) / 2.0
-        RtRd = R.T @ R_d
-        e_W = W - RtRd @ W_d
-        alpha_ref = (-self.k_R * e_R - self.k_W * e_W) / np.diag(self.J) + RtRd @ W_d_dot
-        alpha_ref = alpha_ref - _hat(W) @ RtRd @ W_d
-        M = self._tau_0 + self.J @ (alpha_ref - state.w_dot_body)
-        thrust = min(max(f, 0.0), self.thrust_max_n)
-        torque = np.clip(M, -self.torque_max_nm, self.torque_max_nm)
-        saturated = thrust != f or bool(np.any(torque != M))
-        self._diag = SE3Diagnostics(q_from_rotation(R_d), W_d)
-        return Command(thrust, torque, saturated)
+        att = self._attitude_errors(A, R, W, ref)
+        alpha_ref = (-self.k_R * att.e_R - self.k_W * att.e_W) / np.diag(self.J)
+        alpha_ref = alpha_ref + att.RtRd @ att.W_d_dot - _hat(W) @ att.RtRd @ att.W_d
+        return self._command(att, self._tau_0 + self.J @ (alpha_ref - state.w_dot_body))

@@ -69,6 +69,17 @@ class SE3Diagnostics:
     omega_d: np.ndarray
 
 
+@dataclass(frozen=True)
+class _AttitudeErrors:
+    f: float
+    R_d: np.ndarray
+    W_d: np.ndarray
+    W_d_dot: np.ndarray
+    RtRd: np.ndarray
+    e_R: np.ndarray
+    e_W: np.ndarray
+
+
 def _hat(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
@@ -147,22 +158,31 @@ class SE3Controller:
         """One control step (Eqs. (15)-(16), module docstring); thrust within [0, T_max] and
         torques within the mixer's maxima, ``saturated`` when clipped."""
         R = rotation_from_q(state.q)
-        v = R @ state.v_body
         W = state.w_body
-        e_x, e_v = state.p_ned - ref.p, v - ref.v
+        e_x, e_v = state.p_ned - ref.p, R @ state.v_body - ref.v
         A = -self.k_x * e_x - self.k_v * e_v - self.m * GRAVITY_M_S2 * E3 + self.m * ref.a
-        f = float(-A @ (R @ E3))
+        att = self._attitude_errors(A, R, W, ref)
+        M = (-self.k_R * att.e_R - self.k_W * att.e_W + np.cross(W, self.J @ W)
+             - self.J @ (_hat(W) @ att.RtRd @ att.W_d - att.RtRd @ att.W_d_dot))  # fmt: skip
+        return self._command(att, M)
+
+    def _attitude_errors(self, A: np.ndarray, R: np.ndarray, W: np.ndarray, ref: Reference):
+        """Eq. (15)'s thrust and R_d for the thrust vector ``A``, the reference's rates, and
+        the errors of Eqs. (10)-(11)."""
         R_d = desired_rotation(A, ref.yaw)
         W_d, W_d_dot = self._reference_rates(ref)
-        e_R = _vee(R_d.T @ R - R.T @ R_d) / 2.0
         RtRd = R.T @ R_d
-        e_W = W - RtRd @ W_d
-        M = (-self.k_R * e_R - self.k_W * e_W + np.cross(W, self.J @ W)
-             - self.J @ (_hat(W) @ RtRd @ W_d - RtRd @ W_d_dot))  # fmt: skip
-        thrust = min(max(f, 0.0), self.thrust_max_n)
+        return _AttitudeErrors(
+            f=float(-A @ (R @ E3)), R_d=R_d, W_d=W_d, W_d_dot=W_d_dot, RtRd=RtRd,
+            e_R=_vee(R_d.T @ R - R.T @ R_d) / 2.0, e_W=W - RtRd @ W_d,
+        )  # fmt: skip
+
+    def _command(self, att: _AttitudeErrors, M: np.ndarray) -> Command:
+        """The thrust and torque within the vehicle's limits; the diagnostics kept."""
+        thrust = min(max(att.f, 0.0), self.thrust_max_n)
         torque = np.clip(M, -self.torque_max_nm, self.torque_max_nm)
-        saturated = thrust != f or bool(np.any(torque != M))
-        self._diag = SE3Diagnostics(q_from_rotation(R_d), W_d)
+        saturated = thrust != att.f or bool(np.any(torque != M))
+        self._diag = SE3Diagnostics(q_from_rotation(att.R_d), att.W_d)
         return Command(thrust, torque, saturated)
 
     def diagnostics(self) -> SE3Diagnostics:
