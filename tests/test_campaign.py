@@ -6,6 +6,7 @@ losing a flight; an absurd parameter is a crashed row, not the end of the campai
 from __future__ import annotations
 
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -217,3 +218,27 @@ def test_a_campaign_with_crashes_completes_and_counts_them(tmp_path):
     summary = __import__("json").loads(run.stdout)
     assert summary["crashed"] == len(crashed) and summary["worst"][0]["crashed"]
     assert summary["worst"][0]["replay"].endswith(f"--only {summary['worst'][0]['flight']}")
+
+
+def test_ctrl_c_keeps_what_is_done_and_says_how_to_finish(tmp_path):
+    """Ctrl-C (SIGINT to the process group, as a terminal sends it): exit 130 within seconds,
+    every finished flight kept and merged, and the line that says --resume."""
+    path = _write(tmp_path, CAMPAIGN.replace("flights = 20", "flights = 400"))
+    out = tmp_path / "out"
+    cmd = python_module_command("tools.campaign_cli", [str(path), "--out", str(out),
+                                                       "--workers", "2", "--no-plots"])  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + WAIT_S
+        while len(list((out / "parts").glob("*.parquet"))) < 3 and time.monotonic() < deadline:
+            assert proc.poll() is None, "the campaign ended before Ctrl-C"
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        stop_process(proc)
+    assert proc.returncode == 130, err
+    assert "interrupted: the flights done are kept" in err and "--resume" in err
+    parts = len(list((out / "parts").glob("*.parquet")))
+    assert 3 <= parts < 400 and len(_rows(out)) == parts
