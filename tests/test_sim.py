@@ -257,3 +257,15 @@ def test_bench_prints_and_writes_json(tmp_path, capsys):
     assert set(figures) == {"nominal_us_per_step", "slung50_us_per_step"}
     assert all(v > 0 for v in figures.values())
     assert "nominal_us_per_step" in capsys.readouterr().out
+
+
+def test_cli_flies_a_baseline_controller(tmp_path, capsys):
+    out = tmp_path / "m.json"
+    assert main(["--case", "slung50_takeoff", "--controller", "indi", "--no-plots",
+                 "--json", str(out)]) == 0  # fmt: skip
+    doc = json.loads(out.read_text())
+    assert doc["settings"]["controller"] == "indi"
+    assert doc["cases"][0]["rmse_m"] < 0.015  # the load taken up at once
+    with pytest.raises(SystemExit) as exc:
+        main(["--controller", "se3", "--eta-gate", "1.0", "--no-plots"])
+    assert exc.value.code == 2 and "paper's controller" in capsys.readouterr().err

@@ -19,23 +19,14 @@ import json
 import math
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from offboard.baselines.indi import INDIController
-from offboard.baselines.se3 import SE3Controller
-from offboard.control import LyapunovController
 from offboard.nominal_vehicle import PAPER_VEHICLE
+from tools.controllers import CONTROLLERS, build_controller
 from tools.simulation import PAPER_SUITE, CaseResult, run_case
-
-CONTROLLERS: dict[str, Callable[[float], object]] = {
-    "lyapunov": lambda rate_hz: LyapunovController(PAPER_VEHICLE, rate_hz=rate_hz),
-    "se3": lambda rate_hz: SE3Controller(PAPER_VEHICLE, rate_hz=rate_hz),
-    "indi": lambda rate_hz: INDIController(PAPER_VEHICLE, rate_hz=rate_hz),
-}
-"""The controllers compared, by name: a fresh one for each flight."""
 
 
 class TimedController:
@@ -82,7 +73,7 @@ def compare(controllers: Sequence[str], cases: Sequence[str], say=print) -> list
     rows = []
     for case_name in cases:
         for name in controllers:
-            timed = TimedController(CONTROLLERS[name](100.0))
+            timed = TimedController(build_controller(name, PAPER_VEHICLE, 100.0))
             result = run_case(suite[case_name], controller=timed)
             rows.append(row_of(name, result, timed.update_us))
             say(format_row(rows[-1]))
@@ -117,7 +108,8 @@ def plot_overlays(controllers: Sequence[str], cases: Sequence[str], out: Path) -
     for case_name in cases:
         fig, ax = plt.subplots(figsize=(6, 5))
         for k, name in enumerate(controllers):
-            log = run_case(suite[case_name], controller=CONTROLLERS[name](100.0)).log
+            controller = build_controller(name, PAPER_VEHICLE, 100.0)
+            log = run_case(suite[case_name], controller=controller).log
             if k == 0:
                 ax.plot(log.p_ref_ned[:, 1], log.p_ref_ned[:, 0], "k--", lw=1, label="reference")
             ax.plot(log.p_ned[:, 1], log.p_ned[:, 0], lw=1, label=name)

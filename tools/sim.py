@@ -20,6 +20,7 @@ from offboard.control.controller import Limits
 from offboard.missions import MISSIONS, get_mission
 from offboard.nominal_vehicle import NominalVehicle, load_vehicle
 from plant_sitl.true_vehicle import VehicleModel, load_vehicle_model
+from tools.controllers import CONTROLLERS, build_controller
 from tools.design_report import design_report
 from tools.estimator_report import estimator_report, format_report, plot_report
 from tools.metrics import TRANSIENT_S
@@ -161,6 +162,13 @@ def build_parser() -> argparse.ArgumentParser:
         "filtered gyro derivative), fd (finite difference), truth (the plant's, diagnosis only)",
     )
     ap.add_argument(
+        "--controller",
+        choices=sorted(CONTROLLERS),
+        default="lyapunov",
+        help="the controller flown: lyapunov (default, the paper's), se3 (Lee et al. 2010), "
+        "indi (cascaded INDI on the estimator's accelerations); quad-compare flies them all",
+    )
+    ap.add_argument(
         "--estimator-report",
         action="store_true",
         help="after the flights, fly the (first) case again with every estimator shadowing the "
@@ -209,6 +217,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     limits = None
     if args.eta_gate != Limits().eta_gate_m_s:
         limits = Limits(eta_gate_m_s=args.eta_gate)
+    if args.controller != "lyapunov" and (limits is not None or args.estimator_report):
+        ap.error("--eta-gate and --estimator-report are the paper's controller's")
     if args.estimator_report and args.estimator == TRUTH_ESTIMATOR:
         ap.error("--estimator-report needs a real estimator in the loop, not truth")
     if args.estimator_report and (args.delay_s or args.latency_s or limits is not None):
@@ -217,16 +227,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     for case in cases:
         try:
             estimator = build_estimator(args.estimator, truth, nominal, args.rate_hz)
+            controller = None
+            if args.controller != "lyapunov":
+                controller = build_controller(args.controller, nominal, args.rate_hz)
             result = run_case(case, args.mission, args.duration, truth, nominal, args.seed,
                               args.rate_hz, args.physics_hz, estimator, args.delay_s,
-                              args.latency_s, limits)  # fmt: skip
+                              args.latency_s, limits, controller)  # fmt: skip
         except ValueError as exc:
             ap.error(f"case {case.name}: {exc}")
         results.append(result)
         print(format_table([result], header=len(results) == 1), flush=True)
     if args.json:
         doc = {
-            "settings": {"mission": args.mission, "rate_hz": args.rate_hz,
+            "settings": {"mission": args.mission, "controller": args.controller,
+                         "rate_hz": args.rate_hz,
                          "physics_hz": args.physics_hz, "seed": args.seed,
                          "transient_s": TRANSIENT_S, "estimator": args.estimator,
                          "delay_s": args.delay_s, "latency_s": args.latency_s,
