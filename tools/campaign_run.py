@@ -80,9 +80,10 @@ class CampaignStore:
         tables = [pq.read_table(p) for p in sorted(self.parts.glob("flight-*.parquet"))]
         return pa.concat_tables(tables).to_pylist() if tables else []
 
-    def merge(self, command: str) -> dict:
-        """Rebuild flights.parquet and summary.json from the parts; returns the summary."""
-        rows = self.rows()
+    def merge(self, command: str, rows: list[dict] | None = None) -> dict:
+        """Rebuild flights.parquet and summary.json from ``rows`` (None: read the parts);
+        returns the summary."""
+        rows = self.rows() if rows is None else sorted(rows, key=lambda r: r["flight"])
         if rows:
             tmp = self.dir / "flights.parquet.tmp"
             pq.write_table(pa.Table.from_pylist(rows), tmp)
@@ -211,14 +212,16 @@ def run_campaign(
     store.prepare(spec_text, resume)
     done = store.done()
     todo = [i for i in range(spec.flights) if i not in done]
+    landed = store.rows() if done else []  # kept in memory: the merges read no file
     if done:
         say(f"resuming: {len(done)} flights done, {len(todo)} to fly")
     progress = Progress(spec.flights, spec.flights - len(todo), say)
     last_merge = time.monotonic()
     for row in rows(spec, todo):
         store.write(row)
+        landed.append(row)
         progress.step(row)
         if time.monotonic() - last_merge >= MERGE_EVERY_S:
-            store.merge(command)
+            store.merge(command, landed)
             last_merge = time.monotonic()
-    return store.merge(command)
+    return store.merge(command, landed)
