@@ -242,3 +242,11 @@ def test_ctrl_c_keeps_what_is_done_and_says_how_to_finish(tmp_path):
     assert "interrupted: the flights done are kept" in err and "--resume" in err
     parts = len(list((out / "parts").glob("*.parquet")))
     assert 3 <= parts < 400 and len(_rows(out)) == parts
+
+
+def test_an_unreachable_scheduler_is_a_clear_error(tmp_path):
+    port = free_tcp_port()  # nobody listens there
+    run = _campaign(_write(tmp_path), tmp_path / "out", "--scheduler", f"tcp://127.0.0.1:{port}")
+    assert run.returncode == 1
+    assert f"cannot reach the Dask scheduler at tcp://127.0.0.1:{port}" in run.stderr
+    assert "Traceback" not in run.stderr

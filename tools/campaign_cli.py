@@ -120,6 +120,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         say(str(exc))
         return 2
+    except OSError as exc:  # a scheduler that cannot be reached, a directory that cannot be written
+        say(f"{exc}; the flights done are kept in {args.out}, --resume finishes it")
+        return 1
     except KeyboardInterrupt:
         store.merge(command)
         say(f"interrupted: the flights done are kept in {args.out}; --resume finishes it")

@@ -31,6 +31,8 @@ import pyarrow.parquet as pq
 
 from tools.campaign import CampaignSpec, fly
 
+CONNECT_TIMEOUT_S = 20.0
+"""Seconds to reach a Dask scheduler before giving up."""
 MERGE_EVERY_S = 10.0
 """Wall seconds between rebuilds of flights.parquet and summary.json while flights land."""
 METRICS = ("rmse_m", "max_err_m", "settle_s", "max_tilt_deg")
@@ -170,7 +172,11 @@ def dask_rows(spec: CampaignSpec, flights: list[int], scheduler: str) -> Iterato
     from distributed import Client
     from distributed import as_completed as dask_completed
 
-    with Client(scheduler, timeout=30) as client:
+    try:
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError) as exc:
+        raise OSError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+    with client:
         futures = client.map(fly, [spec] * len(flights), flights, pure=False)
         for future in dask_completed(futures):
             yield future.result()
