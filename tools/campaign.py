@@ -167,7 +167,12 @@ def load_spec(path: str | Path) -> CampaignSpec:
     """Read a campaign file; ValueError (or OSError) saying what is wrong and where."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        text = path.read_text()
+    except OSError as exc:
+        raise ValueError(f"cannot read the campaign file {path}: {exc.strerror} "
+                         "(quad-campaign --example prints one to start from)") from None  # fmt: skip
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML: {exc}") from None
     return spec_from_dict(data, str(path))
