@@ -121,7 +121,7 @@ def test_a_bad_campaign_says_what_is_wrong(tmp_path):
         load_spec(_write(tmp_path, "[campaign\n"))
     with pytest.raises(ValueError, match="flights must be"):
         CampaignSpec(flights=0)
-    with pytest.raises(ValueError, match="cannot read the campaign file .*--example"):
+    with pytest.raises(ValueError, match=r"cannot read the campaign file .*--example"):
         load_spec(tmp_path / "missing.toml")
 
 
