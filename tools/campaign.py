@@ -169,8 +169,8 @@ def load_spec(path: str | Path) -> CampaignSpec:
     try:
         text = path.read_text()
     except OSError as exc:
-        raise ValueError(f"cannot read the campaign file {path}: {exc.strerror} "
-                         "(quad-campaign --example prints one to start from)") from None  # fmt: skip
+        why = f"cannot read the campaign file {path}: {exc.strerror}"
+        raise ValueError(f"{why} (quad-campaign --example prints one to start from)") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
