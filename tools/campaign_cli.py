@@ -13,6 +13,7 @@ import argparse
 import json
 import os
 import shlex
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -73,9 +74,17 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _interrupt(*_) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command; 0 when the campaign completed (crashed flights included)."""
     args = build_parser().parse_args(argv)
+    # Ctrl-C and a kill stop it cleanly (what is done kept, --resume said), also when it was
+    # started where SIGINT is ignored (a background job of a script, a CI runner)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _interrupt)
     if args.example:
         print(EXAMPLE, end="")
         return 0
