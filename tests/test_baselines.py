@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from offboard.baselines.indi import INDIController
+from offboard.baselines.px4 import PX4Controller
 from offboard.baselines.se3 import (
     SE3Controller,
     SE3Gains,
@@ -66,7 +67,9 @@ def test_gains_place_the_poles_they_say():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("make", [SE3Controller, INDIController], ids=["se3", "indi"])
+@pytest.mark.parametrize(
+    "make", [SE3Controller, INDIController, PX4Controller], ids=["se3", "indi", "px4"]
+)
 def test_each_baseline_tracks_the_paper_figure8_nominal_within_2_cm(make):
     result = run_case(get_case("nominal"), controller=make(PAPER_VEHICLE))
     assert result.metrics.rmse_m < 0.02, result.metrics

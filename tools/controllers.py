@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from offboard.baselines.indi import INDIController
+from offboard.baselines.px4 import PX4Controller
 from offboard.baselines.se3 import SE3Controller
 from offboard.control import LyapunovController
 
@@ -13,6 +14,7 @@ CONTROLLERS: dict[str, Callable[..., object]] = {
     "lyapunov": LyapunovController,
     "se3": SE3Controller,
     "indi": INDIController,
+    "px4": PX4Controller,
 }
 """Name -> class, each built as ``cls(nominal_vehicle, rate_hz=...)``."""
 
