@@ -17,7 +17,11 @@ Model (NED inertial frame, FRD body frame, g = 9.81 m/s² along +z NED):
   still; it lifts off in the first step whose end-of-step net force points up. When z would pass
   0 going down it lands: z = 0, v = 0, w = 0, attitude levelled keeping its yaw. z never exceeds 0.
 * Drag (``Perturbations(drag=True)``): ``F_body = -d v_body - c |v_body| v_body`` per axis
-  (coefficients from the vehicle file), still air.
+  (coefficients from the vehicle file), on the velocity relative to the air: still unless
+  ``Perturbations`` gives a wind or a gust (``plant_sitl.perturbations``; the air's velocity is
+  taken at each step's middle).
+* Thrust loss (``Perturbations.thrust_loss``): from its start every motor gives that fraction
+  less than it is driven to (thrust and torques alike).
 * Slung load: a point mass on an elastic cable fixed at the centre of mass, so it pulls on the
   vehicle (no torque). The cable pulls only when stretched beyond its length:
   ``tension = k (L - l_p) + c L_dot`` while positive. The load has ground contact (it cannot go
@@ -44,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from plant_sitl.mixer import unmix_floats
+from plant_sitl.perturbations import NO_PERTURBATIONS, Perturbations, finite_values
 from plant_sitl.rotation import quat_from_yaw, quat_normalize, yaw_from_quat
 from plant_sitl.vehicle_model import GRAVITY_M_S2, VehicleModel
 
@@ -57,47 +62,6 @@ PAPER_MIXER_BIAS_N = (0.06, 0.0, -0.03, 0.0)
 """A constant error on the motor allocation (paper Sec. 5.1: "Eq. 64 ... biased by some
 constant"; no value is given). 5 % and 2.5 % of one motor's hover thrust (1.23 N) on motors 1
 and 3: +0.03 N collective and about +0.011, -0.011 and +0.0001 N·m of roll, pitch, yaw torque."""
-
-
-def _finite(name: str, values: Sequence[float], size: int) -> list[float]:
-    try:
-        out = [float(v) for v in values]
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must list {size} numbers, got {values!r}") from exc
-    if len(out) != size or not all(math.isfinite(v) for v in out):
-        raise ValueError(f"{name} must list {size} finite numbers, got {values!r}")
-    return out
-
-
-@dataclass(frozen=True)
-class Perturbations:
-    """Differences between the simulated vehicle and the nominal one (paper Sec. 5.1)."""
-
-    inertia_scale: float = 1.0
-    mass_scale: float = 1.0
-    mixer_bias_n: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-    slung_load_kg: float = 0.0
-    drag: bool = False
-    load_ground_contact: bool = True
-
-    def __post_init__(self) -> None:
-        for name in ("inertia_scale", "mass_scale"):
-            value = float(getattr(self, name))
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be finite and > 0 (1.0 = nominal), got {value}")
-            object.__setattr__(self, name, value)
-        load = float(self.slung_load_kg)
-        if not (math.isfinite(load) and load >= 0.0):
-            raise ValueError(f"slung_load_kg must be finite and >= 0 (0 = no load), got {load}")
-        object.__setattr__(self, "slung_load_kg", load)
-        bias = tuple(_finite("mixer_bias_n", self.mixer_bias_n, 4))
-        object.__setattr__(self, "mixer_bias_n", bias)
-        for name in ("drag", "load_ground_contact"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
-
-
-NO_PERTURBATIONS = Perturbations()
 
 
 @dataclass(frozen=True)
@@ -190,9 +154,9 @@ class Quadrotor:
         gravity_m_s2 = float(gravity_m_s2)
         if not (math.isfinite(gravity_m_s2) and gravity_m_s2 >= 0.0):
             raise ValueError(f"gravity_m_s2 must be finite and >= 0, got {gravity_m_s2}")
-        p0 = _finite("p0_ned", p0_ned, 3)
-        v0 = _finite("v0_ned", v0_ned, 3)
-        w0 = _finite("w0_body", w0_body, 3)
+        p0 = finite_values("p0_ned", p0_ned, 3)
+        v0 = finite_values("v0_ned", v0_ned, 3)
+        w0 = finite_values("w0_body", w0_body, 3)
         if p0[2] > 0.0:
             raise ValueError(f"p0_ned z = {p0[2]} is below the ground: give z <= 0 (NED, up is -z)")
         if q0 is None:
@@ -201,7 +165,7 @@ class Quadrotor:
                 raise ValueError(f"yaw0_rad must be finite, got {yaw0_rad!r}")
             q = quat_from_yaw(yaw)
         else:
-            q = quat_normalize(_finite("q0", q0, 4))
+            q = quat_normalize(finite_values("q0", q0, 4))
         self.vehicle = vehicle
         self.perturbations = perturbations
         self.physics_hz = physics_hz
@@ -219,7 +183,12 @@ class Quadrotor:
         tau_m = vehicle.motor_time_constant_s
         self._lag_half = math.exp(-0.5 * self._h / tau_m) if tau_m > 0.0 else 0.0
         self._lag_full = self._lag_half * self._lag_half
-        self._drag_on = perturbations.drag
+        self._perturbations = perturbations
+        self._windy = perturbations.windy
+        self._drag_on = perturbations.drag or self._windy
+        self._wind = perturbations.wind_at(0.0)
+        self._lossy = perturbations.thrust_loss > 0.0
+        self._efficiency = perturbations.thrust_efficiency_at(0.0)
         self._d_lin = vehicle.drag.rotor_linear_n_s_m
         self._d_quad = vehicle.drag.body_quadratic_n_s2_m2
 
@@ -269,10 +238,10 @@ class Quadrotor:
             hang_z = p0[2] + self._l0 + self._mL * self._g / self._kc
             lp = [p0[0], p0[1], min(hang_z, 0.0) if self._load_ground else hang_z]
         else:
-            lp = _finite("load_p0_ned", load_p0_ned, 3)
+            lp = finite_values("load_p0_ned", load_p0_ned, 3)
             if lp[2] > 0.0 and self._load_ground:
                 raise ValueError(f"load_p0_ned z = {lp[2]} is below the ground: give z <= 0")
-        self._state += [*lp, *_finite("load_v0_ned", load_v0_ned, 3)]
+        self._state += [*lp, *finite_values("load_v0_ned", load_v0_ned, 3)]
 
     # ----------------------------------------------------------------- commands
     def set_command(self, thrust_n: float, torque_nm: Sequence[float]) -> None:
@@ -293,7 +262,7 @@ class Quadrotor:
         ValueError
             A non-finite value.
         """
-        tx, ty, tz = _finite("torque_nm", torque_nm, 3)
+        tx, ty, tz = finite_values("torque_nm", torque_nm, 3)
         thrust_n = float(thrust_n)
         if not math.isfinite(thrust_n):
             raise ValueError(f"thrust_n must be finite, got {thrust_n}")
@@ -314,7 +283,7 @@ class Quadrotor:
         ValueError
             Not four finite numbers.
         """
-        self._set_targets(_finite("motor_thrust_n", motor_thrust_n, 4))
+        self._set_targets(finite_values("motor_thrust_n", motor_thrust_n, 4))
 
     def _set_targets(self, motors: list[float]) -> None:
         tmax = self._tmax
@@ -394,7 +363,9 @@ class Quadrotor:
             t3 + (n3 - t3) * a_full,
             t4 + (n4 - t4) * a_full,
         ]
-        mix = self._mix
+        if self._windy or self._lossy:
+            self._air_and_motors(self._steps * h)
+        mix = self._acting if self._lossy else self._mix
         u0, u_half, u_end = mix(m0), mix(m_half), mix(m_end)
         load = self._mL > 0.0
         load_contact = load and self._load_ground and s[15] >= 0.0
@@ -424,6 +395,19 @@ class Quadrotor:
         self._state = s
         self._motor = m_end
         self._steps += 1
+
+    def _air_and_motors(self, t_s: float) -> None:
+        """The wind (at the step's middle) and the thrust efficiency for the step from
+        ``t_s``."""
+        p = self._perturbations
+        self._wind = p.wind_at(t_s + 0.5 * self._h)
+        self._efficiency = p.thrust_efficiency_at(t_s)
+
+    def _acting(self, m: list[float]) -> tuple[float, float, float, float]:
+        """Eq. 64 on what the motors give after the thrust loss."""
+        e = self._efficiency
+        T, tx, ty, tz = self._mix(m)
+        return (e * T, e * tx, e * ty, e * tz)
 
     def _touch_down(self, s: list[float]) -> None:
         """Landing: rest on z = 0, level, keeping the heading."""
@@ -468,9 +452,10 @@ class Quadrotor:
             r22 = 1.0 - 2.0 * (qx * qx + qz * qz)
             r31 = 2.0 * (qx * qz - qy * qw)
             r32 = 2.0 * (qy * qz + qx * qw)
-            ux = r11 * vx + r21 * vy + r31 * vz
-            uy = r12 * vx + r22 * vy + r32 * vz
-            uz = r13 * vx + r23 * vy + r33 * vz
+            rx, ry, rz = vx - self._wind[0], vy - self._wind[1], vz - self._wind[2]
+            ux = r11 * rx + r21 * ry + r31 * rz  # air-relative velocity, body
+            uy = r12 * rx + r22 * ry + r32 * rz
+            uz = r13 * rx + r23 * ry + r33 * rz
             speed = math.sqrt(ux * ux + uy * uy + uz * uz)
             dl, dq = self._d_lin, self._d_quad
             bx = -(dl[0] + dq[0] * speed) * ux
@@ -548,7 +533,8 @@ class Quadrotor:
         s = self._state
         load = self._mL > 0.0
         contact = load and self._load_ground and s[15] >= 0.0
-        k = self._deriv(s, self._mix(self._motor), self._on_ground, contact)
+        mix = self._acting if self._lossy else self._mix
+        k = self._deriv(s, mix(self._motor), self._on_ground, contact)
         vx, vy, vz, qx, qy, qz, qw, wx, wy, wz = s[3:13]
         ax, ay, az = k[3:6]
         # R(q)^T, body FRD <- NED, row by row (the columns of R(q))
