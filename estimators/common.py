@@ -32,12 +32,17 @@ class Estimate:
     v_dot_body : numpy.ndarray
         Body acceleration, the time derivative of the body-frame velocity (Eq. 2), m/s², body
         FRD (3,).
+    a_ext_ned : numpy.ndarray or None
+        The external acceleration, m/s², NED (3,): what pushes the vehicle besides gravity and
+        its thrust (a load, a thrust loss, wind, drag, a mixer's bias;
+        ``estimators.disturbance``). None from an estimator without a thrust model.
     """
 
     t_s: float
     w_body: np.ndarray
     w_dot_body: np.ndarray
     v_dot_body: np.ndarray
+    a_ext_ned: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

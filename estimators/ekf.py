@@ -40,7 +40,8 @@ from estimators.common import (
     command_vector,
     finite_vector,
 )
-from estimators.kinematics import skew, v_dot_body_floats
+from estimators.disturbance import DisturbanceObserver, DisturbanceTuning
+from estimators.kinematics import rotation_matrix, skew, v_dot_body_floats
 
 _H_GYRO = np.hstack([np.eye(3), np.zeros((3, 6))])
 _I3 = np.eye(3)
@@ -238,6 +239,9 @@ class EkfEstimator(CountingEstimator):
     mixer : MixerGeometry, optional
         The nominal mixer (Eq. 64) whose per-motor limits clip the command before the lag;
         None: no limits.
+    disturbance : DisturbanceTuning, optional
+        Also estimate the external acceleration (``estimators.disturbance``, from the velocity,
+        the accelerometer and the modelled thrust) into ``Estimate.a_ext_ned``; None: not.
 
     Raises
     ------
@@ -254,6 +258,7 @@ class EkfEstimator(CountingEstimator):
         tuning: EkfTuning,
         motor_time_constant_s: float = 0.0,
         mixer: MixerGeometry | None = None,
+        disturbance: DisturbanceTuning | None = None,
     ) -> None:
         self._J, self._J_inv = _inertia(J)
         self._J_rows, self._J_inv_rows = self._J.tolist(), self._J_inv.tolist()
@@ -284,6 +289,10 @@ class EkfEstimator(CountingEstimator):
         self._gyro_gated = 0
         self._accel_gated = 0
         self._u_act = np.zeros(4)
+        self._push = (
+            None if disturbance is None
+            else DisturbanceObserver(mass_kg, disturbance, tuning.gate_nis)
+        )  # fmt: skip
 
     @property
     def state(self) -> np.ndarray:
@@ -384,11 +393,12 @@ class EkfEstimator(CountingEstimator):
         self._accel_ok = True
         self._accel_gated = 0
 
-    def _filter_accel(self, dt: float, accel: np.ndarray | None) -> None:
+    def _filter_accel(self, dt: float, accel: np.ndarray | None) -> bool:
+        """Take the accelerometer; whether it was (not refused, not gated)."""
         self._P_b = self._P_b + self._tuning.q_b * dt
         if accel is None:
             self._rejected_accel += 1
-            return
+            return False
         a0, a1, a2 = accel.tolist()
         b0, b1, b2 = self._b
         y0, y1, y2 = a0 - b0, a1 - b1, a2 - self._f_model_z() - b2  # accel - f_model - b
@@ -399,11 +409,13 @@ class EkfEstimator(CountingEstimator):
             if self._accel_gated >= self._tuning.reset_after_samples:
                 self._resets += 1
                 self._init_accel(accel)
-            return
+                return True
+            return False
         self._accel_gated = 0
         K = self._P_b / S
         self._b = (b0 + K * y0, b1 + K * y1, b2 + K * y2)
         self._P_b = (1.0 - K) * self._P_b
+        return True
 
     # --- interface ----------------------------------------------------------------------------
 
@@ -501,13 +513,20 @@ class EkfEstimator(CountingEstimator):
                 self._init_gyro(gyro)
             else:
                 self._rejected_gyro += 1
+        accel_taken = False
         if self._accel_ok:
-            self._filter_accel(dt, accel)
+            accel_taken = self._filter_accel(dt, accel)
         elif accel is not None:
             self._init_accel(accel)
+            accel_taken = True
         else:
             self._rejected_accel += 1
         q_ok, v_ok = self._attitude.get(q, v_body)
+        a_ext = None
+        if self._push is not None:
+            R = rotation_matrix(q_ok)
+            self._push.update(dt, R @ v_ok, accel if accel_taken else None, R, self._u_act[0])
+            a_ext = self._push.d_ned()
         x = self._ekf.x.tolist()
         w = x[:3]
         a0, a1, a2 = _eq4_floats(w, self._u_act[1:].tolist(), self._J_rows, self._J_inv_rows)
@@ -517,5 +536,5 @@ class EkfEstimator(CountingEstimator):
         b0, b1, b2 = self._b
         f = (b0, b1, self._f_model_z() + b2)  # f_model + b
         v_dot = v_dot_body_floats(f, w, v_ok.tolist(), q_ok.tolist())
-        self._last = Estimate(float(t_s), np.array(w), w_dot, np.array(v_dot))
+        self._last = Estimate(float(t_s), np.array(w), w_dot, np.array(v_dot), a_ext)
         return self._last

@@ -10,6 +10,7 @@ import numpy as np
 from estimators.actuators import MixerGeometry
 from estimators.baselines import FiniteDifferenceEstimator, Px4Estimator
 from estimators.common import Estimator
+from estimators.disturbance import DisturbanceTuning
 from estimators.ekf import EkfEstimator, EkfTuning
 
 ESTIMATOR_NAMES = ("ekf", "px4", "fd")
@@ -22,7 +23,9 @@ class EstimatorSetup:
     stream's nominal rate, the per-sample noise of gyro and accelerometer (standard
     deviations, as the sensor description gives them) and the motors' first-order time
     constant (0: thrust follows the command at once); ``mixer``, the nominal mixer whose motor
-    limits clip the command (None: no limits)."""
+    limits clip the command (None: no limits); ``velocity_noise_m_s``, the per-sample noise of
+    the velocity (LOCAL_POSITION_NED) the EKF's disturbance filter takes (default 5 cm/s, a
+    GNSS receiver's; a motion-capture system is far better)."""
 
     J: np.ndarray
     mass_kg: float
@@ -31,12 +34,14 @@ class EstimatorSetup:
     accel_noise_m_s2: float
     motor_time_constant_s: float = 0.0
     mixer: MixerGeometry | None = None
+    velocity_noise_m_s: float = 0.05
 
     def __post_init__(self) -> None:
         J = np.array(self.J, dtype=float)
         J.setflags(write=False)
         object.__setattr__(self, "J", J)
-        for name in ("mass_kg", "imu_rate_hz", "gyro_noise_rad_s", "accel_noise_m_s2"):
+        for name in ("mass_kg", "imu_rate_hz", "gyro_noise_rad_s", "accel_noise_m_s2",
+                     "velocity_noise_m_s"):  # fmt: skip
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {v!r}")
@@ -58,6 +63,7 @@ def make_estimator(name: str, setup: EstimatorSetup) -> Estimator:
             tuning,
             setup.motor_time_constant_s,
             setup.mixer,
+            DisturbanceTuning(setup.velocity_noise_m_s, setup.accel_noise_m_s2),
         )
     if name == "px4":
         return Px4Estimator(setup.imu_rate_hz)

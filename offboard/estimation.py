@@ -22,6 +22,7 @@ def offboard_estimator(name: str, vehicle: NominalVehicle, imu_rate_hz: float) -
         gyro_noise_rad_s=vehicle.gyro_noise_rad_s,
         accel_noise_m_s2=vehicle.accel_noise_m_s2,
         motor_time_constant_s=vehicle.motor_time_constant_s,
+        velocity_noise_m_s=vehicle.velocity_noise_m_s,
         mixer=MixerGeometry(vehicle.arm_length_m, vehicle.c_d_m, vehicle.motor_thrust_max_n),
     )
     return make_estimator(name, setup)

@@ -35,6 +35,10 @@ def state_from_telemetry(
         if est is not None and all(
             np.all(np.isfinite(x)) for x in (est.w_body, est.v_dot_body, est.w_dot_body)
         ):
-            return State(tel.p_ned, v_b, tel.q, est.w_body, est.v_dot_body, est.w_dot_body)
+            a_ext = est.a_ext_ned
+            if a_ext is not None and not np.all(np.isfinite(a_ext)):
+                a_ext = None
+            return State(tel.p_ned, v_b, tel.q, est.w_body, est.v_dot_body, est.w_dot_body,
+                         a_ext)  # fmt: skip
     v_dot = v_dot_body_from_imu(tel.accel_m_s2, tel.gyro_rad_s, v_b, tel.q)
     return State(tel.p_ned, v_b, tel.q, tel.gyro_rad_s, v_dot, None)

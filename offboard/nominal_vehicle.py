@@ -31,6 +31,7 @@ def _parse(data: dict, origin: str) -> NominalVehicle:
             motor_time_constant_s=float(v.get("motor_time_constant_s", 0.0)),
             gyro_noise_rad_s=float(sensors.get("gyro_rad_s", 0.007)),
             accel_noise_m_s2=float(sensors.get("accel_m_s2", 0.04)),
+            velocity_noise_m_s=float(sensors.get("velocity_m_s", 0.05)),
         )
     except KeyError as exc:
         raise ValueError(f"{origin}: missing key {exc} in the [vehicle] table") from exc

@@ -39,6 +39,16 @@ class Limits:
     figure-8 starts (DESIGN.md item 10), leaves an error that takes tens of seconds to unwind.
     With Table 1 the nominal RMSE from 3 s after the figure-8's start is about 7 mm without the
     gate and about 4.5 mm with a 0.2 m/s gate. ``math.inf`` gives the paper's law as written.
+
+    ``d_max_m_s2`` and ``d_up_max_m_s2`` bound the external acceleration fed forward (the
+    controller's ``disturbance_feedforward``): its norm, and its upward (-z NED) part. On the
+    ground the accelerometer reads the ground's reaction as an external push of up to g; fed
+    forward unbounded it would cancel the thrust the take-off needs. A tenth of g up still lets
+    the position loop lift off; 0.3 g in all covers a 20 % thrust loss or a load of a quarter of
+    the vehicle's mass. ``d_deadband_m_s2``: the norm is shrunk by this much first, so that the
+    estimate's noise (about 0.01 m/s² per axis on the paper's vehicle) and what is left of the
+    accelerometer's bias are not fed forward; the position integral takes up what the band
+    keeps back.
     """
 
     tilt_max_rad: float = math.radians(45.0)
@@ -48,6 +58,21 @@ class Limits:
     e_qi_max: float = 0.05
     eta_gate_m_s: float = 0.2
     max_dt_periods: float = 5.0
+    d_max_m_s2: float = 0.3 * GRAVITY_M_S2
+    d_up_max_m_s2: float = 0.1 * GRAVITY_M_S2
+    d_deadband_m_s2: float = 0.05
+
+
+def bounded_disturbance(a_ext_ned: Vec3, limits: Limits) -> Vec3:
+    """The external acceleration fed forward (``Limits.d_max_m_s2``): the upward part
+    bounded, the norm shrunk by the dead band (zero within it), then bounded."""
+    dx, dy, dz = a_ext_ned
+    dz = max(dz, -limits.d_up_max_m_s2)
+    n = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if n <= limits.d_deadband_m_s2:
+        return (0.0, 0.0, 0.0)
+    k = min(n - limits.d_deadband_m_s2, limits.d_max_m_s2) / n
+    return (k * dx, k * dy, k * dz)
 
 
 @dataclass(frozen=True)
@@ -63,6 +88,7 @@ class Diagnostics:
     e_qi: np.ndarray
     rejected_inputs: int
     numerical_faults: int
+    d_ned: np.ndarray
 
 
 def _clip(x: float, lim: float) -> float:
@@ -96,6 +122,13 @@ class LyapunovController:
         (``Limits.max_dt_periods`` periods).
     limits : Limits, optional
         Saturations and integrator bounds (Remark 4); None: the defaults.
+    disturbance_feedforward : bool
+        Beyond the paper: feed the state's external-acceleration estimate (``State.a_ext_ned``,
+        from the EKF: the accelerometer minus the modelled thrust) forward into the position
+        loop, theta = g e3 + d - p_d'' (bounded by ``Limits.d_max_m_s2``), so that a load picked
+        up, a thrust loss or a steady wind is taken up as fast as the estimate sees it, instead
+        of by the slow position integral. False, or a state without the estimate: the paper's
+        law exactly.
 
     Attributes
     ----------
@@ -119,6 +152,7 @@ class LyapunovController:
         gains: Gains | None = None,
         rate_hz: float = 100.0,
         limits: Limits | None = None,
+        disturbance_feedforward: bool = True,
     ) -> None:
         if not (math.isfinite(rate_hz) and rate_hz > 0):
             raise ValueError(f"rate_hz must be a positive number, got {rate_hz}")
@@ -126,6 +160,7 @@ class LyapunovController:
         self.gains = gains or PAPER_GAINS
         self.rate_hz = float(rate_hz)
         self.limits = limits or Limits()
+        self.disturbance_feedforward = bool(disturbance_feedforward)
         self.lqr: LqrGains = lqr_gains(self.gains)
         L = self.lqr
         self._K = tuple(_mat(k) for k in (L.K_p, L.K_v, L.K_eta, L.K_xq, L.K_xw, L.K_eqi))
@@ -150,6 +185,7 @@ class LyapunovController:
         self._omega_d_dot: Vec3 = (0.0, 0.0, 0.0)
         self._e_q: Vec3 = (0.0, 0.0, 0.0)
         self._q4e = 1.0
+        self._d: Vec3 = (0.0, 0.0, 0.0)
         self.rejected_inputs = 0
         self.numerical_faults = 0
 
@@ -165,6 +201,7 @@ class LyapunovController:
             e_qi=np.array(self._e_qi),
             rejected_inputs=self.rejected_inputs,
             numerical_faults=self.numerical_faults,
+            d_ned=np.array(self._d),
         )
 
     def update(self, t: float, state: State, ref: Reference) -> Command:
@@ -198,16 +235,19 @@ class LyapunovController:
         w = state.w_body.tolist()
         v_dot = None if state.v_dot_body is None else state.v_dot_body.tolist()
         w_dot_m = None if state.w_dot_body is None else state.w_dot_body.tolist()
+        d = None
+        if self.disturbance_feedforward and state.a_ext_ned is not None:
+            d = state.a_ext_ned.tolist()
         p_d, v_d, a_d = ref.p.tolist(), ref.v.tolist(), ref.a.tolist()
         j_d, s_d = ref.jerk.tolist(), ref.snap.tolist()
         values = [t, *p, *v_b, *qm, *w, *p_d, *v_d, *a_d, *j_d, *s_d, ref.yaw, ref.yaw_rate,
-                  ref.yaw_acc, *(v_dot or ()), *(w_dot_m or ())]  # fmt: skip
+                  ref.yaw_acc, *(v_dot or ()), *(w_dot_m or ()), *(d or ())]  # fmt: skip
         qn = math.sqrt(qm[0] * qm[0] + qm[1] * qm[1] + qm[2] * qm[2] + qm[3] * qm[3])
         if not (all(map(math.isfinite, values)) and qn > 1e-6):
             self.rejected_inputs += 1
             return self._last
         try:
-            cmd = self._step(t, p, v_b, qm, qn, w, v_dot, w_dot_m, p_d, v_d, a_d, j_d, s_d, ref)
+            cmd = self._step(t, p, v_b, qm, qn, w, v_dot, w_dot_m, p_d, v_d, a_d, j_d, s_d, ref, d)
         except (ValueError, ZeroDivisionError, OverflowError):
             cmd = None
         if cmd is None:
@@ -216,12 +256,13 @@ class LyapunovController:
         self._last = cmd
         return cmd
 
-    def _step(self, t, p, v_b, qm, qn, w, v_dot, w_dot_m, p_d, v_d, a_d, j_d, s_d, ref):
+    def _step(self, t, p, v_b, qm, qn, w, v_dot, w_dot_m, p_d, v_d, a_d, j_d, s_d, ref, d):
         K_p, K_v, K_eta, K_xq, K_xw, K_eqi = self._K
         m, (Jx, Jy, Jz) = self._m, self._J
         lim = self.limits
         q = _lift((qm[0] / qn, qm[1] / qn, qm[2] / qn, qm[3] / qn), self._q_prev)
         R = rotation_from_quat(q)
+        d_ff = (0.0, 0.0, 0.0) if d is None else bounded_disturbance(d, lim)
 
         # Eqs. 5-6: errors; e_v is used as R e_v (inertial), see position_control.
         v_n = (
@@ -264,7 +305,7 @@ class LyapunovController:
 
         pos = position_control(
             K_p, K_v, K_eta, R, w, w_dot, e_p, e_vn, self._eta, a_n, j_n,
-            a_d, j_d, s_d, m, self._T_max, lim.tilt_max_rad, lim.theta3_min,
+            a_d, j_d, s_d, m, self._T_max, lim.tilt_max_rad, lim.theta3_min, d_ff,
         )  # fmt: skip
         R_d, omega_d, omega_d_dot, _ = desired_attitude(
             pos.u_t, pos.u_t_d, pos.u_t_dd, pos.theta, pos.theta_d, pos.theta_dd,
@@ -314,6 +355,7 @@ class LyapunovController:
         self._q_prev, self._qd_prev = q, q_d
         self._T_prev, self._tau_prev = thrust, tau
         self._omega_d, self._omega_d_dot = omega_d, omega_d_dot
+        self._d = d_ff
         self._e_q, self._q4e = att.e_q, att.q4e
         return Command(
             thrust,

@@ -60,6 +60,7 @@ def position_control(
     thrust_max_n: float,
     tilt_max_rad: float,
     theta3_min: float,
+    d_ned: Vec3 = (0.0, 0.0, 0.0),
 ) -> PositionOutput:
     """u* of Eq. 10, u_t = u* + T/m e3 of Eq. 27 and T of Eq. 33, saturated.
 
@@ -73,6 +74,10 @@ def position_control(
     is real and at least cos(tilt_max) |theta| > 0 (Lemma 1), and T = m (s - u3) is clipped to
     [0, T_max]. u_t = (u1, u2, s) does not depend on u3, so the thrust clip leaves R_d alone.
     The reference's theta = g e3 - p_d'' keeps theta_3 >= theta3_min, so |theta| > 0 always.
+
+    ``d_ned``: an estimate of the external acceleration (m/s², NED: a load, a thrust loss, wind;
+    ``LyapunovController``'s disturbance feed-forward), taken as constant: theta = g e3 + d - p_d''
+    is what the thrust must balance. Zero gives the paper's law.
     """
     a_fb = _gain3(K_p, e_p, K_v, e_v_ned, K_eta, eta)
     e_a = (a_ned[0] - a_d[0], a_ned[1] - a_d[1], a_ned[2] - a_d[2])
@@ -94,13 +99,13 @@ def position_control(
         r2[2] - c1[2] - c2[2] - c3[2],
     )
 
-    theta3 = GRAVITY_M_S2 - a_d[2]
+    theta3 = GRAVITY_M_S2 + d_ned[2] - a_d[2]
     if theta3 >= theta3_min:
-        theta = (-a_d[0], -a_d[1], theta3)
+        theta = (d_ned[0] - a_d[0], d_ned[1] - a_d[1], theta3)
         theta_d = (-jerk_d[0], -jerk_d[1], -jerk_d[2])
         theta_dd = (-snap_d[0], -snap_d[1], -snap_d[2])
     else:
-        theta = (-a_d[0], -a_d[1], theta3_min)
+        theta = (d_ned[0] - a_d[0], d_ned[1] - a_d[1], theta3_min)
         theta_d = (-jerk_d[0], -jerk_d[1], 0.0)
         theta_dd = (-snap_d[0], -snap_d[1], 0.0)
     th2 = theta[0] * theta[0] + theta[1] * theta[1] + theta[2] * theta[2]

@@ -25,7 +25,9 @@ class State:
     ``p_ned`` position (m, NED), ``v_body`` velocity in body FRD (m/s), ``q`` attitude
     (scalar-last, body to NED), ``w_body`` body rates (rad/s). ``v_dot_body`` and ``w_dot_body``
     are optional measurements or estimates of the body-frame derivatives (m/s², rad/s²): when
-    None the controller uses its model of the vehicle.
+    None the controller uses its model of the vehicle. ``a_ext_ned`` is an optional estimate of
+    the external acceleration (m/s², NED): what acts on the vehicle besides gravity and its own
+    thrust (a load, a thrust loss, wind, drag), for a controller that feeds it forward.
     """
 
     p_ned: np.ndarray
@@ -34,6 +36,7 @@ class State:
     w_body: np.ndarray
     v_dot_body: np.ndarray | None = None
     w_dot_body: np.ndarray | None = None
+    a_ext_ned: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "p_ned", _vec(self.p_ned, 3, "p_ned"))
@@ -44,6 +47,8 @@ class State:
             object.__setattr__(self, "v_dot_body", _vec(self.v_dot_body, 3, "v_dot_body"))
         if self.w_dot_body is not None:
             object.__setattr__(self, "w_dot_body", _vec(self.w_dot_body, 3, "w_dot_body"))
+        if self.a_ext_ned is not None:
+            object.__setattr__(self, "a_ext_ned", _vec(self.a_ext_ned, 3, "a_ext_ned"))
 
 
 @dataclass(frozen=True)

@@ -14,11 +14,12 @@ from quadlink.actuators import Airframe
 @dataclass(frozen=True)
 class NominalVehicle(Airframe):
     """Rigid-body and actuator parameters of a quadrotor with the paper's X mixer (Eq. 64), and
-    the IMU noise (per-sample standard deviations) the estimators are tuned for."""
+    the IMU and velocity noise (per-sample standard deviations) the estimators are tuned for."""
 
     motor_time_constant_s: float = 0.0
     gyro_noise_rad_s: float = 0.007
     accel_noise_m_s2: float = 0.04
+    velocity_noise_m_s: float = 0.05
 
     def __post_init__(self) -> None:
         values = (
@@ -29,6 +30,7 @@ class NominalVehicle(Airframe):
             self.motor_thrust_max_n,
             self.gyro_noise_rad_s,
             self.accel_noise_m_s2,
+            self.velocity_noise_m_s,
         )
         if not all(math.isfinite(v) and v > 0 for v in values):
             raise ValueError(f"vehicle {self.name!r}: every parameter must be finite and > 0")
@@ -51,6 +53,7 @@ PAPER_VEHICLE = NominalVehicle(
     motor_time_constant_s=0.01,
     gyro_noise_rad_s=0.007,
     accel_noise_m_s2=0.04,
+    velocity_noise_m_s=0.008,
 )
 """The paper's AR.Drone 2.0 (Sec. 5), the controller's default: the values of
 ``offboard/vehicles/ardrone2.toml`` (``load_vehicle()`` reads that file into the same value; a test

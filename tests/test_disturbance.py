@@ -1,0 +1,132 @@
+"""The external-acceleration estimate (``estimators.disturbance``) and its feed-forward in the
+paper's controller (``LyapunovController(disturbance_feedforward=...)``)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from estimators.disturbance import DisturbanceObserver, DisturbanceTuning
+from offboard.control import LyapunovController
+from offboard.control.controller import Limits, bounded_disturbance
+from offboard.control.types import Reference, State
+from offboard.nominal_vehicle import PAPER_VEHICLE
+
+G = 9.81
+M = PAPER_VEHICLE.mass_kg
+LEVEL = np.array([0.0, 0.0, 0.0, 1.0])
+GATE = 30.0
+
+
+def _fly_point_mass(push_ned, bias_body, seconds, seed=0, dt=0.01):
+    """A vehicle holding a thrust against gravity and an unknown push; the observer fed its
+    noisy velocity and accelerometer. Returns the observer and its mean estimate of d over the
+    last second."""
+    rng = np.random.default_rng(seed)
+    R = np.eye(3)  # level
+    tuning = DisturbanceTuning(velocity_noise_m_s=0.008, accel_noise_m_s2=0.04)
+    dob = DisturbanceObserver(M, tuning, GATE)
+    v = np.zeros(3)
+    thrust = M * G
+    n = round(seconds / dt)
+    d_sum = np.zeros(3)
+    for k in range(n):
+        a = np.array([0.0, 0.0, G]) - thrust / M * R[:, 2] + push_ned
+        v = v + a * dt
+        f_body = R.T @ (a - np.array([0.0, 0.0, G])) + bias_body  # the accelerometer
+        dob.update(dt, v + rng.normal(0, 0.008, 3), f_body + rng.normal(0, 0.04, 3), R, thrust)
+        if k >= n - round(1.0 / dt):
+            d_sum += dob.d_ned()
+    return dob, d_sum / min(n, round(1.0 / dt))
+
+
+def test_a_steady_push_is_found_and_the_accelerometer_bias_is_not_taken_for_one():
+    push, bias = np.array([0.4, -0.3, 1.2]), np.array([0.03, -0.02, 0.04])
+    dob, d_mean = _fly_point_mass(push, bias, 20.0)
+    assert np.allclose(d_mean, push, atol=0.01), d_mean
+    assert np.allclose(dob.b_body(), bias, atol=0.01)
+    _, still = _fly_point_mass(np.zeros(3), bias, 20.0)  # a bias alone moves nothing
+    assert np.linalg.norm(still) < 0.01, still
+
+
+def test_a_push_is_seen_within_a_fraction_of_a_second():
+    push = np.array([0.0, 0.0, 1.2])  # a 50 g load on the paper's vehicle
+    dob, _ = _fly_point_mass(push, np.zeros(3), 0.3)
+    assert dob.d_ned()[2] > 0.8 * 1.2
+
+
+def test_on_the_ground_the_reaction_is_a_push_of_minus_g():
+    tuning = DisturbanceTuning(0.008, 0.04)
+    dob = DisturbanceObserver(M, tuning, GATE)
+    for _ in range(100):  # at rest, motors off: the accelerometer reads 1 g up
+        dob.update(0.01, np.zeros(3), np.array([0.0, 0.0, -G]), np.eye(3), 0.0)
+    assert dob.d_ned() == pytest.approx([0.0, 0.0, -G], abs=0.05)
+
+
+def test_a_velocity_glitch_is_refused_and_a_lasting_jump_restarts_the_filter():
+    tuning = DisturbanceTuning(0.008, 0.04)
+    dob = DisturbanceObserver(M, tuning, GATE)
+    hover = np.array([0.0, 0.0, 0.0])
+    for _ in range(50):
+        dob.update(0.01, hover, np.array([0.0, 0.0, -G]), np.eye(3), M * G)
+    dob.update(0.01, np.array([5.0, 0.0, 0.0]), None, np.eye(3), M * G)  # one wild sample
+    assert dob.rejected_velocity == 1 and np.linalg.norm(dob.d_ned()) < 0.05
+    dob.update(0.01, np.array([5.01, 0.0, 0.0]), None, np.eye(3), M * G)  # it lasts: believed
+    assert dob.rejected_velocity == 2 and dob.started
+
+
+def test_tuning_refuses_what_is_not_a_noise():
+    with pytest.raises(ValueError, match="velocity_noise_m_s"):
+        DisturbanceTuning(0.0, 0.04)
+    with pytest.raises(ValueError, match="push_time_s"):
+        DisturbanceTuning(0.01, 0.04, push_time_s=math.nan)
+
+
+def test_the_feed_forward_is_bounded_up_shrunk_by_its_band_and_bounded_in_all():
+    lim = Limits()
+    assert bounded_disturbance((0.0, 0.0, -G), lim) == pytest.approx(
+        (0.0, 0.0, -(lim.d_up_max_m_s2 - lim.d_deadband_m_s2))
+    )  # the ground's reaction: at most a tenth of g up, less the band
+    assert bounded_disturbance((0.5 * lim.d_deadband_m_s2, 0.0, 0.0), lim) == (0.0, 0.0, 0.0)
+    x = bounded_disturbance((1.0, 0.0, 0.0), lim)
+    assert x == pytest.approx((1.0 - lim.d_deadband_m_s2, 0.0, 0.0))
+    big = bounded_disturbance((30.0, 40.0, 0.0), lim)
+    assert math.hypot(*big) == pytest.approx(lim.d_max_m_s2)
+    assert big[0] / big[1] == pytest.approx(0.75)  # the direction kept
+
+
+def _hover_command(ff: bool, a_ext):
+    ctrl = LyapunovController(PAPER_VEHICLE, disturbance_feedforward=ff)
+    p = np.array([0.0, 0.0, -1.0])
+    state = State(p, np.zeros(3), LEVEL, np.zeros(3), a_ext_ned=a_ext)
+    return ctrl.update(0.0, state, Reference(p))
+
+
+def test_a_push_down_is_answered_with_more_thrust_at_once():
+    """On the reference, level: a load pulling 1 m/s^2 down asks for m (g + 1 - band) N."""
+    push = np.array([0.0, 0.0, 1.0])
+    cmd = _hover_command(True, push)
+    assert cmd.thrust_n == pytest.approx(M * (G + 1.0 - Limits().d_deadband_m_s2))
+    sideways = _hover_command(True, np.array([1.0, 0.0, 0.0]))  # a wind blowing north
+    assert sideways.torque_nm[1] > 0.0  # FRD: nose up, the thrust tilts south against it
+
+
+def test_without_the_feed_forward_the_command_is_the_papers_law_exactly():
+    paper = _hover_command(False, None)
+    for a_ext in (None, np.array([0.3, -0.2, 1.0])):
+        cmd = _hover_command(False, a_ext)
+        assert cmd.thrust_n == paper.thrust_n and np.array_equal(cmd.torque_nm, paper.torque_nm)
+    assert _hover_command(True, None).thrust_n == paper.thrust_n  # nothing to feed forward
+
+
+def test_a_non_finite_estimate_is_rejected_like_any_input():
+    ctrl = LyapunovController(PAPER_VEHICLE)
+    p = np.array([0.0, 0.0, -1.0])
+    good = State(p, np.zeros(3), LEVEL, np.zeros(3))
+    first = ctrl.update(0.0, good, Reference(p))
+    bad = dataclasses.replace(good, a_ext_ned=np.array([math.nan, 0.0, 0.0]))
+    assert ctrl.update(0.01, bad, Reference(p)) is first
+    assert ctrl.rejected_inputs == 1 and ctrl.numerical_faults == 0
