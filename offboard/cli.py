@@ -12,6 +12,7 @@ import sys
 import time
 from collections.abc import Sequence
 
+from offboard.controllers import CONTROLLERS
 from offboard.estimation import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, offboard_estimator
 from offboard.link import ExpectedVehicle, LinkError, VehicleLink
 from offboard.missions import MISSIONS, get_mission
@@ -124,6 +125,21 @@ def build_parser() -> argparse.ArgumentParser:
         " the paper's q_d, omega_d and thrust; the vehicle's attitude loop flies it), rates "
         "(SET_ATTITUDE_TARGET body rates from the paper's attitude error, and thrust)",
     )
+    p.add_argument(
+        "--controller",
+        choices=CONTROLLERS,
+        default="lyapunov",
+        help="the controller flown: lyapunov (default, the paper's), se3 (Lee et al. 2010), "
+        "px4 (PX4's cascade), indi (cascaded INDI); the same as quad-sim --controller",
+    )
+    p.add_argument(
+        "--disturbance-ff",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="feed the EKF's estimate of the external acceleration (a load, wind, a thrust "
+        "loss) forward in the paper's position loop (default on; --no-disturbance-ff: the "
+        "paper's law exactly)",
+    )
     p.add_argument("--log", metavar="FILE", help="CSV of what was flown (vehicle time)")
     p.add_argument("--tlog", metavar="FILE", help=".tlog of the raw MAVLink traffic")
     p.add_argument(
@@ -230,6 +246,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             latency_s=None if args.latency_ms is None else args.latency_ms / 1000.0,
             hand_back=args.hand_back,
             output=args.output,
+            controller=args.controller,
+            disturbance_feedforward=args.disturbance_ff,
         )
         priority = set_nice(args.nice)
     except (ValueError, OSError, TypeError) as exc:

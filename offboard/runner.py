@@ -30,8 +30,9 @@ from offboard.commands import (
     mode_name,
     stream_rate_commands,
 )
-from offboard.control import Command, LyapunovController, Reference, State
+from offboard.control import Command, Reference, State
 from offboard.control.position import GRAVITY_M_S2
+from offboard.controllers import CONTROLLERS, build_controller
 from offboard.flightlog import FlightLog
 from offboard.inputs import state_from_telemetry
 from offboard.latency import PROBE_SETTLE_S, LatencyCompensation, LatencyProbe
@@ -97,6 +98,8 @@ class OffboardConfig:
     hand_back: str = "auto"
     output: str = "actuators"
     version_timeout_s: float = 3.0
+    controller: str = "lyapunov"
+    disturbance_feedforward: bool = True
 
     def __post_init__(self) -> None:
         if self.latency_s is not None and not (
@@ -105,6 +108,12 @@ class OffboardConfig:
             raise ValueError(f"latency_s must be between 0 and 0.5 s, got {self.latency_s}")
         if self.output not in CHOICES:
             raise ValueError(f"output must be one of {', '.join(CHOICES)}, not {self.output!r}")
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}, "
+                             f"not {self.controller!r}")  # fmt: skip
+        if self.controller != "lyapunov" and not self.disturbance_feedforward:
+            raise ValueError("the disturbance feed-forward is the paper's controller's "
+                             "(--controller lyapunov)")  # fmt: skip
         for name in ("rate_hz", "heartbeat_timeout_s", "telemetry_timeout_s", "command_timeout_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -183,7 +192,8 @@ class OffboardRunner:
         self.commands = CommandClient(
             link.send_command, config.command_timeout_s, config.command_retries
         )
-        self.controller = LyapunovController(vehicle, rate_hz=config.rate_hz)
+        self.controller = build_controller(config.controller, vehicle, config.rate_hz,
+                                           config.disturbance_feedforward)  # fmt: skip
         self.assembler = TelemetryAssembler()
         self.report = FlightReport()
         self._say = say or (lambda text: print(f"offboard: {text}", file=sys.stderr, flush=True))
@@ -368,7 +378,8 @@ class OffboardRunner:
             commands, period, self.vehicle, applied,
         )  # fmt: skip
         t_ahead = t_m + len(commands) * period
-        ahead = State(p, v_body_from_ned(np.array(q), np.array(v_ned)), q, w)
+        ahead = State(p, v_body_from_ned(np.array(q), np.array(v_ned)), q, w,
+                      a_ext_ned=state.a_ext_ned)  # the push taken as lasting  # fmt: skip
         return self.controller.update(t_ahead, ahead, self.sequencer.mission.reference(t_ahead))
 
     def _prepare(self, autopilot: int, version) -> list:

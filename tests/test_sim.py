@@ -13,12 +13,21 @@ import pytest
 
 from offboard.control import LyapunovController
 from offboard.control.types import Command
+from offboard.control.vehicle import PAPER_VEHICLE
 from offboard.missions import figure8_mission, get_mission, hover_mission, with_landing
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.true_vehicle import load_vehicle_model
 from tools.plots import plot_case
 from tools.sim import main
-from tools.simulation import PAPER_SUITE, CaseResult, get_case, metrics_of, run_case, simulate
+from tools.simulation import (
+    EVENT_S,
+    PAPER_SUITE,
+    CaseResult,
+    get_case,
+    metrics_of,
+    run_case,
+    simulate,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -26,8 +35,26 @@ ROOT = Path(__file__).resolve().parents[1]
 # `quad-sim --suite paper` prints today plus a 5 % margin, rounded up to 0.1 mm. In-process
 # flights are deterministic (test_same_seed_same_flight_other_seed_other_noise), so the margin is
 # only for other builds of numpy/scipy; a change that moves a figure by more fails here, and the
-# README's figures then need re-measuring.
+# README's figures then need re-measuring. BOUNDS_M: the default controller (the paper's with
+# the disturbance feed-forward); PAPER_LAW_BOUNDS_M: the paper's law exactly
+# (`quad-sim --suite paper --no-disturbance-ff`).
 BOUNDS_M = {
+    "nominal": 4.8e-3,  # today 4.56 mm
+    "noise": 5.7e-3,  # today 5.39 mm
+    "inertia+30": 4.9e-3,  # today 4.59 mm
+    "inertia-30": 4.8e-3,  # today 4.55 mm
+    "slung21": 5.7e-3,  # today 5.34 mm
+    "slung49": 7.7e-3,  # today 7.28 mm
+    "slung50": 7.8e-3,  # today 7.36 mm
+    "slung50_takeoff": 7.9e-3,  # today 7.46 mm
+    "mixer_bias": 4.3e-3,  # today 4.09 mm
+    "combined": 8.8e-3,  # today 8.38 mm
+    "drag": 8.5e-3,  # today 8.02 mm
+    "wind": 6.6e-3,  # today 6.28 mm
+    "gust": 10.6e-3,  # today 10.05 mm
+    "thrust_loss20": 6.1e-3,  # today 5.80 mm
+}
+PAPER_LAW_BOUNDS_M = {
     "nominal": 4.8e-3,  # today 4.56 mm
     "noise": 5.7e-3,  # today 5.37 mm
     "inertia+30": 4.9e-3,  # today 4.59 mm
@@ -39,14 +66,21 @@ BOUNDS_M = {
     "mixer_bias": 4.4e-3,  # today 4.12 mm
     "combined": 12.1e-3,  # today 11.51 mm
     "drag": 18.8e-3,  # today 17.86 mm
+    "wind": 41.9e-3,  # today 39.86 mm
+    "gust": 20.4e-3,  # today 19.34 mm
+    "thrust_loss20": 191.2e-3,  # today 182.06 mm
 }
+# The feed-forward against the paper's law, case by case: no worse than this factor. It helps
+# every case by 1-97 % but the sensor-noise one, where it costs 0.5 % (5.39 against 5.37 mm):
+# the estimate's own noise (attitude, velocity and accelerometer noise alike, measured by
+# switching each off), which its dead band keeps mostly, not wholly, out.
+FF_NO_WORSE_THAN = 1.01
 SETTLE_MAX_S = 3.0  # the paper's transient; today 1.00-1.09 s
-SETTLE_MAX_TAKEOFF_S = 4.7  # slung50_takeoff (the load lifts at the figure-8's start): today 4.41 s
 
 
 def settle_bound_s(name: str) -> float:
-    """Largest accepted settling time of a suite case."""
-    return SETTLE_MAX_TAKEOFF_S if name == "slung50_takeoff" else SETTLE_MAX_S
+    """Largest accepted settling time of a suite case (today 1.00-1.04 s)."""
+    return SETTLE_MAX_S
 
 
 @functools.cache
@@ -54,6 +88,13 @@ def flown(name: str) -> CaseResult:
     """The case of the paper suite flown as ``quad-sim --suite paper`` flies it (EKF, seed 0),
     once per test session: test_estimators_flight and test_mav_loop score the same flights."""
     return run_case(get_case(name))
+
+
+@functools.cache
+def flown_paper_law(name: str) -> CaseResult:
+    """The same case flown by the paper's law exactly (no disturbance feed-forward)."""
+    controller = LyapunovController(PAPER_VEHICLE, disturbance_feedforward=False)
+    return run_case(get_case(name), controller=controller)
 
 
 @pytest.mark.slow
@@ -66,10 +107,37 @@ def test_paper_case_tracks_within_bounds(name):
     assert np.all(np.isfinite(result.log.thrust_n))
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(PAPER_LAW_BOUNDS_M))
+def test_paper_law_tracks_within_bounds_and_the_feed_forward_is_no_worse(name):
+    paper = flown_paper_law(name).metrics
+    assert paper.rmse_m <= PAPER_LAW_BOUNDS_M[name], f"{name}: RMSE {1e3 * paper.rmse_m:.2f} mm"
+    ff = flown(name).metrics
+    assert ff.rmse_m <= FF_NO_WORSE_THAN * paper.rmse_m, (ff.rmse_m, paper.rmse_m)
+
+
+def _error_after(result: CaseResult, t0_s: float) -> tuple[np.ndarray, np.ndarray]:
+    log = result.log
+    after = log.t_s >= t0_s
+    return log.t_s[after] - t0_s, np.linalg.norm(log.p_ned - log.p_ref_ned, axis=1)[after]
+
+
+@pytest.mark.slow
+def test_a_thrust_loss_is_taken_up_within_a_second_and_a_pick_up_within_15_mm():
+    """20 % of every motor's thrust lost mid-lap: with the feed-forward the error peaks at
+    13 mm and is back under 10 mm 1.1 s later (today); the paper's law sags 0.37 m and needs
+    more than the 15 s left. The 50 g pick-up at take-off: the issue's 15 mm."""
+    t, e = _error_after(flown("thrust_loss20"), EVENT_S)
+    assert e.max() < 0.02 and np.all(e[t > 1.5] < 0.01), (e.max(), t[e > 0.01])
+    t, e = _error_after(flown_paper_law("thrust_loss20"), EVENT_S)
+    assert e.max() > 0.3 and np.any(e[t > 10.0] > 0.01)
+    assert flown("slung50_takeoff").metrics.rmse_m < 0.015
+
+
 def test_suite_is_well_formed():
     names = [c.name for c in PAPER_SUITE]
     assert len(set(names)) == len(names)
-    assert set(BOUNDS_M) == set(names)  # every case has a bound
+    assert set(BOUNDS_M) == set(names) == set(PAPER_LAW_BOUNDS_M)  # every case has a bound
     for case in PAPER_SUITE:
         assert isinstance(case.plant_perturbations(), Perturbations)
     assert get_case("slung50").plant_perturbations().slung_load_kg == 0.05

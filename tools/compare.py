@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from offboard.controllers import CONTROLLERS, build_controller
 from offboard.nominal_vehicle import PAPER_VEHICLE
-from tools.controllers import CONTROLLERS, build_controller
 from tools.simulation import PAPER_SUITE, CaseResult, run_case
 
 

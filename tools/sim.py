@@ -16,11 +16,11 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from offboard.control.controller import Limits
+from offboard.control.controller import Limits, LyapunovController
+from offboard.controllers import CONTROLLERS, build_controller
 from offboard.missions import MISSIONS, get_mission
 from offboard.nominal_vehicle import NominalVehicle, load_vehicle
 from plant_sitl.true_vehicle import VehicleModel, load_vehicle_model
-from tools.controllers import CONTROLLERS, build_controller
 from tools.design_report import design_report
 from tools.estimator_report import estimator_report, format_report, plot_report
 from tools.metrics import TRANSIENT_S
@@ -139,6 +139,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="the position integral (Eq. 7) runs only while |e_v| is below M_S (default "
         f"{Limits().eta_gate_m_s:g} m/s; inf: always, the paper's law as written)",
     )
+    ap.add_argument(
+        "--disturbance-ff",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="feed the EKF's external-acceleration estimate forward in the position loop "
+        "(default on; --no-disturbance-ff: the paper's law exactly)",
+    )
     ap.add_argument("--json", type=Path, metavar="FILE", help="write the metrics as JSON")
     ap.add_argument(
         "--out",
@@ -217,8 +224,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     limits = None
     if args.eta_gate != Limits().eta_gate_m_s:
         limits = Limits(eta_gate_m_s=args.eta_gate)
-    if args.controller != "lyapunov" and (limits is not None or args.estimator_report):
-        ap.error("--eta-gate and --estimator-report are the paper's controller's")
+    paper_options = limits is not None or args.estimator_report or not args.disturbance_ff
+    if args.controller != "lyapunov" and paper_options:
+        ap.error("--eta-gate, --no-disturbance-ff and --estimator-report are the paper's "
+                 "controller's")  # fmt: skip
     if args.estimator_report and args.estimator == TRUTH_ESTIMATOR:
         ap.error("--estimator-report needs a real estimator in the loop, not truth")
     if args.estimator_report and (args.delay_s or args.latency_s or limits is not None):
@@ -230,6 +239,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             controller = None
             if args.controller != "lyapunov":
                 controller = build_controller(args.controller, nominal, args.rate_hz)
+            elif not args.disturbance_ff:
+                controller = LyapunovController(nominal, rate_hz=args.rate_hz, limits=limits,
+                                                disturbance_feedforward=False)  # fmt: skip
             result = run_case(case, args.mission, args.duration, truth, nominal, args.seed,
                               args.rate_hz, args.physics_hz, estimator, args.delay_s,
                               args.latency_s, limits, controller)  # fmt: skip
@@ -244,6 +256,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                          "physics_hz": args.physics_hz, "seed": args.seed,
                          "transient_s": TRANSIENT_S, "estimator": args.estimator,
                          "delay_s": args.delay_s, "latency_s": args.latency_s,
+                         "disturbance_ff": args.disturbance_ff,
                          "eta_gate_m_s": None if math.isinf(args.eta_gate) else args.eta_gate},
             "cases": [r.to_dict() for r in results],
         }  # fmt: skip

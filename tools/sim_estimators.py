@@ -93,6 +93,7 @@ def estimator_setup(
         mixer=MixerGeometry(
             nominal_vehicle.arm_length_m, nominal_vehicle.c_d_m, nominal_vehicle.motor_thrust_max_n
         ),
+        velocity_noise_m_s=sensors.velocity_m_s,
     )
 
 

@@ -94,6 +94,10 @@ SLUNG_TAKEOFF_ALTITUDE_OFFSET_M = 0.3
 """The paper's experiment raised the figure-8 by 0.3 m for its slung loads (Sec. 5.2.1)."""
 
 
+EVENT_S = 20.0
+"""When the gust and the thrust loss of the suite strike: mid-way through the figure-8."""
+
+
 @dataclass(frozen=True)
 class Case:
     """One named simulation case: plant perturbations, sensor noise on/off, mission changes.
@@ -135,6 +139,13 @@ PAPER_SUITE: tuple[Case, ...] = (
          {"inertia_scale": 1.3, "mixer_bias_n": PAPER_MIXER_BIAS_N, "slung_load_kg": 0.050},
          noise=True, altitude_offset_m=SLUNG_ALTITUDE_OFFSET_M, airborne_start=True),
     Case("drag", "rotor and body drag of the vehicle file", {"drag": True}),
+    Case("wind", "a steady 3 m/s wind from the west (through the drag model)",
+         {"wind_ned_m_s": (0.0, 3.0, 0.0)}),
+    Case("gust", "a 3 m/s (1 - cos) gust from the west over 2 s at 20 s (drag model)",
+         {"drag": True, "gust_ned_m_s": (0.0, 3.0, 0.0), "gust_start_s": EVENT_S,
+          "gust_duration_s": 2.0}),
+    Case("thrust_loss20", "every motor gives 20 % less thrust from 20 s on",
+         {"thrust_loss": 0.2, "thrust_loss_start_s": EVENT_S}),
 )  # fmt: skip
 SUITES: dict[str, tuple[Case, ...]] = {"paper": PAPER_SUITE}
 
@@ -336,7 +347,7 @@ def simulate(
                 cmd = ctrl.update(t, state, ref)
             else:
                 cmd = _update_ahead(ctrl, mission, in_flight, dt, nominal, t, tel.p_ned,
-                                    tel.v_ned, state.q, state.w_body)  # fmt: skip
+                                    tel.v_ned, state)  # fmt: skip
             last_cmd = cmd
             cmd_thrust, cmd_torque = cmd.thrust_n, cmd.torque_nm
             ctrl_sat[k] = cmd.saturated
@@ -379,18 +390,20 @@ def simulate(
                      motor_sat, ctrl_sat, active, load, w_dot_true, w_dot_est)  # fmt: skip
 
 
-def _update_ahead(ctrl, mission, in_flight, period_s, vehicle, t, p_ned, v_ned, q, w_body):
+def _update_ahead(ctrl, mission, in_flight, period_s, vehicle, t, p_ned, v_ned, state):
     """The offboard's latency compensation (``OffboardRunner._update_ahead``): control the state
     predicted where the commands on their way will have taken the vehicle when this one acts,
     for the reference of that time. ``in_flight`` holds the last commands sent, oldest first:
     the oldest acts now, the others are on their way."""
     applied, *commands = in_flight
+    q, w_body = state.q, state.w_body
     p, v, q_a, w = predict_state(
         (tuple(p_ned.tolist()), tuple(v_ned.tolist()), tuple(q.tolist()), tuple(w_body.tolist())),
         commands, period_s, vehicle, applied,
     )  # fmt: skip
     t_ahead = t + len(commands) * period_s
-    ahead = State(p, v_body_from_ned(np.array(q_a), np.array(v)), q_a, w)
+    ahead = State(p, v_body_from_ned(np.array(q_a), np.array(v)), q_a, w,
+                  a_ext_ned=state.a_ext_ned)  # the push taken as lasting  # fmt: skip
     return ctrl.update(t_ahead, ahead, mission.reference(t_ahead))
 
 
