@@ -3,6 +3,7 @@ figure-8 in the nominal case within 2 cm RMSE after the transient (the issue's b
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -19,6 +20,7 @@ from offboard.baselines.se3 import (
 )
 from offboard.control.types import Reference, State
 from offboard.nominal_vehicle import PAPER_VEHICLE
+from tools.compare import main as compare_main
 from tools.simulation import get_case, run_case
 
 M, G = PAPER_VEHICLE.mass_kg, 9.81
@@ -101,3 +103,24 @@ def test_indi_adds_to_what_acts_what_the_measurement_says_is_missing():
     sag = State(ref.p, np.zeros(3), level, np.zeros(3), v_dot_body=np.array([0.0, 0.0, 1.0]),
                 w_dot_body=np.zeros(3))  # fmt: skip
     assert ctrl.update(0.0, sag, ref).thrust_n == pytest.approx(M * G + M * 1.0)
+
+
+def test_quad_compare_writes_the_table_the_json_and_the_plots(tmp_path, capsys):
+    out, plots = tmp_path / "compare.json", tmp_path / "plots"
+    assert compare_main(["--controllers", "px4,paper-law", "--cases", "nominal", "--json",
+                         str(out), "--out", str(plots)]) == 0  # fmt: skip
+    rows = json.loads(out.read_text())["rows"]
+    assert [(r["controller"], r["case"]) for r in rows] == [("px4", "nominal"),
+                                                            ("paper-law", "nominal")]  # fmt: skip
+    for r in rows:
+        assert set(r) >= {"controller", "case", "rmse_m", "max_err_m", "settle_s",
+                          "update_us_median", "motor_sat_s", "torque_rms_nm"}  # fmt: skip
+        assert 0.0 < r["rmse_m"] < 0.02 and r["update_us_median"] > 0.0
+    assert (plots / "nominal.png").stat().st_size > 0
+    printed = capsys.readouterr().out
+    assert "px4" in printed and "paper-law" in printed
+
+
+def test_quad_compare_refuses_what_it_does_not_know(capsys):
+    assert compare_main(["--controllers", "pid"]) == 2
+    assert "unknown pid" in capsys.readouterr().err

@@ -10,6 +10,8 @@ true state as ``quad-sim`` scores the paper's. One row per (controller, case): R
 error, settling time, control effort (RMS of the torque, and of the thrust's deviation from the
 weight), motor saturation time and the median time of one controller update (measured in the
 same run, so the controllers compare as ratios). Overlay plots of the paths in ``--out``.
+``lyapunov`` is the paper's controller as the offboard flies it by default (with the
+disturbance feed-forward), ``paper-law`` the paper's law exactly (``--no-disturbance-ff``).
 """
 
 from __future__ import annotations
@@ -26,7 +28,18 @@ import numpy as np
 
 from offboard.controllers import CONTROLLERS, build_controller
 from offboard.nominal_vehicle import PAPER_VEHICLE
-from tools.simulation import PAPER_SUITE, CaseResult, run_case
+from tools.simulation import PAPER_SUITE, CaseResult, FlightLog, run_case
+
+PAPER_LAW = "paper-law"
+COMPARED = (*CONTROLLERS, PAPER_LAW)
+"""What ``--controllers`` takes: the controllers, and the paper's law without the feed-forward."""
+
+
+def build_compared(name: str):
+    """A fresh controller ``name`` (one of COMPARED) for the paper's vehicle at 100 Hz."""
+    if name == PAPER_LAW:
+        return build_controller("lyapunov", PAPER_VEHICLE, 100.0, disturbance_feedforward=False)
+    return build_controller(name, PAPER_VEHICLE, 100.0)
 
 
 class TimedController:
@@ -67,17 +80,21 @@ def row_of(name: str, result: CaseResult, update_us: list[float]) -> dict:
     }
 
 
-def compare(controllers: Sequence[str], cases: Sequence[str], say=print) -> list[dict]:
-    """Fly every controller through every case; the rows, controller by controller."""
+def compare(
+    controllers: Sequence[str], cases: Sequence[str], say=print
+) -> tuple[list[dict], dict[tuple[str, str], FlightLog]]:
+    """Fly every controller through every case; the rows, controller by controller, and the
+    logs by (controller, case) for the plots."""
     suite = {c.name: c for c in PAPER_SUITE}
-    rows = []
+    rows, logs = [], {}
     for case_name in cases:
         for name in controllers:
-            timed = TimedController(build_controller(name, PAPER_VEHICLE, 100.0))
+            timed = TimedController(build_compared(name))
             result = run_case(suite[case_name], controller=timed)
             rows.append(row_of(name, result, timed.update_us))
+            logs[(name, case_name)] = result.log
             say(format_row(rows[-1]))
-    return rows
+    return rows, logs
 
 
 def _mm(value) -> str:
@@ -95,21 +112,25 @@ HEADER = (f"{'case':<16} {'ctrl':<9} {'rmse mm':>8} {'max mm':>8} {'settle':>7} 
           f"{'tau rms':>8} {'dT rms':>7} {'sat s':>6} {'upd us':>8}")  # fmt: skip
 
 
-def plot_overlays(controllers: Sequence[str], cases: Sequence[str], out: Path) -> list[Path]:
-    """One PNG per case: the true paths of every controller over the reference."""
+def plot_overlays(
+    logs: dict[tuple[str, str], FlightLog],
+    controllers: Sequence[str],
+    cases: Sequence[str],
+    out: Path,
+) -> list[Path]:
+    """One PNG per case: the true paths of every controller (from ``compare``'s logs) over the
+    reference."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    suite = {c.name: c for c in PAPER_SUITE}
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for case_name in cases:
         fig, ax = plt.subplots(figsize=(6, 5))
         for k, name in enumerate(controllers):
-            controller = build_controller(name, PAPER_VEHICLE, 100.0)
-            log = run_case(suite[case_name], controller=controller).log
+            log = logs[(name, case_name)]
             if k == 0:
                 ax.plot(log.p_ref_ned[:, 1], log.p_ref_ned[:, 0], "k--", lw=1, label="reference")
             ax.plot(log.p_ned[:, 1], log.p_ned[:, 0], lw=1, label=name)
@@ -128,8 +149,8 @@ def build_parser() -> argparse.ArgumentParser:
     """The command-line options."""
     p = argparse.ArgumentParser(prog="quad-compare", description=__doc__.split("\n\n")[0])
     p.add_argument("--suite", choices=["paper"], default="paper")
-    p.add_argument("--controllers", default=",".join(CONTROLLERS),
-                   help=f"comma-separated, of {', '.join(CONTROLLERS)} (default all)")  # fmt: skip
+    p.add_argument("--controllers", default=",".join(COMPARED),
+                   help=f"comma-separated, of {', '.join(COMPARED)} (default all)")  # fmt: skip
     p.add_argument("--cases", help="comma-separated cases of the suite (default all)")
     p.add_argument("--json", type=Path, metavar="FILE", help='write {"rows": [...]} here')
     p.add_argument("--out", type=Path, metavar="DIR", help="overlay plots here")
@@ -143,18 +164,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     controllers = [c for c in args.controllers.split(",") if c]
     names = [c.name for c in PAPER_SUITE]
     cases = names if not args.cases else [c for c in args.cases.split(",") if c]
-    bad = [c for c in controllers if c not in CONTROLLERS] + [c for c in cases if c not in names]
+    bad = [c for c in controllers if c not in COMPARED] + [c for c in cases if c not in names]
     if bad:
-        print(f"quad-compare: unknown {', '.join(bad)}; controllers: {', '.join(CONTROLLERS)}; "
+        print(f"quad-compare: unknown {', '.join(bad)}; controllers: {', '.join(COMPARED)}; "
               f"cases: {', '.join(names)}", file=sys.stderr)  # fmt: skip
         return 2
     print(HEADER)
-    rows = compare(controllers, cases)
+    rows, logs = compare(controllers, cases)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"rows": rows}, indent=2))
     if args.out and not args.no_plots:
-        for path in plot_overlays(controllers, cases, args.out):
+        for path in plot_overlays(logs, controllers, cases, args.out):
             print(f"quad-compare: plot {path}", file=sys.stderr)
     return 0
 
