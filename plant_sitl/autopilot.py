@@ -1,14 +1,16 @@
-"""The vehicle's own flight control loops: PX4's cascade, in small (pure math, no I/O).
+"""The vehicle's own flight control loops: PX4's cascade (``quadlink.cascade``), flown.
 
 position -> velocity -> acceleration -> thrust vector and attitude -> body rates -> torque, as
-PX4's ``PositionControl`` and ``AttitudeControl``: a P position loop into a P velocity loop
-with feed-forwards, a thrust vector with a bounded tilt, and a PD attitude loop (its D term
-being the body-rate loop). They fly the built-in modes (hold, take-off, return, descent) and
-the OFFBOARD setpoints PX4 takes from MAVLink (position/velocity/acceleration targets, an
-attitude with thrust, body rates with thrust), from the vehicle's own sensor estimate. Not the
-paper's controller on purpose: the failsafe must not share a bug with the controller it backs
-up. Gains and limits are :class:`FailsafeGains`, exposed as parameters under PX4's names
-(``plant_sitl.params``).
+PX4's ``PositionControl``, ``AttitudeControl`` and ``RateControl``: the one implementation the
+offboard's PX4-style baseline flies too (``offboard.baselines.px4``). They fly the built-in
+modes (hold, take-off, return, descent) and the OFFBOARD setpoints PX4 takes from MAVLink
+(position/velocity/acceleration targets, an attitude with thrust, body rates with thrust), from
+the vehicle's own sensor estimate. Not the paper's controller on purpose: the failsafe must not
+share a bug with the controller it backs up. Gains and limits are :class:`FailsafeGains`,
+exposed as parameters under PX4's names (``plant_sitl.params``): a P position loop into a P
+velocity loop, and an attitude loop given as a natural frequency and damping, which
+:func:`cascade_gains` turns into the cascade's attitude P and rate P (no integrators: the
+vehicle flies its own model, and its holds must not wind up on the ground).
 """
 
 from __future__ import annotations
@@ -20,6 +22,13 @@ import numpy as np
 
 from plant_sitl.rotation import rotation_matrix, yaw_from_quat
 from plant_sitl.vehicle_model import GRAVITY_M_S2
+from quadlink.cascade import (
+    AttitudeControl,
+    CascadeGains,
+    PositionControl,
+    RateControl,
+    attitude_of_thrust,
+)
 
 _NAN3 = (math.nan, math.nan, math.nan)
 
@@ -38,6 +47,29 @@ class FailsafeGains:
     v_xy_max_m_s: float = 2.0  # [MPC_XY_VEL_MAX]
     v_up_max_m_s: float = 1.0  # [MPC_Z_VEL_MAX_UP]
     v_down_max_m_s: float = 1.0  # [MPC_Z_VEL_MAX_DN]
+
+
+RATE_MAX_RAD_S = 20.0
+"""The rate setpoint's bound, rad/s (PX4's MC_*RATE_MAX, above anything the loops ask here)."""
+
+
+def cascade_gains(g: FailsafeGains) -> CascadeGains:
+    """The cascade's gains for the built-in loops: position P ``k_p``, velocity P ``k_v``,
+    acceleration within ``a_max`` per axis, the tilt bound; the attitude P and rate P that make
+    the small-angle attitude loop J e'' = -k_rate (e' + k_att e) the second-order one of
+    ``omega_att`` and ``zeta_att`` (k_rate = 2 zeta omega, k_att = omega / (2 zeta)), the
+    heading at the full gain; no integrators, no derivative terms. ``a_max`` bounds the
+    horizontal demand's norm (PX4's MPC_ACC_HOR) and the vertical one."""
+    k_rate = 2.0 * g.zeta_att * g.omega_att_rad_s
+    k_att = g.omega_att_rad_s / (2.0 * g.zeta_att)
+    return CascadeGains(
+        pos_p_per_s=(g.k_p_per_s,) * 3, vel_p_per_s=(g.k_v_per_s,) * 3, vel_i_per_s2=(0.0,) * 3,
+        vel_d=(0.0,) * 3, v_xy_max_m_s=g.v_xy_max_m_s, v_up_max_m_s=g.v_up_max_m_s,
+        v_down_max_m_s=g.v_down_max_m_s, a_xy_max_m_s2=g.a_max_m_s2,
+        a_z_max_m_s2=g.a_max_m_s2, tilt_max_rad=g.tilt_max_rad, att_p_per_s=(k_att,) * 3,
+        yaw_weight=1.0, rate_max_rad_s=(RATE_MAX_RAD_S,) * 3, rate_p_per_s=(k_rate,) * 3,
+        rate_i_per_s2=(0.0,) * 3, rate_d=(0.0,) * 3,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -72,7 +104,8 @@ class _Heading:
 class BuiltinAutopilot:
     """The loops; ``mass_kg`` and ``inertia_kg_m2`` are the vehicle's own (the plant knows what
     it is). :meth:`engage` / :meth:`update` fly a hold or a descent from where the vehicle is;
-    :meth:`track` any :class:`Setpoint`, :meth:`track_attitude` an :class:`AttitudeSetpoint`."""
+    :meth:`track` any :class:`Setpoint`, :meth:`track_attitude` an :class:`AttitudeSetpoint`.
+    ``gains`` may be replaced at any time (a PARAM_SET): the cascade follows."""
 
     def __init__(
         self,
@@ -83,13 +116,24 @@ class BuiltinAutopilot:
         gains: FailsafeGains | None = None,
     ) -> None:
         self.mass_kg = float(mass_kg)
-        self.J = np.diag(np.asarray(inertia_kg_m2, dtype=float).reshape(3))
+        self.inertia_kg_m2 = np.asarray(inertia_kg_m2, dtype=float).reshape(3)
         self.thrust_max_n = float(thrust_max_n)
         self.torque_max_nm = np.asarray(torque_max_nm, dtype=float).reshape(3)
         self.gains = gains or FailsafeGains()
         self.landing = True
         self.setpoint = Setpoint()
         self._heading = _Heading()
+        self._built_for: FailsafeGains | None = None
+
+    def _loops(self) -> tuple[PositionControl, AttitudeControl, RateControl]:
+        """The cascade for the current gains (rebuilt when they were replaced)."""
+        if self._built_for is not self.gains:
+            c = cascade_gains(self.gains)
+            self._position = PositionControl(c, self.mass_kg, self.thrust_max_n)
+            self._attitude = AttitudeControl(c)
+            self._rates = RateControl(c, self.inertia_kg_m2, self.torque_max_nm)
+            self._built_for = self.gains
+        return self._position, self._attitude, self._rates
 
     # --- the built-in hold and descent ---------------------------------------------------------
     def engage(self, landing: bool, p_ned: np.ndarray, q: np.ndarray) -> None:
@@ -114,17 +158,12 @@ class BuiltinAutopilot:
 
     # --- the cascade ---------------------------------------------------------------------------
     def velocity_demand(self, sp: Setpoint, p_ned: np.ndarray) -> np.ndarray:
-        """Eq. of PX4's position loop: v = k_p (p_sp - p) + v_ff, bounded (horizontal norm,
-        climb and descent rates)."""
-        g = self.gains
-        p_sp, v_ff = np.array(sp.p_ned, dtype=float), np.array(sp.v_ned, dtype=float)
-        err = np.where(np.isnan(p_sp), 0.0, p_sp - np.asarray(p_ned, dtype=float))
-        v_des = g.k_p_per_s * err + np.nan_to_num(v_ff)
-        n_xy = float(np.hypot(v_des[0], v_des[1]))
-        if n_xy > g.v_xy_max_m_s:
-            v_des[:2] *= g.v_xy_max_m_s / n_xy
-        v_des[2] = float(np.clip(v_des[2], -g.v_up_max_m_s, g.v_down_max_m_s))
-        return v_des
+        """PX4's position loop: v = k_p (p_sp - p) + v_ff, bounded (horizontal norm, climb and
+        descent rates); NaN components as :class:`Setpoint` says."""
+        position, _, _ = self._loops()
+        return position.velocity_setpoint(np.array(sp.p_ned, dtype=float),
+                                          np.array(sp.v_ned, dtype=float),
+                                          np.asarray(p_ned, dtype=float))  # fmt: skip
 
     def track(
         self,
@@ -137,36 +176,38 @@ class BuiltinAutopilot:
     ) -> tuple[float, np.ndarray]:
         """``(thrust_n, torque_nm)`` tracking a position/velocity/acceleration setpoint; a
         setpoint without a yaw turns the held heading by its yaw rate over ``dt_s``."""
-        g = self.gains
-        v_des = self.velocity_demand(sp, p_ned)
-        a_ff = np.nan_to_num(np.array(sp.a_ned, dtype=float))
-        a_des = np.clip(
-            g.k_v_per_s * (v_des - np.asarray(v_ned, dtype=float)) + a_ff,
-            -g.a_max_m_s2,
-            g.a_max_m_s2,
-        )
+        position, attitude, rates = self._loops()
+        f_ned = position.update(dt_s, np.array(sp.p_ned, dtype=float),
+                                np.array(sp.v_ned, dtype=float), np.array(sp.a_ned, dtype=float),
+                                np.asarray(p_ned, dtype=float),
+                                np.asarray(v_ned, dtype=float))  # fmt: skip
         yaw_rate = sp.yaw_rate_rad_s if math.isfinite(sp.yaw_rate_rad_s) else 0.0
         if math.isfinite(sp.yaw_rad):
             yaw_d = sp.yaw_rad
         else:
             self._heading.yaw_rad += yaw_rate * dt_s
             yaw_d = self._heading.yaw_rad
-        thrust_n, R_d = self._thrust_vector(a_des, yaw_d, q)
-        return thrust_n, self._attitude(R_d, q, w_body, np.array([0.0, 0.0, yaw_rate]))
+        q_d = attitude_of_thrust(f_ned, yaw_d)
+        w_sp = attitude.rate_setpoint(np.asarray(q, dtype=float), q_d, yaw_rate)
+        torque, _ = rates.update(dt_s, w_sp, np.asarray(w_body, dtype=float))
+        R = rotation_matrix(q)
+        thrust_n = float(np.clip(-f_ned @ R[:, 2], 0.0, self.thrust_max_n))
+        return thrust_n, torque
 
     def track_attitude(
-        self, sp: AttitudeSetpoint, q: np.ndarray, w_body: np.ndarray
+        self, sp: AttitudeSetpoint, q: np.ndarray, w_body: np.ndarray, dt_s: float = 0.0
     ) -> tuple[float, np.ndarray]:
-        """``(thrust_n, torque_nm)`` for an attitude (with body-rate feed-forward) or, with
-        ``sp.q`` None, a body-rate setpoint; thrust = ``sp.thrust`` * maximum thrust."""
+        """``(thrust_n, torque_nm)`` for an attitude (its body rates added to the attitude
+        loop's as feed-forward) or, with ``sp.q`` None, a body-rate setpoint; thrust =
+        ``sp.thrust`` * maximum thrust."""
+        _, attitude, rates = self._loops()
         thrust_n = float(np.clip(sp.thrust, 0.0, 1.0)) * self.thrust_max_n
-        w_d = np.asarray(sp.w_body_rad_s, dtype=float)
-        if sp.q is None:
-            g = self.gains
-            k_rate = 2.0 * g.zeta_att * g.omega_att_rad_s
-            alpha = k_rate * (w_d - np.asarray(w_body, dtype=float))
-            return thrust_n, np.clip(self.J @ alpha, -self.torque_max_nm, self.torque_max_nm)
-        return thrust_n, self._attitude(rotation_matrix(np.asarray(sp.q)), q, w_body, w_d)
+        w_sp = np.asarray(sp.w_body_rad_s, dtype=float)
+        if sp.q is not None:
+            w_sp = w_sp + attitude.rate_setpoint(np.asarray(q, dtype=float),
+                                                 np.asarray(sp.q, dtype=float))  # fmt: skip
+        torque, _ = rates.update(dt_s, w_sp, np.asarray(w_body, dtype=float))
+        return thrust_n, torque
 
     def track_climb(
         self,
@@ -187,39 +228,3 @@ class BuiltinAutopilot:
         f_up = max(self.mass_kg * (GRAVITY_M_S2 - a_down), 0.1 * self.mass_kg * GRAVITY_M_S2)
         thrust = min(f_up / cos_tilt, self.thrust_max_n) / self.thrust_max_n
         return self.track_attitude(AttitudeSetpoint(thrust, q_d, tuple(w_ff)), q, w_body)
-
-    def _thrust_vector(
-        self, a_des: np.ndarray, yaw_d: float, q: np.ndarray
-    ) -> tuple[float, np.ndarray]:
-        """Thrust along -b3: f = m (a - g e3), its tilt bounded; returns the thrust projected on
-        the current body axis and the desired attitude with heading ``yaw_d``."""
-        g = self.gains
-        f_ned = self.mass_kg * (a_des - np.array([0.0, 0.0, GRAVITY_M_S2]))
-        f_up = max(-f_ned[2], 0.1 * self.mass_kg * GRAVITY_M_S2)
-        f_xy = f_ned[:2]
-        xy_max = f_up * np.tan(g.tilt_max_rad)
-        n = float(np.hypot(*f_xy))
-        if n > xy_max:
-            f_xy = f_xy * (xy_max / n)
-        f_ned = np.array([f_xy[0], f_xy[1], -f_up])
-        b3_d = -f_ned / np.linalg.norm(f_ned)
-        c = np.array([np.cos(yaw_d), np.sin(yaw_d), 0.0])
-        b2_d = np.cross(b3_d, c)
-        b2_d /= np.linalg.norm(b2_d)
-        R_d = np.column_stack([np.cross(b2_d, b3_d), b2_d, b3_d])
-        R = rotation_matrix(q)
-        thrust_n = float(np.clip(-f_ned @ R[:, 2], 0.0, self.thrust_max_n))
-        return thrust_n, R_d
-
-    def _attitude(
-        self, R_d: np.ndarray, q: np.ndarray, w_body: np.ndarray, w_ff: np.ndarray
-    ) -> np.ndarray:
-        """PD attitude loop on SO(3) with a body-rate feed-forward: torque = J alpha."""
-        g = self.gains
-        R = rotation_matrix(q)
-        E = 0.5 * (R_d.T @ R - R.T @ R_d)
-        e_R = np.array([E[2, 1], E[0, 2], E[1, 0]])
-        wn = g.omega_att_rad_s
-        w = np.asarray(w_body, dtype=float)
-        alpha = -(wn * wn) * e_R - 2.0 * g.zeta_att * wn * (w - w_ff)
-        return np.clip(self.J @ alpha, -self.torque_max_nm, self.torque_max_nm)

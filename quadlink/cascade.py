@@ -79,6 +79,7 @@ class CascadeGains:
     v_up_max_m_s: float = 3.0  # [MPC_Z_VEL_MAX_UP]
     v_down_max_m_s: float = 1.5  # [MPC_Z_VEL_MAX_DN]
     a_xy_max_m_s2: float = math.inf  # horizontal acceleration demand bound [MPC_ACC_HOR]
+    a_z_max_m_s2: float = math.inf  # vertical acceleration demand bound [MPC_ACC_UP/DOWN_MAX]
     tilt_max_rad: float = math.radians(45.0)  # [MPC_TILTMAX_AIR, in degrees there]
     thrust_min_frac: float = 0.1  # least thrust, as a fraction of the weight [MPC_THR_MIN]
     att_p_per_s: tuple[float, float, float] = (6.5, 6.5, 2.8)  # [MC_ROLL_P, MC_PITCH_P, MC_YAW_P]
@@ -231,6 +232,7 @@ class PositionControl:
         n_xy = math.hypot(a_sp[0], a_sp[1])
         if n_xy > g.a_xy_max_m_s2:
             a_sp[:2] *= g.a_xy_max_m_s2 / n_xy
+        a_sp[2] = min(max(a_sp[2], -g.a_z_max_m_s2), g.a_z_max_m_s2)
         f_ned = self._limited(m * (a_sp - GRAVITY_M_S2 * _E3))
         self._integrate(dt_s, e_v, a_sp, f_ned / m + GRAVITY_M_S2 * _E3)
         return f_ned
