@@ -17,6 +17,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from tools.campaign import (
+    PARAMETERS,
     CampaignSpec,
     Distribution,
     fly,
@@ -127,7 +128,9 @@ def test_a_bad_campaign_says_what_is_wrong(tmp_path):
 
 def test_the_example_is_a_campaign():
     spec = spec_from_dict(__import__("tomllib").loads(EXAMPLE))
-    assert spec.mission == "paper" and spec.flights == 100 and len(spec.distributions) == 11
+    assert spec.mission == "paper" and spec.flights == 100
+    assert [n for n, _ in spec.distributions] == list(PARAMETERS)  # every one, commented
+    assert spec.controller == "lyapunov" and spec.disturbance_ff
     assert parse_distribution("x", 2.0) == Distribution("fixed", (2.0,))
 
 
@@ -139,6 +142,27 @@ def test_an_absurd_parameter_is_a_crashed_row():
     assert row["crashed"] and row["why"].startswith("lost the reference"), row  # cannot lift
     ok = fly(spec_from_dict(base), 0)
     assert not ok["crashed"] and ok["rmse_m"] < 0.01 and ok["sim_s"] > 5.0
+    row = fly(spec_from_dict({**base, "parameters": {"thrust_loss": 1.5}}), 0)
+    assert row["crashed"] and row["why"].startswith("ValueError: thrust_loss must be")
+
+
+def test_the_controller_the_feed_forward_wind_and_thrust_loss_are_campaign_choices():
+    """A hover in a 2 m/s wind, 20 % of the thrust lost after 3 s: with the feed-forward the
+    paper's controller holds (today 6.6 mm), its law alone sags 0.37 m (a crash by LOST_M) and
+    the PX4-style cascade, whose integrator needs seconds, is between (155 mm)."""
+    head = {"mission": "hover", "estimator": "ekf", "mission_params": SHORT}
+    params = {"wind_east_m_s": 2.0, "thrust_loss": 0.2, "thrust_loss_start_s": 3.0}
+    rows = {}
+    for name, extra in {"ff": {}, "paper": {"disturbance_ff": False},
+                        "px4": {"controller": "px4"}}.items():  # fmt: skip
+        spec = spec_from_dict({"campaign": {**head, **extra}, "parameters": params})
+        rows[name] = fly(spec, 0)
+        assert rows[name]["wind_east_m_s"] == 2.0 and rows[name]["thrust_loss"] == 0.2
+    assert not rows["ff"]["crashed"] and rows["ff"]["rmse_m"] < 0.01, rows["ff"]
+    assert rows["paper"]["crashed"] and rows["paper"]["why"].startswith("lost the reference")
+    assert not rows["px4"]["crashed"] and rows["px4"]["rmse_m"] > 5 * rows["ff"]["rmse_m"]
+    with pytest.raises(ValueError, match="controller 'pid'"):
+        spec_from_dict({"campaign": {**head, "controller": "pid"}})
 
 
 # --- campaigns -------------------------------------------------------------------------------

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from offboard.controllers import CONTROLLERS, build_controller
 from offboard.missions import MISSIONS, get_mission
 from offboard.nominal_vehicle import PAPER_VEHICLE
 from plant_sitl.dynamics import Perturbations
@@ -40,6 +41,11 @@ PARAMETERS: dict[str, tuple[float, str]] = {
     "mixer_bias_4_n": (0.0, "bias on motor 4's thrust, N"),
     "noise_scale": (0.0, "sensor white noise / the vehicle file's (0: perfect sensors)"),
     "imu_bias_scale": (0.0, "gyro and accelerometer biases / the vehicle file's"),
+    "drag": (0.0, "1: the vehicle file's drag model acts (a wind switches it on anyway)"),
+    "wind_north_m_s": (0.0, "steady wind towards north, m/s (through the drag model)"),
+    "wind_east_m_s": (0.0, "steady wind towards east, m/s"),
+    "thrust_loss": (0.0, "fraction of every motor's thrust lost from thrust_loss_start_s on"),
+    "thrust_loss_start_s": (0.0, "when the thrust loss strikes, s of mission time"),
     "rate_hz": (100.0, "control and IMU rate, Hz"),
     "delay_ms": (0.0, "sample-to-actuation delay, ms (latency compensation off)"),
 }
@@ -119,6 +125,8 @@ class CampaignSpec:
     flights: int = 100
     seed: int = 0
     estimator: str = "ekf"
+    controller: str = "lyapunov"
+    disturbance_ff: bool = True
     mission_params: tuple[tuple[str, float], ...] = ()
     distributions: tuple[tuple[str, Distribution], ...] = ()
 
@@ -132,6 +140,13 @@ class CampaignSpec:
         if self.estimator not in (*SIM_ESTIMATORS, "none"):
             raise ValueError(f"estimator {self.estimator!r}: use one of "
                              f"{', '.join((*SIM_ESTIMATORS, 'none'))}")  # fmt: skip
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"controller {self.controller!r}: use one of "
+                             f"{', '.join(CONTROLLERS)}")  # fmt: skip
+        if not isinstance(self.disturbance_ff, bool):
+            raise ValueError(f"disturbance_ff must be true or false, got {self.disturbance_ff!r}")
+        if self.controller != "lyapunov" and not self.disturbance_ff:
+            raise ValueError("disturbance_ff = false is the paper's controller's (lyapunov)")
         try:
             mission = self.build_mission()
         except TypeError as exc:
@@ -253,13 +268,19 @@ def _simulate(spec: CampaignSpec, p: Mapping[str, float], seed: int):
         mass_scale=p["mass_scale"],
         slung_load_kg=p["slung_load_kg"],
         mixer_bias_n=tuple(p[f"mixer_bias_{k}_n"] for k in range(1, 5)),
+        drag=p["drag"] != 0.0,
+        wind_ned_m_s=(p["wind_north_m_s"], p["wind_east_m_s"], 0.0),
+        thrust_loss=p["thrust_loss"],
+        thrust_loss_start_s=p["thrust_loss_start_s"],
     )
     noise = scaled_noise(SensorNoise.from_vehicle(truth), p["noise_scale"], p["imu_bias_scale"])
     estimator = None
     if spec.estimator != "none":
         estimator = build_estimator(spec.estimator, truth, PAPER_VEHICLE, rate_hz)
+    controller = build_controller(spec.controller, PAPER_VEHICLE, rate_hz, spec.disturbance_ff)
     log = simulate(mission, truth, None, perturbations, noise, seed=seed, rate_hz=rate_hz,
-                   estimator=estimator, delay_s=p["delay_ms"] * 1e-3)  # fmt: skip
+                   estimator=estimator, controller=controller,
+                   delay_s=p["delay_ms"] * 1e-3)  # fmt: skip
     return log, mission
 
 

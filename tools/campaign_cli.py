@@ -31,6 +31,8 @@ mission = "paper"      # paper, hover or figure8 (offboard --mission)
 flights = 100          # --flights N overrides it
 seed = 1
 estimator = "ekf"      # ekf, px4, fd, truth, or none (raw sensors)
+controller = "lyapunov"  # lyapunov (the paper's), se3, px4 or indi (quad-compare's baselines)
+disturbance_ff = true  # the paper's controller's external-force feed-forward; false: its law
 # mission_params = { altitude_offset_m = 0.5 }   # the mission's own parameters
 
 # Each parameter: { fixed = X }, { uniform = [LOW, HIGH] }, { normal = [MEAN, STD] } or
@@ -45,6 +47,11 @@ mixer_bias_3_n = { normal = [0.0, 0.02] }
 mixer_bias_4_n = { normal = [0.0, 0.02] }
 noise_scale = { choice = [0.0, 1.0] }      # sensor white noise x the vehicle file's
 imu_bias_scale = { fixed = 0.0 }           # gyro and accelerometer biases x the vehicle file's
+drag = { fixed = 0 }                       # 1: the vehicle file's drag model
+wind_north_m_s = { fixed = 0.0 }           # steady wind, m/s (pushes through the drag model)
+wind_east_m_s = { uniform = [-2.0, 2.0] }
+thrust_loss = { fixed = 0.0 }              # fraction of every motor's thrust lost ...
+thrust_loss_start_s = { fixed = 20.0 }     # ... from this mission time on
 rate_hz = { fixed = 100 }
 delay_ms = { uniform = [0.0, 10.0] }       # sample-to-actuation delay, uncompensated
 """
