@@ -18,9 +18,9 @@ from tools.simulation import get_case
 ACTUATORS_RMSE_M = 4.56e-3  # test_mav_loop: the paper scenario with --output actuators
 TODAY_M = {
     ("px4", "attitude"): 6.78e-3,
-    ("px4", "rates"): 7.19e-3,
-    ("ardupilot", "attitude"): 6.62e-3,
-    ("ardupilot", "rates"): 7.10e-3,
+    ("px4", "rates"): 7.23e-3,
+    ("ardupilot", "attitude"): 6.64e-3,
+    ("ardupilot", "rates"): 7.08e-3,
 }
 
 

@@ -119,7 +119,7 @@ def plot_overlays(
     out: Path,
 ) -> list[Path]:
     """One PNG per case: the true paths of every controller (from ``compare``'s logs) over the
-    reference."""
+    reference, seen from above, and the position error against time (log scale)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -128,18 +128,22 @@ def plot_overlays(
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for case_name in cases:
-        fig, ax = plt.subplots(figsize=(6, 5))
+        fig, (top, err) = plt.subplots(1, 2, figsize=(11, 4.5))
         for k, name in enumerate(controllers):
             log = logs[(name, case_name)]
             if k == 0:
-                ax.plot(log.p_ref_ned[:, 1], log.p_ref_ned[:, 0], "k--", lw=1, label="reference")
-            ax.plot(log.p_ned[:, 1], log.p_ned[:, 0], lw=1, label=name)
-        ax.set(xlabel="east, m", ylabel="north, m", title=case_name)
-        ax.axis("equal")
-        ax.legend(fontsize=8)
+                top.plot(log.p_ref_ned[:, 1], log.p_ref_ned[:, 0], "k--", lw=1, label="reference")
+            top.plot(log.p_ned[:, 1], log.p_ned[:, 0], lw=1, label=name)
+            e_mm = 1e3 * np.linalg.norm(log.p_ned - log.p_ref_ned, axis=1)
+            err.semilogy(log.t_s, np.maximum(e_mm, 1e-3), lw=1, label=name)
+        top.set(xlabel="east, m", ylabel="north, m", title=f"{case_name}: path from above")
+        top.axis("equal")
+        top.legend(fontsize=8)
+        err.set(xlabel="t, s", ylabel="|p - p_ref|, mm", title=f"{case_name}: position error")
+        err.grid(True, which="both", lw=0.3)
         path = out / f"{case_name}.png"
         fig.tight_layout()
-        fig.savefig(path, dpi=100)
+        fig.savefig(path, dpi=90)
         plt.close(fig)
         paths.append(path)
     return paths
