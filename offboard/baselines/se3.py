@@ -35,12 +35,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from offboard.control.types import Command, Reference, State
+from quadlink.cascade import rotation_of as rotation_from_q
 
 GRAVITY_M_S2 = 9.81
 E3 = np.array([0.0, 0.0, 1.0])
 H_S = 1e-3
 """Half-step (s) of the reference's numerical derivatives."""
 LEE_INERTIA_KG_M2 = (0.082, 0.0845, 0.1377)
+__all__ = ["SE3Controller", "SE3Gains", "desired_rotation", "q_from_rotation", "rotation_from_q"]
 
 
 @dataclass(frozen=True)
@@ -86,16 +88,6 @@ def _hat(w: np.ndarray) -> np.ndarray:
 
 def _vee(S: np.ndarray) -> np.ndarray:
     return np.array([S[2, 1], S[0, 2], S[1, 0]])
-
-
-def rotation_from_q(q: np.ndarray) -> np.ndarray:
-    """Body-to-NED rotation of a scalar-last quaternion (normalised here)."""
-    x, y, z, w = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])  # fmt: skip
 
 
 def q_from_rotation(R: np.ndarray) -> np.ndarray:
