@@ -22,6 +22,9 @@ Model (NED inertial frame, FRD body frame, g = 9.81 m/s² along +z NED):
   taken at each step's middle).
 * Thrust loss (``Perturbations.thrust_loss``): from its start every motor gives that fraction
   less than it is driven to (thrust and torques alike).
+* Centre-of-mass offset (``Perturbations.com_offset_m``, in the rotor plane): the thrust acts
+  off the centre of mass and turns the body by T (y, -x, 0). ``motor_lag_scale`` and
+  ``cable_length_scale`` scale the vehicle file's motor time constant and cable length.
 * Slung load: a point mass on an elastic cable fixed at the centre of mass, so it pulls on the
   vehicle (no torque). The cable pulls only when stretched beyond its length:
   ``tension = k (L - l_p) + c L_dot`` while positive. The load has ground contact (it cannot go
@@ -180,7 +183,7 @@ class Quadrotor:
         self._cd = vehicle.c_d_m
         self._tmax = vehicle.motor_thrust_max_n
         self._bias = perturbations.mixer_bias_n
-        tau_m = vehicle.motor_time_constant_s
+        tau_m = vehicle.motor_time_constant_s * perturbations.motor_lag_scale
         self._lag_half = math.exp(-0.5 * self._h / tau_m) if tau_m > 0.0 else 0.0
         self._lag_full = self._lag_half * self._lag_half
         self._perturbations = perturbations
@@ -189,6 +192,7 @@ class Quadrotor:
         self._wind = perturbations.wind_at(0.0)
         self._lossy = perturbations.thrust_loss > 0.0
         self._efficiency = perturbations.thrust_efficiency_at(0.0)
+        self._com_x, self._com_y = perturbations.com_offset_m
         self._d_lin = vehicle.drag.rotor_linear_n_s_m
         self._d_quad = vehicle.drag.body_quadratic_n_s2_m2
 
@@ -222,7 +226,7 @@ class Quadrotor:
         load_v0_ned: Sequence[float],
     ) -> None:
         sl = self.vehicle.slung_load
-        self._l0 = sl.cable_length_m
+        self._l0 = sl.cable_length_m * self.perturbations.cable_length_scale
         self._kc = sl.cable_stiffness_n_m
         self._cc = sl.cable_damping_n_s_m
         self._mu = sl.ground_friction
@@ -512,8 +516,8 @@ class Quadrotor:
             0.5 * (qw * wy + qz * wx - qx * wz),
             0.5 * (qw * wz + qx * wy - qy * wx),
             -0.5 * (qx * wx + qy * wy + qz * wz),
-            (tx + dyz * wy * wz) / jx,
-            (ty + dzx * wz * wx) / jy,
+            (tx + self._com_y * T + dyz * wy * wz) / jx,  # the thrust's arm about the CoM
+            (ty - self._com_x * T + dzx * wz * wx) / jy,
             (tz + dxy * wx * wy) / jz,
             *tail,
         ]

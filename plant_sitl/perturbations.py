@@ -32,6 +32,10 @@ class Perturbations:
     on the velocity relative to the air, so either switches drag on. ``thrust_loss``: the
     fraction of every motor's thrust lost from ``thrust_loss_start_s`` on (a battery sagging, a
     damaged propeller set; the commands and the motor limits stay as they were).
+    ``com_offset_m``: where the centre of mass sits from the rotors' centre, in the rotor plane
+    (m, body FRD x and y): the thrust then turns the body by T (y, -x, 0) N·m. ``motor_lag_scale``:
+    the true motor time constant over the vehicle file's. ``cable_length_scale``: the slung
+    load's cable over the vehicle file's.
     """
 
     inertia_scale: float = 1.0
@@ -46,9 +50,12 @@ class Perturbations:
     gust_duration_s: float = 1.0
     thrust_loss: float = 0.0
     thrust_loss_start_s: float = 0.0
+    com_offset_m: tuple[float, float] = (0.0, 0.0)
+    motor_lag_scale: float = 1.0
+    cable_length_scale: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("inertia_scale", "mass_scale", "gust_duration_s"):
+        for name in ("inertia_scale", "mass_scale", "gust_duration_s", "cable_length_scale"):
             value = float(getattr(self, name))
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be finite and > 0 (1.0 = nominal), got {value}")
@@ -61,6 +68,12 @@ class Perturbations:
         object.__setattr__(self, "mixer_bias_n", bias)
         for name in ("wind_ned_m_s", "gust_ned_m_s"):
             object.__setattr__(self, name, tuple(finite_values(name, getattr(self, name), 3)))
+        offset = tuple(finite_values("com_offset_m", self.com_offset_m, 2))
+        object.__setattr__(self, "com_offset_m", offset)
+        lag = float(self.motor_lag_scale)
+        if not (math.isfinite(lag) and lag >= 0.0):
+            raise ValueError(f"motor_lag_scale must be finite and >= 0 (1.0 = nominal), got {lag}")
+        object.__setattr__(self, "motor_lag_scale", lag)
         for name in ("gust_start_s", "thrust_loss_start_s"):
             value = float(getattr(self, name))
             if not (math.isfinite(value) and value >= 0.0):

@@ -231,6 +231,64 @@ def test_drag_opposes_body_velocity() -> None:
     np.testing.assert_allclose(still.truth().v_ned, [2.0, -1.0, 0.5], atol=1e-12)
 
 
+def test_wind_pushes_through_the_drag_model_on_the_air_relative_velocity() -> None:
+    """At rest in a 3 m/s wind from the west (blowing east): the drag of a -3 m/s air speed."""
+    wind = (0.0, 3.0, 0.0)
+    quad = Quadrotor(VEH, Perturbations(wind_ned_m_s=wind), p0_ned=(0, 0, -10.0), gravity_m_s2=0.0)
+    tr = quad.truth()
+    d, c = np.array(VEH.drag.rotor_linear_n_s_m), np.array(VEH.drag.body_quadratic_n_s2_m2)
+    rel = -np.array(wind)  # the vehicle's velocity through the air, body = NED (level, yaw 0)
+    expected = -(d * rel + c * np.linalg.norm(rel) * rel) / VEH.mass_kg
+    np.testing.assert_allclose(tr.v_dot_body, expected, rtol=1e-12)
+    assert expected[1] > 0.0
+    quad.advance(30.0)  # it drifts until it moves with the air
+    np.testing.assert_allclose(quad.truth().v_ned, wind, atol=0.05)
+
+
+def test_a_gust_rises_and_falls_as_one_minus_cosine() -> None:
+    p = Perturbations(wind_ned_m_s=(1.0, 0.0, 0.0), gust_ned_m_s=(0.0, 2.0, 0.0),
+                      gust_start_s=5.0, gust_duration_s=2.0)  # fmt: skip
+    assert p.windy and not Perturbations().windy
+    assert p.wind_at(4.9) == (1.0, 0.0, 0.0) and p.wind_at(7.1) == (1.0, 0.0, 0.0)
+    assert p.wind_at(6.0) == pytest.approx((1.0, 2.0, 0.0))  # the peak, half-way
+    assert p.wind_at(5.5) == pytest.approx((1.0, 1.0, 0.0))  # (1 - cos(pi/2)) / 2 of it
+
+
+def test_a_thrust_loss_takes_its_share_from_its_start() -> None:
+    p = Perturbations(thrust_loss=0.2, thrust_loss_start_s=0.5)
+    quad = Quadrotor(INSTANT, p, p0_ned=(0, 0, -10.0))
+    quad.set_command(HOVER_N, (0.0, 0.0, 0.0))
+    quad.advance(0.2)
+    assert quad.truth().v_dot_body[2] == pytest.approx(0.0, abs=1e-9)  # hovering
+    quad.advance(0.5)
+    assert quad.truth().v_dot_body[2] == pytest.approx(0.2 * GRAVITY_M_S2, rel=1e-9)  # sinking
+
+
+def test_a_centre_of_mass_offset_turns_the_body_with_the_thrust() -> None:
+    """The CoM 1 cm ahead of the rotors and 0.5 cm to the right: thrust T pitches the nose
+    down by T x 0.01 and rolls left by T x 0.005 (FRD)."""
+    offset = (0.01, 0.005)
+    quad = Quadrotor(INSTANT, Perturbations(com_offset_m=offset), p0_ned=(0, 0, -10.0))
+    quad.set_command(HOVER_N, (0.0, 0.0, 0.0))
+    quad.advance(0.001)
+    jx, jy, _ = VEH.inertia_kg_m2
+    w_dot = quad.truth().w_dot_body
+    assert w_dot[0] == pytest.approx(HOVER_N * 0.005 / jx, rel=1e-6)
+    assert w_dot[1] == pytest.approx(-HOVER_N * 0.01 / jy, rel=1e-6)
+
+
+def test_motor_lag_and_cable_length_scale_the_vehicle_files() -> None:
+    slow = Quadrotor(VEH, Perturbations(motor_lag_scale=2.0), p0_ned=(0, 0, -10.0),
+                     gravity_m_s2=0.0)  # fmt: skip
+    slow.set_motor_targets([1.0, 1.0, 1.0, 1.0])
+    slow.advance(2.0 * VEH.motor_time_constant_s)
+    np.testing.assert_allclose(slow.truth().motor_thrust_n, 1.0 - math.exp(-1), rtol=1e-9)
+    short = Perturbations(slung_load_kg=0.05, cable_length_scale=0.5, load_ground_contact=False)
+    hang = Quadrotor(VEH, short, p0_ned=(0, 0, -10.0))
+    below = hang.truth().load_p_ned[2] - hang.truth().p_ned[2]
+    assert below == pytest.approx(0.5 * VEH.slung_load.cable_length_m, abs=0.01)
+
+
 def test_advance_moves_whole_steps_without_drift() -> None:
     quad = Quadrotor(VEH)
     for _ in range(10):
@@ -270,6 +328,13 @@ def test_bad_start_is_refused(kwargs: dict, message: str) -> None:
         (dict(mixer_bias_n=(0.1, 0.0)), "mixer_bias_n"),
         (dict(drag="yes"), "drag"),
         (dict(load_ground_contact=1), "load_ground_contact"),
+        (dict(wind_ned_m_s=(1.0, math.inf, 0.0)), "wind_ned_m_s"),
+        (dict(gust_duration_s=0.0), "gust_duration_s"),
+        (dict(thrust_loss=1.0), "thrust_loss"),
+        (dict(thrust_loss_start_s=-1.0), "thrust_loss_start_s"),
+        (dict(com_offset_m=(0.01,)), "com_offset_m"),
+        (dict(motor_lag_scale=-1.0), "motor_lag_scale"),
+        (dict(cable_length_scale=0.0), "cable_length_scale"),
     ],
 )
 def test_bad_perturbations_are_refused(kwargs: dict, message: str) -> None:

@@ -46,6 +46,10 @@ PARAMETERS: dict[str, tuple[float, str]] = {
     "wind_east_m_s": (0.0, "steady wind towards east, m/s"),
     "thrust_loss": (0.0, "fraction of every motor's thrust lost from thrust_loss_start_s on"),
     "thrust_loss_start_s": (0.0, "when the thrust loss strikes, s of mission time"),
+    "com_offset_x_m": (0.0, "centre of mass ahead of the rotors' centre, m (body x)"),
+    "com_offset_y_m": (0.0, "centre of mass right of the rotors' centre, m (body y)"),
+    "motor_lag_scale": (1.0, "true motor time constant / the vehicle file's"),
+    "cable_length_scale": (1.0, "slung-load cable length / the vehicle file's (1 m)"),
     "rate_hz": (100.0, "control and IMU rate, Hz"),
     "delay_ms": (0.0, "sample-to-actuation delay, ms (latency compensation off)"),
 }
@@ -272,6 +276,9 @@ def _simulate(spec: CampaignSpec, p: Mapping[str, float], seed: int):
         wind_ned_m_s=(p["wind_north_m_s"], p["wind_east_m_s"], 0.0),
         thrust_loss=p["thrust_loss"],
         thrust_loss_start_s=p["thrust_loss_start_s"],
+        com_offset_m=(p["com_offset_x_m"], p["com_offset_y_m"]),
+        motor_lag_scale=p["motor_lag_scale"],
+        cable_length_scale=p["cable_length_scale"],
     )
     noise = scaled_noise(SensorNoise.from_vehicle(truth), p["noise_scale"], p["imu_bias_scale"])
     estimator = None

@@ -52,6 +52,10 @@ wind_north_m_s = { fixed = 0.0 }           # steady wind, m/s (pushes through th
 wind_east_m_s = { uniform = [-2.0, 2.0] }
 thrust_loss = { fixed = 0.0 }              # fraction of every motor's thrust lost ...
 thrust_loss_start_s = { fixed = 20.0 }     # ... from this mission time on
+com_offset_x_m = { normal = [0.0, 0.005] }  # centre of mass off the rotors' centre, m
+com_offset_y_m = { normal = [0.0, 0.005] }
+motor_lag_scale = { uniform = [0.5, 2.0] }  # true motor time constant / the vehicle file's
+cable_length_scale = { fixed = 1.0 }        # slung-load cable / the vehicle file's 1 m
 rate_hz = { fixed = 100 }
 delay_ms = { uniform = [0.0, 10.0] }       # sample-to-actuation delay, uncompensated
 """
