@@ -1,6 +1,6 @@
 """The external acceleration: what pushes the vehicle besides gravity and its own thrust.
 
-A linear Kalman filter (filterpy's) over the state x = [v (3), d (3), b (3)]: the NED velocity
+A linear Kalman filter over the state x = [v (3), d (3), b (3)]: the NED velocity
 (m/s), the external acceleration d (m/s², NED: a load, a thrust loss, wind, drag, a mixer's
 bias) and the accelerometer's bias b (m/s², body FRD). Its model and measurements:
 
@@ -32,7 +32,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
 
 GRAVITY_M_S2 = 9.81
 
@@ -61,21 +60,28 @@ class DisturbanceTuning:
 
 class DisturbanceObserver:
     """The filter of the module docstring for a vehicle of ``mass_kg``; ``gate_nis`` the
-    largest normalised innovation squared a 3-axis measurement may have."""
+    largest normalised innovation squared a 3-axis measurement may have.
+
+    The Kalman steps are written out on the model's structure (F couples only v and d, Q is
+    diagonal, each measurement has three rows) instead of filterpy's general ``KalmanFilter``,
+    which took twice as long per sample (about 110 against 220 µs in one run on this project's
+    machine) in what is, per sample, the costliest filter of a simulated flight;
+    ``tests/test_disturbance.py`` checks them against filterpy's, step for step."""
 
     def __init__(self, mass_kg: float, tuning: DisturbanceTuning, gate_nis: float) -> None:
         self._mass_kg = float(mass_kg)
         self._tuning = tuning
         self._gate_nis = float(gate_nis)
-        self._kf = KalmanFilter(dim_x=9, dim_z=3)
-        self._kf.R = np.eye(3) * tuning.velocity_noise_m_s**2
+        self._R_v = np.eye(3) * tuning.velocity_noise_m_s**2
         self._R_a = np.eye(3) * tuning.accel_noise_m_s2**2
-        self._H_v = np.hstack([np.eye(3), np.zeros((3, 6))])
-        self._H_a = np.zeros((3, 9))
-        self._H_a[:, 6:] = np.eye(3)
-        self._q_d = 2.0 * tuning.push_m_s2**2 / tuning.push_time_s
-        self._q_b = 2.0 * tuning.bias_m_s2**2 / tuning.bias_time_s
-        self._q_v = tuning.velocity_process_m_s2**2
+        q_d = 2.0 * tuning.push_m_s2**2 / tuning.push_time_s
+        q_b = 2.0 * tuning.bias_m_s2**2 / tuning.bias_time_s
+        self._q = np.array([tuning.velocity_process_m_s2**2] * 3 + [q_d] * 3 + [q_b] * 3)
+        self._diag = np.arange(9) * 10  # the diagonal of a flattened 9x9
+        self.x = np.zeros(9)
+        """The state [v_ned (m/s), d_ned (m/s²), b_body (m/s²)]."""
+        self.P = np.eye(9)
+        """Its covariance."""
         self._started = False
         self._v_last: np.ndarray | None = None
         self._gated = 0
@@ -88,18 +94,37 @@ class DisturbanceObserver:
 
     def d_ned(self) -> np.ndarray:
         """The external acceleration estimate, m/s², NED (zero before the start)."""
-        return self._kf.x[3:6].copy()
+        return self.x[3:6].copy()
 
     def b_body(self) -> np.ndarray:
         """The accelerometer bias estimate, m/s², body FRD."""
-        return self._kf.x[6:9].copy()
+        return self.x[6:9].copy()
 
     def _start(self, v_ned: np.ndarray) -> None:
-        self._kf.x = np.zeros(9)
-        self._kf.x[:3] = v_ned
-        self._kf.P = np.diag([self._tuning.velocity_noise_m_s**2] * 3
-                             + [GRAVITY_M_S2**2] * 3 + [self._tuning.bias_m_s2**2] * 3)  # fmt: skip
+        self.x = np.zeros(9)
+        self.x[:3] = v_ned
+        self.P = np.diag([self._tuning.velocity_noise_m_s**2] * 3
+                         + [GRAVITY_M_S2**2] * 3 + [self._tuning.bias_m_s2**2] * 3)  # fmt: skip
         self._started = True
+
+    def predict(self, dt_s: float, R: np.ndarray, thrust_n: float) -> None:
+        """x = F x + B u, P = F P F^T + Q dt over ``dt_s`` (F: v += d dt; u the thrust's and
+        gravity's acceleration)."""
+        dt = max(float(dt_s), 0.0)
+        x, P = self.x, self.P
+        x[:3] += (x[3:6] + np.array([0.0, 0.0, GRAVITY_M_S2]) - thrust_n / self._mass_kg
+                  * R[:, 2]) * dt  # fmt: skip
+        # F P F^T with F = I + dt E, E taking d into v: rows and columns of v gain dt d
+        P[:3, :] += dt * P[3:6, :]
+        P[:, :3] += dt * P[:, 3:6]
+        P.reshape(-1)[self._diag] += self._q * dt
+
+    def _correct(self, y: np.ndarray, PHt: np.ndarray, S: np.ndarray, H_rows) -> None:
+        """x += K y, P -= K (H P) with K = P H^T S^-1; ``H_rows`` gives H P from P."""
+        K = PHt @ np.linalg.inv(S)
+        self.x += K @ y
+        self.P -= K @ H_rows(self.P)
+        self.P = 0.5 * (self.P + self.P.T)
 
     def update(
         self,
@@ -121,21 +146,13 @@ class DisturbanceObserver:
             self._start(v_ned)
             self._v_last = v_ned
             return
-        kf = self._kf
-        Tm = thrust_n / self._mass_kg
-        dt = max(float(dt_s), 0.0)
-        F = np.eye(9)
-        F[0, 3] = F[1, 4] = F[2, 5] = dt
-        u = np.array([0.0, 0.0, GRAVITY_M_S2]) - Tm * R[:, 2]
-        kf.x = F @ kf.x
-        kf.x[:3] += u * dt
-        q = np.array([self._q_v] * 3 + [self._q_d] * 3 + [self._q_b] * 3) * dt
-        kf.P = F @ kf.P @ F.T + np.diag(q)
+        self.predict(dt_s, R, thrust_n)
         if self._v_last is None or not np.array_equal(v_ned, self._v_last):
             self._v_last = v_ned
-            y = v_ned - kf.x[:3]
-            if float(y @ np.linalg.solve(kf.P[:3, :3] + kf.R, y)) <= self._gate_nis:
-                kf.update(v_ned, H=self._H_v)
+            y = v_ned - self.x[:3]
+            S = self.P[:3, :3] + self._R_v
+            if float(y @ np.linalg.solve(S, y)) <= self._gate_nis:
+                self._correct(y, self.P[:, :3].copy(), S, lambda P: P[:3, :])
                 self._gated = 0
             else:
                 self.rejected_velocity += 1
@@ -145,6 +162,11 @@ class DisturbanceObserver:
                     self._gated = 0
                 return
         if accel_m_s2 is not None:
-            self._H_a[:, 3:6] = R.T
+            Tm = thrust_n / self._mass_kg
             z = np.asarray(accel_m_s2, dtype=float) + np.array([0.0, 0.0, Tm])
-            kf.update(z, R=self._R_a, H=self._H_a)
+            # H = [0, R^T, I]: H x = R^T d + b, P H^T = P_d R + P_b (columns 3:6 and 6:9)
+            P = self.P
+            PHt = P[:, 3:6] @ R + P[:, 6:9]
+            S = R.T @ PHt[3:6] + PHt[6:9] + self._R_a
+            y = z - (R.T @ self.x[3:6] + self.x[6:9])
+            self._correct(y, PHt, S, lambda P: R.T @ P[3:6, :] + P[6:9, :])

@@ -130,3 +130,36 @@ def test_a_non_finite_estimate_is_rejected_like_any_input():
     bad = dataclasses.replace(good, a_ext_ned=np.array([math.nan, 0.0, 0.0]))
     assert ctrl.update(0.01, bad, Reference(p)) is first
     assert ctrl.rejected_inputs == 1 and ctrl.numerical_faults == 0
+
+
+def test_the_written_out_steps_are_filterpys_kalman_filter():
+    """The observer's predict and updates against filterpy's general KalmanFilter on the same
+    model, sample by sample: a tilted, turning vehicle, a push, noise."""
+    from filterpy.kalman import KalmanFilter
+    from scipy.spatial.transform import Rotation
+
+    tuning = DisturbanceTuning(0.008, 0.04)
+    dob = DisturbanceObserver(M, tuning, 1e9)  # no gate: every sample taken by both
+    rng = np.random.default_rng(3)
+    v0 = np.array([0.1, -0.2, 0.05])
+    dob.update(0.01, v0, None, np.eye(3), M * G)
+    kf = KalmanFilter(dim_x=9, dim_z=3)
+    kf.x, kf.P = dob.x.copy(), dob.P.copy()
+    q_d = 2 * tuning.push_m_s2**2 / tuning.push_time_s
+    q_b = 2 * tuning.bias_m_s2**2 / tuning.bias_time_s
+    q = np.array([tuning.velocity_process_m_s2**2] * 3 + [q_d] * 3 + [q_b] * 3)
+    for k in range(200):
+        dt, T = 0.01, M * G * (1.0 + 0.1 * math.sin(k / 10))
+        R = Rotation.from_rotvec([0.1 * math.sin(k / 7), -0.05, 0.02 * k]).as_matrix()
+        v = v0 + rng.normal(0, 0.01, 3)  # never the same twice: each one taken
+        accel = rng.normal(0, 0.05, 3) + np.array([0.0, 0.0, -T / M])
+        dob.update(dt, v, accel, R, T)
+        F = np.eye(9)
+        F[0, 3] = F[1, 4] = F[2, 5] = dt
+        u = (np.array([0.0, 0.0, G]) - T / M * R[:, 2]) * dt
+        kf.predict(u=np.concatenate([u, np.zeros(6)]), B=np.eye(9), F=F, Q=np.diag(q * dt))
+        kf.update(v, R=np.eye(3) * 0.008**2, H=np.hstack([np.eye(3), np.zeros((3, 6))]))
+        H_a = np.hstack([np.zeros((3, 3)), R.T, np.eye(3)])
+        kf.update(accel + np.array([0.0, 0.0, T / M]), R=np.eye(3) * 0.04**2, H=H_a)
+        np.testing.assert_allclose(dob.x, kf.x, rtol=1e-7, atol=1e-10)
+        np.testing.assert_allclose(dob.P, kf.P, rtol=1e-6, atol=1e-12)
