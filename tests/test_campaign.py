@@ -276,3 +276,12 @@ def test_an_unreachable_scheduler_is_a_clear_error(tmp_path):
     assert run.returncode == 1
     assert f"cannot reach the Dask scheduler at tcp://127.0.0.1:{port}" in run.stderr
     assert "Traceback" not in run.stderr
+
+
+def test_a_gust_drawn_by_a_campaign_reaches_the_plant():
+    base = {"mission": "hover", "estimator": "ekf", "mission_params": SHORT}
+    calm = fly(spec_from_dict({"campaign": base}), 0)
+    gust = {"gust_east_m_s": 3.0, "gust_start_s": 3.0, "gust_duration_s": 1.0}
+    gusty = fly(spec_from_dict({"campaign": base, "parameters": gust}), 0)
+    assert not gusty["crashed"] and gusty["gust_east_m_s"] == 3.0
+    assert gusty["max_err_m"] > 2.0 * calm["max_err_m"], (gusty, calm)  # it pushed

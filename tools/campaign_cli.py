@@ -50,6 +50,10 @@ imu_bias_scale = { fixed = 0.0 }           # gyro and accelerometer biases x the
 drag = { fixed = 0 }                       # 1: the vehicle file's drag model
 wind_north_m_s = { fixed = 0.0 }           # steady wind, m/s (pushes through the drag model)
 wind_east_m_s = { uniform = [-2.0, 2.0] }
+gust_north_m_s = { fixed = 0.0 }           # peak of a (1 - cos) gust, m/s ...
+gust_east_m_s = { normal = [0.0, 1.5] }
+gust_start_s = { uniform = [12.0, 30.0] }  # ... starting then (mission time, s) ...
+gust_duration_s = { fixed = 2.0 }          # ... and lasting this long
 thrust_loss = { fixed = 0.0 }              # fraction of every motor's thrust lost ...
 thrust_loss_start_s = { fixed = 20.0 }     # ... from this mission time on
 com_offset_x_m = { normal = [0.0, 0.005] }  # centre of mass off the rotors' centre, m
