@@ -307,6 +307,7 @@ def test_cli_smoke_writes_json(tmp_path):
         (["--latency-ms", "soon"], "expected a number of ms"),
         (["--eta-gate", "0"], "expected a speed > 0 m/s or inf"),
         (["--delay-ms", "20", "--estimator-report"], "flies without --delay-ms"),
+        (["--controller", "px4", "--no-disturbance-ff"], "the paper's controller's"),
     ],
 )
 def test_cli_rejects_bad_input_with_exit_2(argv, message, capsys):
@@ -325,6 +326,15 @@ def test_bench_prints_and_writes_json(tmp_path, capsys):
     assert set(figures) == {"nominal_us_per_step", "slung50_us_per_step"}
     assert all(v > 0 for v in figures.values())
     assert "nominal_us_per_step" in capsys.readouterr().out
+
+
+def test_cli_no_disturbance_ff_flies_the_papers_law(tmp_path):
+    out = tmp_path / "m.json"
+    assert main(["--case", "slung50_takeoff", "--no-disturbance-ff", "--no-plots",
+                 "--json", str(out)]) == 0  # fmt: skip
+    doc = json.loads(out.read_text())
+    assert doc["settings"]["disturbance_ff"] is False
+    assert doc["cases"][0]["rmse_m"] == flown_paper_law("slung50_takeoff").metrics.rmse_m
 
 
 def test_cli_flies_a_baseline_controller(tmp_path, capsys):
