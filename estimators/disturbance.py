@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-GRAVITY_M_S2 = 9.81
+from estimators.kinematics import GRAVITY_M_S2
 
 
 @dataclass(frozen=True)

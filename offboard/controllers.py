@@ -19,6 +19,7 @@ from offboard.baselines.px4 import PX4Controller
 from offboard.baselines.se3 import SE3Controller
 from offboard.control import Command, LyapunovController, Reference, State
 from offboard.control.attitude import quaternion_error
+from offboard.control.position import GRAVITY_M_S2
 
 BASELINES: dict[str, Callable[..., object]] = {
     "se3": SE3Controller,
@@ -58,7 +59,7 @@ class Guarded:
         self.vehicle = inner.vehicle
         self.rejected_inputs = 0
         self.numerical_faults = 0
-        self._last = Command(float(inner.vehicle.mass_kg) * 9.81, np.zeros(3), False)
+        self._last = Command(float(inner.vehicle.mass_kg) * GRAVITY_M_S2, np.zeros(3), False)
         self._q = np.array([0.0, 0.0, 0.0, 1.0])
 
     def update(self, t: float, state: State, ref: Reference) -> Command:
