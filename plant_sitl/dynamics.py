@@ -39,7 +39,8 @@ Model (NED inertial frame, FRD body frame, g = 9.81 m/s² along +z NED):
   1 m cable and ground contact the load touches the ground near the lowest point of each lap
   (the paper's experiments raised the path by 30 cm for that reason).
 
-Everything inside a step is plain Python floats: numpy on 3-vectors is far slower at this size.
+The steps themselves are compiled (``plant_sitl.rigid_body``); the class keeps the state, the
+commands, the ground and the read-out.
 """
 
 from __future__ import annotations
@@ -50,6 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from plant_sitl import rigid_body as rb
 from plant_sitl.mixer import unmix_floats
 from plant_sitl.perturbations import NO_PERTURBATIONS, Perturbations, finite_values
 from plant_sitl.rotation import quat_from_yaw, quat_normalize, yaw_from_quat
@@ -189,7 +191,7 @@ class Quadrotor:
         self._perturbations = perturbations
         self._windy = perturbations.windy
         self._drag_on = perturbations.drag or self._windy
-        self._wind = perturbations.wind_at(0.0)
+        self._wind = np.array(perturbations.wind_at(0.0))
         self._lossy = perturbations.thrust_loss > 0.0
         self._efficiency = perturbations.thrust_efficiency_at(0.0)
         self._com_x, self._com_y = perturbations.com_offset_m
@@ -208,14 +210,16 @@ class Quadrotor:
                     "a vehicle starting on the ground (p0_ned z = 0) is level: "
                     "give a yaw-only q0 or use yaw0_rad"
                 )
-        self._state: list[float] = [*p0, *v0, *q.tolist(), *w0]
+        state = [*p0, *v0, *q.tolist(), *w0]
 
         self._mL = perturbations.slung_load_kg
         self._load_ground = perturbations.load_ground_contact
         if self._mL > 0.0:
-            self._init_load(p0, load_p0_ned, load_v0_ned)
-        self._motor = [0.0, 0.0, 0.0, 0.0]
-        self._target = [0.0, 0.0, 0.0, 0.0]
+            state += self._init_load(p0, load_p0_ned, load_v0_ned)
+        self._state = np.array(state)
+        self._params = self._kernel_params()
+        self._motor = np.zeros(4)
+        self._target = np.zeros(4)
         self._steps = 0
         self._t_requested_s = 0.0
 
@@ -224,7 +228,8 @@ class Quadrotor:
         p0: list[float],
         load_p0_ned: Sequence[float] | None,
         load_v0_ned: Sequence[float],
-    ) -> None:
+    ) -> list[float]:
+        """The cable's constants; returns the load's initial position and velocity."""
         sl = self.vehicle.slung_load
         self._l0 = sl.cable_length_m * self.perturbations.cable_length_scale
         self._kc = sl.cable_stiffness_n_m
@@ -245,7 +250,26 @@ class Quadrotor:
             lp = finite_values("load_p0_ned", load_p0_ned, 3)
             if lp[2] > 0.0 and self._load_ground:
                 raise ValueError(f"load_p0_ned z = {lp[2]} is below the ground: give z <= 0")
-        self._state += [*lp, *finite_values("load_v0_ned", load_v0_ned, 3)]
+        return [*lp, *finite_values("load_v0_ned", load_v0_ned, 3)]
+
+    def _kernel_params(self) -> np.ndarray:
+        """The constants of ``plant_sitl.rigid_body``'s kernels, at its ``P_*`` indices."""
+        c = np.zeros(rb.N_PARAMS)
+        c[rb.P_H], c[rb.P_G], c[rb.P_INV_M] = self._h, self._g, self._inv_m
+        c[rb.P_JX : rb.P_JZ + 1] = self._J
+        c[rb.P_DYZ : rb.P_DXY + 1] = self._J_diff
+        c[rb.P_ARM], c[rb.P_CD] = self._l, self._cd
+        c[rb.P_LAG_HALF], c[rb.P_LAG_FULL] = self._lag_half, self._lag_full
+        c[rb.P_COM_X], c[rb.P_COM_Y] = self._com_x, self._com_y
+        c[rb.P_DRAG] = float(self._drag_on)
+        c[rb.P_D_LIN : rb.P_D_LIN + 3] = self._d_lin
+        c[rb.P_D_QUAD : rb.P_D_QUAD + 3] = self._d_quad
+        c[rb.P_LOAD_KG] = self._mL
+        if self._mL > 0.0:
+            c[rb.P_CABLE_M], c[rb.P_CABLE_K], c[rb.P_CABLE_C] = self._l0, self._kc, self._cc
+            c[rb.P_MU], c[rb.P_V_EPS] = self._mu, self._v_eps
+        c[rb.P_LOAD_GROUND] = float(self._load_ground)
+        return c
 
     # ----------------------------------------------------------------- commands
     def set_command(self, thrust_n: float, torque_nm: Sequence[float]) -> None:
@@ -291,7 +315,7 @@ class Quadrotor:
 
     def _set_targets(self, motors: list[float]) -> None:
         tmax = self._tmax
-        self._target = [0.0 if t < 0.0 else tmax if t > tmax else t for t in motors]
+        self._target = np.array([0.0 if t < 0.0 else tmax if t > tmax else t for t in motors])
 
     # ----------------------------------------------------------------- time
     @property
@@ -332,197 +356,52 @@ class Quadrotor:
             raise ValueError(f"duration_s must be finite and >= 0, got {duration_s}")
         self._t_requested_s += duration_s
         n = round(self._t_requested_s * self.physics_hz) - self._steps
-        step = self._step
-        for _ in range(n):
-            step()
+        while n > 0:
+            wind, efficiency = self._air_and_motors(n)
+            done, self._on_ground, touched = rb.rk4_steps(
+                self._state, self._motor, self._target, n, self._on_ground, self._params,
+                wind, efficiency,
+            )  # fmt: skip
+            self._steps += done
+            n -= done
+            if touched:
+                self._touch_down(self._state)
 
-    def _mix(self, m: list[float]) -> tuple[float, float, float, float]:
-        """Eq. 64 on floats."""
-        m1, m2, m3, m4 = m
-        lm = self._l
-        return (
-            m1 + m2 + m3 + m4,
-            lm * (m1 - m2 - m3 + m4),
-            lm * (m3 + m4 - m1 - m2),
-            self._cd * (m1 - m2 + m3 - m4),
-        )
-
-    def _step(self) -> None:
-        h = self._h
-        s = self._state
-        tgt = self._target
-        a_half, a_full = self._lag_half, self._lag_full
-        m0 = tgt if a_half == 0.0 else self._motor  # no lag: thrust jumps at the step
-        t1, t2, t3, t4 = tgt
-        n1, n2, n3, n4 = m0
-        m_half = [
-            t1 + (n1 - t1) * a_half,
-            t2 + (n2 - t2) * a_half,
-            t3 + (n3 - t3) * a_half,
-            t4 + (n4 - t4) * a_half,
-        ]
-        m_end = [
-            t1 + (n1 - t1) * a_full,
-            t2 + (n2 - t2) * a_full,
-            t3 + (n3 - t3) * a_full,
-            t4 + (n4 - t4) * a_full,
-        ]
+    def _air_and_motors(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The air's velocity (at each step's middle, NED) and the thrust efficiency for the
+        next ``n`` steps, one row each; one row only when neither changes. The last step's are
+        kept for ``truth``."""
         if self._windy or self._lossy:
-            self._air_and_motors(self._steps * h)
-        mix = self._acting if self._lossy else self._mix
-        u0, u_half, u_end = mix(m0), mix(m_half), mix(m_end)
-        load = self._mL > 0.0
-        load_contact = load and self._load_ground and s[15] >= 0.0
-        fixed = self._on_ground
-        d = self._deriv
-        if fixed and d(s, u_end, False, load_contact)[5] < 0.0:
-            fixed = self._on_ground = False
-        hh = 0.5 * h
-        k1 = d(s, u0, fixed, load_contact)
-        k2 = d(s, u_half, fixed, load_contact, k1, hh)
-        k3 = d(s, u_half, fixed, load_contact, k2, hh)
-        k4 = d(s, u_end, fixed, load_contact, k3, h)
-        h6 = h / 6.0
-        s = [
-            x + h6 * (a + 2.0 * (b + c) + e)
-            for x, a, b, c, e in zip(s, k1, k2, k3, k4, strict=True)
-        ]
-        qx, qy, qz, qw = s[6:10]
-        n = 1.0 / math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-        s[6:10] = (qx * n, qy * n, qz * n, qw * n)
-        if s[2] > 0.0:
-            self._touch_down(s)
-        if load and self._load_ground and s[15] > 0.0:
-            s[15] = 0.0
-            if s[18] > 0.0:
-                s[18] = 0.0
-        self._state = s
-        self._motor = m_end
-        self._steps += 1
+            p, h = self._perturbations, self._h
+            t = [(self._steps + i) * h for i in range(n)]
+            wind = np.array([p.wind_at(ti + 0.5 * h) for ti in t])
+            efficiency = np.array([p.thrust_efficiency_at(ti) for ti in t])
+            self._wind, self._efficiency = wind[-1], float(efficiency[-1])
+            return wind, efficiency
+        return self._wind.reshape(1, 3), np.array([self._efficiency])
 
-    def _air_and_motors(self, t_s: float) -> None:
-        """The wind (at the step's middle) and the thrust efficiency for the step from
-        ``t_s``."""
-        p = self._perturbations
-        self._wind = p.wind_at(t_s + 0.5 * self._h)
-        self._efficiency = p.thrust_efficiency_at(t_s)
-
-    def _acting(self, m: list[float]) -> tuple[float, float, float, float]:
-        """Eq. 64 on what the motors give after the thrust loss."""
-        e = self._efficiency
-        T, tx, ty, tz = self._mix(m)
-        return (e * T, e * tx, e * ty, e * tz)
-
-    def _touch_down(self, s: list[float]) -> None:
+    def _touch_down(self, s: np.ndarray) -> None:
         """Landing: rest on z = 0, level, keeping the heading."""
         s[2] = 0.0
-        s[3:6] = (0.0, 0.0, 0.0)
-        level = quat_from_yaw(yaw_from_quat(s[6:10]))
-        if float(level @ np.array(s[6:10])) < 0.0:
+        s[3:6] = 0.0
+        level = quat_from_yaw(yaw_from_quat(s[6:10].tolist()))
+        if float(level @ s[6:10]) < 0.0:
             level = -level  # keep q continuous (same hemisphere as before)
-        s[6:10] = level.tolist()
-        s[10:13] = (0.0, 0.0, 0.0)
+        s[6:10] = level
+        s[10:13] = 0.0
         self._on_ground = True
 
-    def _deriv(
-        self,
-        s: list[float],
-        u: tuple[float, float, float, float],
-        fixed: bool,
-        load_contact: bool,
-        k: list[float] | None = None,
-        c: float = 0.0,
-    ) -> list[float]:
-        """Time derivative at the state ``s + c k`` (the RK4 stage; ``s`` when ``k`` is None):
-        Eqs. 1-4 in NED velocity form, cable, load."""
-        T, tx, ty, tz = u
-        if k is None:
-            vx, vy, vz, qx, qy, qz, qw, wx, wy, wz = s[3:13]
-        else:  # the position is needed for the cable only (below)
-            vx, vy, vz = s[3] + c * k[3], s[4] + c * k[4], s[5] + c * k[5]
-            qx, qy = s[6] + c * k[6], s[7] + c * k[7]
-            qz, qw = s[8] + c * k[8], s[9] + c * k[9]
-            wx, wy, wz = s[10] + c * k[10], s[11] + c * k[11], s[12] + c * k[12]
-        g = self._g
-        # third column of R(q): body z axis in NED
-        r13 = 2.0 * (qx * qz + qy * qw)
-        r23 = 2.0 * (qy * qz - qx * qw)
-        r33 = 1.0 - 2.0 * (qx * qx + qy * qy)
-        fx = fy = fz = 0.0  # external non-gravitational force, NED
-        if self._drag_on:
-            r11 = 1.0 - 2.0 * (qy * qy + qz * qz)
-            r12 = 2.0 * (qx * qy - qz * qw)
-            r21 = 2.0 * (qx * qy + qz * qw)
-            r22 = 1.0 - 2.0 * (qx * qx + qz * qz)
-            r31 = 2.0 * (qx * qz - qy * qw)
-            r32 = 2.0 * (qy * qz + qx * qw)
-            rx, ry, rz = vx - self._wind[0], vy - self._wind[1], vz - self._wind[2]
-            ux = r11 * rx + r21 * ry + r31 * rz  # air-relative velocity, body
-            uy = r12 * rx + r22 * ry + r32 * rz
-            uz = r13 * rx + r23 * ry + r33 * rz
-            speed = math.sqrt(ux * ux + uy * uy + uz * uz)
-            dl, dq = self._d_lin, self._d_quad
-            bx = -(dl[0] + dq[0] * speed) * ux
-            by = -(dl[1] + dq[1] * speed) * uy
-            bz = -(dl[2] + dq[2] * speed) * uz
-            fx = r11 * bx + r12 * by + r13 * bz
-            fy = r21 * bx + r22 * by + r23 * bz
-            fz = r31 * bx + r32 * by + r33 * bz
-        if self._mL > 0.0:
-            if k is None:
-                px, py, pz, lx, ly, lz, lvx, lvy, lvz = s[0], s[1], s[2], *s[13:19]
-            else:
-                px, py, pz = s[0] + c * k[0], s[1] + c * k[1], s[2] + c * k[2]
-                lx, ly, lz = s[13] + c * k[13], s[14] + c * k[14], s[15] + c * k[15]
-                lvx, lvy, lvz = s[16] + c * k[16], s[17] + c * k[17], s[18] + c * k[18]
-            dx, dy, dz = lx - px, ly - py, lz - pz
-            length = math.sqrt(dx * dx + dy * dy + dz * dz)
-            cx = cy = cz = 0.0  # cable force on the vehicle, NED
-            if length > self._l0:
-                rate = (dx * (lvx - vx) + dy * (lvy - vy) + dz * (lvz - vz)) / length
-                tension = self._kc * (length - self._l0) + self._cc * rate
-                if tension > 0.0:
-                    per_m = tension / length
-                    cx, cy, cz = per_m * dx, per_m * dy, per_m * dz
-            inv_ml = 1.0 / self._mL
-            alx, aly, alz = -cx * inv_ml, -cy * inv_ml, g - cz * inv_ml
-            if load_contact and alz > 0.0:
-                normal = alz  # ground reaction per unit load mass
-                alz = 0.0
-                vh = math.sqrt(lvx * lvx + lvy * lvy)
-                friction = self._mu * normal / (vh if vh > self._v_eps else self._v_eps)
-                alx -= friction * lvx
-                aly -= friction * lvy
-            fx += cx
-            fy += cy
-            fz += cz
-            tail = [lvx, lvy, lvz, alx, aly, alz]
-        else:
-            tail = []
-        if fixed:
-            return [0.0] * 13 + tail
-        inv_m = self._inv_m
-        a = -T * inv_m
-        jx, jy, jz = self._J
-        dyz, dzx, dxy = self._J_diff
-        return [
-            vx,
-            vy,
-            vz,
-            a * r13 + fx * inv_m,
-            a * r23 + fy * inv_m,
-            a * r33 + g + fz * inv_m,
-            0.5 * (qw * wx + qy * wz - qz * wy),
-            0.5 * (qw * wy + qz * wx - qx * wz),
-            0.5 * (qw * wz + qx * wy - qy * wx),
-            -0.5 * (qx * wx + qy * wy + qz * wz),
-            (tx + self._com_y * T + dyz * wy * wz) / jx,  # the thrust's arm about the CoM
-            (ty - self._com_x * T + dzx * wz * wx) / jy,
-            (tz + dxy * wx * wy) / jz,
-            *tail,
-        ]
-
     # ----------------------------------------------------------------- output
+    def _derivative_now(self) -> np.ndarray:
+        """The state's time derivative now, under the motors' present thrust."""
+        state = self._state
+        contact = bool(self._mL > 0.0 and self._load_ground and state[15] >= 0.0)
+        u, k = np.empty(4), np.empty(state.shape[0])
+        rb.mix(self._motor, self._efficiency, self._params, u)
+        rb.derivative(state, u, self._on_ground, contact, np.zeros_like(k), 0.0, self._params,
+                      self._wind, k)  # fmt: skip
+        return k
+
     def truth(self) -> TruthState:
         """The exact state now, with accelerations and the ideal accelerometer reading.
 
@@ -534,13 +413,12 @@ class Quadrotor:
             rad/s²), specific force (body FRD, m/s²), motor thrusts (N), ground contact and
             the slung load's position and velocity (NED; None without a load).
         """
-        s = self._state
+        state = self._state
         load = self._mL > 0.0
-        contact = load and self._load_ground and s[15] >= 0.0
-        mix = self._acting if self._lossy else self._mix
-        k = self._deriv(s, mix(self._motor), self._on_ground, contact)
+        k = self._derivative_now()
+        s = state.tolist()
         vx, vy, vz, qx, qy, qz, qw, wx, wy, wz = s[3:13]
-        ax, ay, az = k[3:6]
+        ax, ay, az = k[3:6].tolist()
         # R(q)^T, body FRD <- NED, row by row (the columns of R(q))
         r11 = 1.0 - 2.0 * (qy * qy + qz * qz)
         r21 = 2.0 * (qx * qy + qz * qw)

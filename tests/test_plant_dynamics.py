@@ -376,8 +376,7 @@ def test_frd_torque_signs(torque_nm, axis: int, direction_ned) -> None:
 def _truth_reference(quad: Quadrotor):
     """truth()'s derived fields the slow way: R(q) as a matrix, np.cross (the first version)."""
     s = quad._state
-    contact = quad._mL > 0.0 and quad._load_ground and s[15] >= 0.0
-    k = quad._deriv(s, quad._mix(quad._motor), quad._on_ground, contact)
+    k = quad._derivative_now()
     R = rotation_matrix(np.array(s[6:10]))
     v_body = R.T @ np.array(s[3:6])
     a_ned = np.array(k[3:6])
