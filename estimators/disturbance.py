@@ -24,6 +24,12 @@ measurement noises those of the vehicle file. With the paper's vehicle and senso
 the accelerometer's bias is told apart within seconds. A faster random walk of d made no
 difference to the flights (``quad-sim --suite paper``) but more noise. Pure: numpy in, numpy
 out.
+
+The Kalman steps are written out on the model's structure (F couples only v and d, Q is
+diagonal, each measurement has three rows) and compiled by numba (cached beside this file):
+filterpy's general ``KalmanFilter`` took about 220 µs per sample and the same steps in numpy
+about 110, in what was, per sample, the costliest filter of a simulated flight; compiled they
+take a few. ``tests/test_disturbance.py`` checks them against filterpy's, step for step.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from estimators.kinematics import GRAVITY_M_S2
 
@@ -58,26 +65,120 @@ class DisturbanceTuning:
                 raise ValueError(f"DisturbanceTuning.{name} must be finite and > 0, got {v!r}")
 
 
+@njit(cache=True)
+def _inv3(S: np.ndarray, out: np.ndarray) -> bool:
+    """``out`` = S^-1 of a 3x3 (adjugate over determinant); False when S is singular."""
+    a, b, c = S[0, 0], S[0, 1], S[0, 2]
+    d, e, f = S[1, 0], S[1, 1], S[1, 2]
+    g, h, i = S[2, 0], S[2, 1], S[2, 2]
+    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * A + b * B + c * C
+    if not (det != 0.0 and math.isfinite(det)):
+        return False
+    inv = 1.0 / det
+    out[0, 0], out[0, 1], out[0, 2] = A * inv, (c * h - b * i) * inv, (b * f - c * e) * inv
+    out[1, 0], out[1, 1], out[1, 2] = B * inv, (a * i - c * g) * inv, (c * d - a * f) * inv
+    out[2, 0], out[2, 1], out[2, 2] = C * inv, (b * g - a * h) * inv, (a * e - b * d) * inv
+    return True
+
+
+@njit(cache=True)
+def _predict(
+    x: np.ndarray, P: np.ndarray, q: np.ndarray, dt: float, a_thrust: np.ndarray, g: float
+) -> None:
+    """x = F x + B u, P = F P F^T + Q dt (F: v += d dt; ``a_thrust`` the thrust's acceleration,
+    NED), in place."""
+    x[0] += (x[3] - a_thrust[0]) * dt
+    x[1] += (x[4] - a_thrust[1]) * dt
+    x[2] += (x[5] + g - a_thrust[2]) * dt
+    # F P F^T with F = I + dt E, E taking d into v: rows and columns of v gain dt d
+    for i in range(3):
+        for j in range(9):
+            P[i, j] += dt * P[i + 3, j]
+    for i in range(9):
+        for j in range(3):
+            P[i, j] += dt * P[i, j + 3]
+    for i in range(9):
+        P[i, i] += q[i] * dt
+
+
+@njit(cache=True)
+def _correct(x: np.ndarray, P: np.ndarray, y: np.ndarray, PHt: np.ndarray, S: np.ndarray,
+             HP: np.ndarray) -> bool:  # fmt: skip
+    """x += K y, P -= K (H P), K = P H^T S^-1, then P symmetrised; False (nothing changed)
+    when S is singular."""
+    S_inv = np.empty((3, 3))
+    if not _inv3(S, S_inv):
+        return False
+    K = np.zeros((9, 3))
+    for i in range(9):
+        for j in range(3):
+            K[i, j] = PHt[i, 0] * S_inv[0, j] + PHt[i, 1] * S_inv[1, j] + PHt[i, 2] * S_inv[2, j]
+    for i in range(9):
+        x[i] += K[i, 0] * y[0] + K[i, 1] * y[1] + K[i, 2] * y[2]
+        for j in range(9):
+            P[i, j] -= K[i, 0] * HP[0, j] + K[i, 1] * HP[1, j] + K[i, 2] * HP[2, j]
+    for i in range(9):
+        for j in range(i + 1, 9):
+            m = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = m
+            P[j, i] = m
+    return True
+
+
+@njit(cache=True)
+def _correct_velocity(
+    x: np.ndarray, P: np.ndarray, v_ned: np.ndarray, r_v: float, gate_nis: float
+) -> int:
+    """The velocity measurement z = v (H = [I, 0, 0]): 1 taken, 0 outside the gate (nothing
+    changed), -1 a singular innovation covariance."""
+    y = v_ned - x[:3]
+    S = P[:3, :3].copy()
+    for i in range(3):
+        S[i, i] += r_v
+    S_inv = np.empty((3, 3))
+    if not _inv3(S, S_inv):
+        return -1
+    if y @ (S_inv @ y) > gate_nis:
+        return 0
+    return 1 if _correct(x, P, y, P[:, :3].copy(), S, P[:3, :].copy()) else -1
+
+
+@njit(cache=True)
+def _correct_accel(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray, r_a: float) -> bool:
+    """The accelerometer's residual z = R^T d + b (H = [0, R^T, I]); False: singular."""
+    PHt = np.empty((9, 3))  # P H^T = P_d R + P_b (columns 3:6 and 6:9)
+    for i in range(9):
+        for j in range(3):
+            PHt[i, j] = P[i, 3] * R[0, j] + P[i, 4] * R[1, j] + P[i, 5] * R[2, j] + P[i, 6 + j]
+    S = np.empty((3, 3))
+    HP = np.empty((3, 9))
+    y = np.empty(3)
+    for i in range(3):
+        for j in range(3):
+            RtPHt = R[0, i] * PHt[3, j] + R[1, i] * PHt[4, j] + R[2, i] * PHt[5, j]
+            S[i, j] = RtPHt + PHt[6 + i, j]
+        S[i, i] += r_a
+        for j in range(9):
+            HP[i, j] = R[0, i] * P[3, j] + R[1, i] * P[4, j] + R[2, i] * P[5, j] + P[6 + i, j]
+        y[i] = z[i] - (R[0, i] * x[3] + R[1, i] * x[4] + R[2, i] * x[5] + x[6 + i])
+    return _correct(x, P, y, PHt, S, HP)
+
+
 class DisturbanceObserver:
     """The filter of the module docstring for a vehicle of ``mass_kg``; ``gate_nis`` the
-    largest normalised innovation squared a 3-axis measurement may have.
-
-    The Kalman steps are written out on the model's structure (F couples only v and d, Q is
-    diagonal, each measurement has three rows) instead of filterpy's general ``KalmanFilter``,
-    which took twice as long per sample (about 110 against 220 µs in one run on this project's
-    machine) in what is, per sample, the costliest filter of a simulated flight;
-    ``tests/test_disturbance.py`` checks them against filterpy's, step for step."""
+    largest normalised innovation squared a 3-axis measurement may have. The steps are the
+    compiled ones of the module docstring."""
 
     def __init__(self, mass_kg: float, tuning: DisturbanceTuning, gate_nis: float) -> None:
         self._mass_kg = float(mass_kg)
         self._tuning = tuning
         self._gate_nis = float(gate_nis)
-        self._R_v = np.eye(3) * tuning.velocity_noise_m_s**2
-        self._R_a = np.eye(3) * tuning.accel_noise_m_s2**2
         q_d = 2.0 * tuning.push_m_s2**2 / tuning.push_time_s
         q_b = 2.0 * tuning.bias_m_s2**2 / tuning.bias_time_s
         self._q = np.array([tuning.velocity_process_m_s2**2] * 3 + [q_d] * 3 + [q_b] * 3)
-        self._diag = np.arange(9) * 10  # the diagonal of a flattened 9x9
+        self._r_v = tuning.velocity_noise_m_s**2
+        self._r_a = tuning.accel_noise_m_s2**2
         self.x = np.zeros(9)
         """The state [v_ned (m/s), d_ned (m/s²), b_body (m/s²)]."""
         self.P = np.eye(9)
@@ -110,21 +211,8 @@ class DisturbanceObserver:
     def predict(self, dt_s: float, R: np.ndarray, thrust_n: float) -> None:
         """x = F x + B u, P = F P F^T + Q dt over ``dt_s`` (F: v += d dt; u the thrust's and
         gravity's acceleration)."""
-        dt = max(float(dt_s), 0.0)
-        x, P = self.x, self.P
-        x[:3] += (x[3:6] + np.array([0.0, 0.0, GRAVITY_M_S2]) - thrust_n / self._mass_kg
-                  * R[:, 2]) * dt  # fmt: skip
-        # F P F^T with F = I + dt E, E taking d into v: rows and columns of v gain dt d
-        P[:3, :] += dt * P[3:6, :]
-        P[:, :3] += dt * P[:, 3:6]
-        P.reshape(-1)[self._diag] += self._q * dt
-
-    def _correct(self, y: np.ndarray, PHt: np.ndarray, S: np.ndarray, H_rows) -> None:
-        """x += K y, P -= K (H P) with K = P H^T S^-1; ``H_rows`` gives H P from P."""
-        K = PHt @ np.linalg.inv(S)
-        self.x += K @ y
-        self.P -= K @ H_rows(self.P)
-        self.P = 0.5 * (self.P + self.P.T)
+        a_thrust = (thrust_n / self._mass_kg) * np.ascontiguousarray(R[:, 2], dtype=float)
+        _predict(self.x, self.P, self._q, max(float(dt_s), 0.0), a_thrust, GRAVITY_M_S2)
 
     def update(
         self,
@@ -149,10 +237,10 @@ class DisturbanceObserver:
         self.predict(dt_s, R, thrust_n)
         if self._v_last is None or not np.array_equal(v_ned, self._v_last):
             self._v_last = v_ned
-            y = v_ned - self.x[:3]
-            S = self.P[:3, :3] + self._R_v
-            if float(y @ np.linalg.solve(S, y)) <= self._gate_nis:
-                self._correct(y, self.P[:, :3].copy(), S, lambda P: P[:3, :])
+            taken = _correct_velocity(self.x, self.P, v_ned, self._r_v, self._gate_nis)
+            if taken < 0:
+                raise np.linalg.LinAlgError("disturbance filter: singular velocity innovation")
+            if taken:
                 self._gated = 0
             else:
                 self.rejected_velocity += 1
@@ -162,11 +250,8 @@ class DisturbanceObserver:
                     self._gated = 0
                 return
         if accel_m_s2 is not None:
-            Tm = thrust_n / self._mass_kg
-            z = np.asarray(accel_m_s2, dtype=float) + np.array([0.0, 0.0, Tm])
-            # H = [0, R^T, I]: H x = R^T d + b, P H^T = P_d R + P_b (columns 3:6 and 6:9)
-            P = self.P
-            PHt = P[:, 3:6] @ R + P[:, 6:9]
-            S = R.T @ PHt[3:6] + PHt[6:9] + self._R_a
-            y = z - (R.T @ self.x[3:6] + self.x[6:9])
-            self._correct(y, PHt, S, lambda P: R.T @ P[3:6, :] + P[6:9, :])
+            z = np.array(accel_m_s2, dtype=float)
+            z[2] += thrust_n / self._mass_kg
+            R = np.ascontiguousarray(R, dtype=float)
+            if not _correct_accel(self.x, self.P, z, R, self._r_a):
+                raise np.linalg.LinAlgError("disturbance filter: singular accelerometer innovation")
