@@ -134,6 +134,17 @@ def finite_vector(x: np.ndarray, n: int, limit: float = math.inf) -> np.ndarray 
     return a if max(map(abs, values)) <= limit else None
 
 
+def all_finite(*arrays: np.ndarray) -> bool:
+    """Whether every element of ``arrays`` is finite: one sum each, since a NaN or an inf
+    anywhere makes the total NaN or infinite (so does a total past 1.8e308 of finite values,
+    which no estimate reaches: such a sample is refused, the safe side)."""
+    total = 0.0
+    with np.errstate(over="ignore", invalid="ignore"):  # inf - inf is NaN: not finite
+        for a in arrays:
+            total += float(a.sum())
+    return math.isfinite(total)
+
+
 def command_vector(torque_nm: np.ndarray, thrust_n: float) -> tuple[np.ndarray, float]:
     """Validate the command: it comes from our own controller, so non-finite is a bug."""
     tau = np.asarray(torque_nm, dtype=float)

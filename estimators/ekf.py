@@ -37,6 +37,7 @@ from estimators.common import (
     GYRO_RANGE_RAD_S,
     CountingEstimator,
     Estimate,
+    all_finite,
     command_vector,
     finite_vector,
 )
@@ -477,12 +478,7 @@ class EkfEstimator(CountingEstimator):
                 est = self._take_sample(t_s, gyro, accel, q, v_body, tau_cmd, thrust_cmd)
         except (np.linalg.LinAlgError, ZeroDivisionError, ValueError, OverflowError):
             est = None
-        if est is None or not (
-            np.all(np.isfinite(est.w_body))
-            and np.all(np.isfinite(est.w_dot_body))
-            and np.all(np.isfinite(est.v_dot_body))
-            and np.all(np.isfinite(self._ekf.P))
-        ):
+        if est is None or not all_finite(est.w_body, est.w_dot_body, est.v_dot_body, self._ekf.P):
             self._resets += 1
             self._gyro_ok = self._accel_ok = False
             if not np.all(np.isfinite(self._u_act)):

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from estimators.common import all_finite
 from estimators.kinematics import v_body_from_ned, v_dot_body_from_imu
 from offboard.control import Command, State
 from offboard.link import Telemetry
@@ -32,11 +33,9 @@ def state_from_telemetry(
             )
         except (ArithmeticError, ValueError, np.linalg.LinAlgError):
             est = None  # a wild sample broke the filter's algebra: fly on the raw sensors
-        if est is not None and all(
-            np.all(np.isfinite(x)) for x in (est.w_body, est.v_dot_body, est.w_dot_body)
-        ):
+        if est is not None and all_finite(est.w_body, est.v_dot_body, est.w_dot_body):
             a_ext = est.a_ext_ned
-            if a_ext is not None and not np.all(np.isfinite(a_ext)):
+            if a_ext is not None and not all_finite(a_ext):
                 a_ext = None
             return State(tel.p_ned, v_b, tel.q, est.w_body, est.v_dot_body, est.w_dot_body,
                          a_ext)  # fmt: skip

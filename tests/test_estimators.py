@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from estimators.actuators import Mixer, MixerGeometry, MotorLag
 from estimators.baselines import LowPass2p
-from estimators.common import SampleClock
+from estimators.common import SampleClock, all_finite
 from estimators.ekf import (
     EkfEstimator,
     EkfTuning,
@@ -472,3 +472,20 @@ def test_readings_beyond_any_imu_range_are_refused_like_nan(name):
     assert after.rejected_gyro == before.rejected_gyro + 1
     assert after.rejected_accel == before.rejected_accel + 1
     assert abs(out.w_body[0] - 0.1) < 0.05 and abs(last.w_body[0] - 0.1) < 0.05
+
+
+@pytest.mark.parametrize(
+    ("arrays", "expected"),
+    [
+        ((np.zeros(3), np.eye(9)), True),
+        ((np.array([1e300, -1e300, 5.0]),), True),
+        ((np.array([0.0, np.nan, 1.0]),), False),
+        ((np.array([np.inf, 0.0]),), False),
+        ((np.array([np.inf]), np.array([-np.inf])), False),  # inf - inf: NaN, still caught
+        ((np.array([1.0]), np.array([-np.inf])), False),
+    ],
+)
+def test_all_finite_catches_any_nan_or_inf(arrays, expected):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # and says nothing about it
+        assert all_finite(*arrays) is expected

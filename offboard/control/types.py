@@ -12,6 +12,8 @@ import numpy as np
 
 
 def _vec(x, n: int, name: str) -> np.ndarray:
+    if type(x) is np.ndarray and x.shape == (n,) and x.dtype == np.float64:
+        return x  # already what it must be (the common case, checked first for speed)
     a = np.asarray(x, dtype=float).reshape(-1)
     if a.shape != (n,):
         raise ValueError(f"{name} must have {n} elements, got shape {np.shape(x)}")
