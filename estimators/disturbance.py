@@ -26,10 +26,11 @@ difference to the flights (``quad-sim --suite paper``) but more noise. Pure: num
 out.
 
 The Kalman steps are written out on the model's structure (F couples only v and d, Q is
-diagonal, each measurement has three rows) and compiled by numba (cached beside this file):
-filterpy's general ``KalmanFilter`` took about 220 µs per sample and the same steps in numpy
-about 110, in what was, per sample, the costliest filter of a simulated flight; compiled they
-take a few. ``tests/test_disturbance.py`` checks them against filterpy's, step for step.
+diagonal, each measurement has three rows) and compiled by numba when this module is imported
+(cached beside this file): filterpy's general ``KalmanFilter`` took about 220 µs per sample
+and the same steps in numpy about 110, in what was, per sample, the costliest filter of a
+simulated flight; compiled they take a few. ``tests/test_disturbance.py`` checks them against
+filterpy's, step for step.
 """
 
 from __future__ import annotations
@@ -38,9 +39,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import boolean, float64, int64, njit, void
 
 from estimators.kinematics import GRAVITY_M_S2
+
+_VEC = float64[::1]
+_MAT = float64[:, ::1]
 
 
 @dataclass(frozen=True)
@@ -65,7 +69,7 @@ class DisturbanceTuning:
                 raise ValueError(f"DisturbanceTuning.{name} must be finite and > 0, got {v!r}")
 
 
-@njit(cache=True)
+@njit(boolean(_MAT, _MAT), cache=True)
 def _inv3(S: np.ndarray, out: np.ndarray) -> bool:
     """``out`` = S^-1 of a 3x3 (adjugate over determinant); False when S is singular."""
     a, b, c = S[0, 0], S[0, 1], S[0, 2]
@@ -82,7 +86,7 @@ def _inv3(S: np.ndarray, out: np.ndarray) -> bool:
     return True
 
 
-@njit(cache=True)
+@njit(void(_VEC, _MAT, _VEC, float64, _VEC, float64), cache=True)
 def _predict(
     x: np.ndarray, P: np.ndarray, q: np.ndarray, dt: float, a_thrust: np.ndarray, g: float
 ) -> None:
@@ -102,7 +106,7 @@ def _predict(
         P[i, i] += q[i] * dt
 
 
-@njit(cache=True)
+@njit(boolean(_VEC, _MAT, _VEC, _MAT, _MAT, _MAT), cache=True)
 def _correct(x: np.ndarray, P: np.ndarray, y: np.ndarray, PHt: np.ndarray, S: np.ndarray,
              HP: np.ndarray) -> bool:  # fmt: skip
     """x += K y, P -= K (H P), K = P H^T S^-1, then P symmetrised; False (nothing changed)
@@ -126,7 +130,7 @@ def _correct(x: np.ndarray, P: np.ndarray, y: np.ndarray, PHt: np.ndarray, S: np
     return True
 
 
-@njit(cache=True)
+@njit(int64(_VEC, _MAT, _VEC, float64, float64), cache=True)
 def _correct_velocity(
     x: np.ndarray, P: np.ndarray, v_ned: np.ndarray, r_v: float, gate_nis: float
 ) -> int:
@@ -144,7 +148,7 @@ def _correct_velocity(
     return 1 if _correct(x, P, y, P[:, :3].copy(), S, P[:3, :].copy()) else -1
 
 
-@njit(cache=True)
+@njit(boolean(_VEC, _MAT, _VEC, _MAT, float64), cache=True)
 def _correct_accel(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray, r_a: float) -> bool:
     """The accelerometer's residual z = R^T d + b (H = [0, R^T, I]); False: singular."""
     PHt = np.empty((9, 3))  # P H^T = P_d R + P_b (columns 3:6 and 6:9)
@@ -229,7 +233,7 @@ class DisturbanceObserver:
         estimator's own gate screens it). A velocity whose innovation is outside the gate is not
         taken and counted in ``rejected_velocity``; two in a row restart the filter from the
         velocity."""
-        v_ned = np.asarray(v_ned, dtype=float)
+        v_ned = np.ascontiguousarray(v_ned, dtype=float)
         if not self._started:
             self._start(v_ned)
             self._v_last = v_ned

@@ -1,12 +1,14 @@
 """The plant's time step compiled: the derivative of Eqs. 1-4 with motors, drag and the slung
 load, and the RK4 steps over it (``plant_sitl.dynamics`` states the model).
 
-Numba compiles these kernels to machine code on first use and caches them beside this file
-(``cache=True``), so later processes load them at once. The flight's constants travel in one
-float array (``params``, the ``P_*`` indices) and the state in another, in the order of
-``Quadrotor``: p, v (NED), q (scalar last), w (body), then the load's p and v (NED) when there
-is one. Without fast-math the compiled arithmetic is IEEE's, operation for operation the
-plain-Python model this replaced, so a flight gives the same figures bit for bit.
+Numba compiles these kernels to machine code when this module is first imported (their
+signatures are given, so it happens at import, never in the middle of a real-time loop) and
+caches them beside this file (``cache=True``): later imports load them in a fraction of a
+second. The flight's constants travel in one float array (``params``, the ``P_*`` indices)
+and the state in another, in the order of ``Quadrotor``: p, v (NED), q (scalar last), w (body),
+then the load's p and v (NED) when there is one. Without fast-math the compiled arithmetic is
+IEEE's, operation for operation the plain-Python model this replaced, so a flight gives the
+same figures bit for bit.
 
 Why compiled: a paper flight is 35 300 steps of four derivatives each; in Python floats that
 was a fifth of a simulated flight's time, compiled it is a few per cent (``quad-bench --only
@@ -18,7 +20,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import boolean, float64, int64, njit, types, void
+
+_VEC = float64[::1]
 
 P_H = 0
 P_G = 1
@@ -39,7 +43,7 @@ P_LOAD_GROUND = 28  # 1.0: the load has a ground
 N_PARAMS = 29
 
 
-@njit(cache=True)
+@njit(void(_VEC, float64, _VEC, _VEC), cache=True)
 def mix(m: np.ndarray, efficiency: float, params: np.ndarray, out: np.ndarray) -> None:
     """Eq. 64 on the motor thrusts ``m`` (N) times the fraction ``efficiency`` that acts:
     ``out`` = (T, tau_x, tau_y, tau_z)."""
@@ -51,7 +55,7 @@ def mix(m: np.ndarray, efficiency: float, params: np.ndarray, out: np.ndarray) -
     out[3] = efficiency * (params[P_CD] * (m1 - m2 + m3 - m4))
 
 
-@njit(cache=True)
+@njit(void(_VEC, _VEC, boolean, boolean, _VEC, float64, _VEC, _VEC, _VEC), cache=True)
 def derivative(
     s: np.ndarray,
     u: np.ndarray,
@@ -143,7 +147,12 @@ def derivative(
     out[12] = (tz + params[P_DXY] * wx * wy) / params[P_JZ]
 
 
-@njit(cache=True)
+@njit(
+    types.Tuple((int64, boolean, boolean))(
+        _VEC, _VEC, _VEC, int64, boolean, _VEC, float64[:, ::1], _VEC
+    ),
+    cache=True,
+)
 def rk4_steps(
     s: np.ndarray,
     motor: np.ndarray,
