@@ -25,7 +25,10 @@ class EstimatorSetup:
     constant (0: thrust follows the command at once); ``mixer``, the nominal mixer whose motor
     limits clip the command (None: no limits); ``velocity_noise_m_s``, the per-sample noise of
     the velocity (LOCAL_POSITION_NED) the EKF's disturbance filter takes (default 5 cm/s, a
-    GNSS receiver's; a motion-capture system is far better)."""
+    GNSS receiver's; a motion-capture system is far better); ``external_force``, whether the
+    EKF also estimates the external acceleration (``Estimate.a_ext_ned``, the disturbance
+    filter): off when the controller flown does not use it, which saves that filter's time
+    (about a tenth of a simulated flight's) and changes nothing else."""
 
     J: np.ndarray
     mass_kg: float
@@ -35,6 +38,7 @@ class EstimatorSetup:
     motor_time_constant_s: float = 0.0
     mixer: MixerGeometry | None = None
     velocity_noise_m_s: float = 0.05
+    external_force: bool = True
 
     def __post_init__(self) -> None:
         J = np.array(self.J, dtype=float)
@@ -50,6 +54,9 @@ class EstimatorSetup:
         if not (math.isfinite(tm) and tm >= 0):
             raise ValueError(f"motor_time_constant_s must be finite and >= 0, got {tm!r}")
         object.__setattr__(self, "motor_time_constant_s", tm)
+        if not isinstance(self.external_force, (bool, np.bool_)):
+            raise ValueError(f"external_force must be True or False, got {self.external_force!r}")
+        object.__setattr__(self, "external_force", bool(self.external_force))
 
 
 def make_estimator(name: str, setup: EstimatorSetup) -> Estimator:
@@ -63,8 +70,9 @@ def make_estimator(name: str, setup: EstimatorSetup) -> Estimator:
             tuning,
             setup.motor_time_constant_s,
             setup.mixer,
-            DisturbanceTuning(setup.velocity_noise_m_s, setup.accel_noise_m_s2),
-        )
+            (DisturbanceTuning(setup.velocity_noise_m_s, setup.accel_noise_m_s2)
+             if setup.external_force else None),
+        )  # fmt: skip
     if name == "px4":
         return Px4Estimator(setup.imu_rate_hz)
     if name == "fd":

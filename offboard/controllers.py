@@ -101,3 +101,10 @@ def build_controller(
     if name not in BASELINES:
         raise ValueError(f"unknown controller {name!r}: choose one of {', '.join(CONTROLLERS)}")
     return Guarded(BASELINES[name](nominal_vehicle, rate_hz=rate_hz), name)
+
+
+def uses_external_force(controller: object) -> bool:
+    """Whether ``controller`` flies the external-acceleration estimate (``State.a_ext_ned``):
+    only the paper's controller with its disturbance feed-forward on does; an estimator for any
+    other can leave that filter out (``estimators.registry.EstimatorSetup.external_force``)."""
+    return isinstance(controller, LyapunovController) and controller.disturbance_feedforward

@@ -163,3 +163,39 @@ def test_the_written_out_steps_are_filterpys_kalman_filter():
         kf.update(accel + np.array([0.0, 0.0, T / M]), R=np.eye(3) * 0.04**2, H=H_a)
         np.testing.assert_allclose(dob.x, kf.x, rtol=1e-7, atol=1e-10)
         np.testing.assert_allclose(dob.P, kf.P, rtol=1e-6, atol=1e-12)
+
+
+def test_without_the_external_force_the_ekf_gives_the_same_estimates_and_no_push():
+    """``EstimatorSetup.external_force=False`` leaves the disturbance filter out: the rest of
+    the EKF's estimate is the same sample for sample, and ``a_ext_ned`` is None."""
+    from estimators.registry import EstimatorSetup, make_estimator
+
+    J = np.diag(PAPER_VEHICLE.inertia_kg_m2)
+    with_push, without = (
+        make_estimator("ekf", EstimatorSetup(J, M, 100.0, 0.007, 0.04, external_force=on))
+        for on in (True, False)
+    )
+    rng = np.random.default_rng(5)
+    for k in range(300):
+        t = 0.01 * k
+        gyro = np.array([0.3 * math.sin(t), -0.2, 0.1 * math.cos(2 * t)]) + rng.normal(0, 0.007, 3)
+        accel = np.array([0.0, 0.0, -G]) + rng.normal(0, 0.04, 3)
+        v_body = np.array([0.5 * math.sin(t), 0.1, 0.0])
+        torque, thrust = np.array([1e-3 * math.sin(3 * t), 0.0, 0.0]), M * G * 1.1
+        a = with_push.update(t, gyro, accel, LEVEL, v_body, torque, thrust)
+        b = without.update(t, gyro, accel, LEVEL, v_body, torque, thrust)
+        assert b.a_ext_ned is None and a.a_ext_ned is not None
+        for name in ("w_body", "w_dot_body", "v_dot_body"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert np.linalg.norm(a.a_ext_ned) > 0.5  # the 10 % thrust surplus is a push it sees
+    with pytest.raises(ValueError, match="external_force must be True or False"):
+        EstimatorSetup(J, M, 100.0, 0.007, 0.04, external_force="yes")
+
+
+def test_only_the_papers_controller_with_its_feed_forward_uses_the_external_force():
+    from offboard.controllers import CONTROLLERS, build_controller, uses_external_force
+
+    assert uses_external_force(LyapunovController(PAPER_VEHICLE))
+    assert not uses_external_force(LyapunovController(disturbance_feedforward=False))
+    for name in CONTROLLERS[1:]:
+        assert not uses_external_force(build_controller(name, PAPER_VEHICLE, 100.0))

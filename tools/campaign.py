@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from offboard.controllers import CONTROLLERS, build_controller
+from offboard.controllers import CONTROLLERS, build_controller, uses_external_force
 from offboard.missions import MISSIONS, get_mission
 from offboard.nominal_vehicle import PAPER_VEHICLE
 from plant_sitl.dynamics import Perturbations
@@ -288,10 +288,11 @@ def _simulate(spec: CampaignSpec, p: Mapping[str, float], seed: int):
         cable_length_scale=p["cable_length_scale"],
     )
     noise = scaled_noise(SensorNoise.from_vehicle(truth), p["noise_scale"], p["imu_bias_scale"])
+    controller = build_controller(spec.controller, PAPER_VEHICLE, rate_hz, spec.disturbance_ff)
     estimator = None
     if spec.estimator != "none":
-        estimator = build_estimator(spec.estimator, truth, PAPER_VEHICLE, rate_hz)
-    controller = build_controller(spec.controller, PAPER_VEHICLE, rate_hz, spec.disturbance_ff)
+        estimator = build_estimator(spec.estimator, truth, PAPER_VEHICLE, rate_hz,
+                                    uses_external_force(controller))  # fmt: skip
     log = simulate(mission, truth, None, perturbations, noise, seed=seed, rate_hz=rate_hz,
                    estimator=estimator, controller=controller,
                    delay_s=p["delay_ms"] * 1e-3)  # fmt: skip

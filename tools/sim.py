@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from offboard.control.controller import Limits, LyapunovController
-from offboard.controllers import CONTROLLERS, build_controller
+from offboard.controllers import CONTROLLERS, build_controller, uses_external_force
 from offboard.missions import MISSIONS, get_mission
 from offboard.nominal_vehicle import NominalVehicle, load_vehicle
 from plant_sitl.true_vehicle import VehicleModel, load_vehicle_model
@@ -235,13 +235,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     results = []
     for case in cases:
         try:
-            estimator = build_estimator(args.estimator, truth, nominal, args.rate_hz)
             controller = None
             if args.controller != "lyapunov":
                 controller = build_controller(args.controller, nominal, args.rate_hz)
             elif not args.disturbance_ff:
                 controller = LyapunovController(nominal, rate_hz=args.rate_hz, limits=limits,
                                                 disturbance_feedforward=False)  # fmt: skip
+            external_force = controller is None or uses_external_force(controller)
+            estimator = build_estimator(args.estimator, truth, nominal, args.rate_hz,
+                                        external_force)  # fmt: skip
             result = run_case(case, args.mission, args.duration, truth, nominal, args.seed,
                               args.rate_hz, args.physics_hz, estimator, args.delay_s,
                               args.latency_s, limits, controller)  # fmt: skip

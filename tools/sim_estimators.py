@@ -76,12 +76,17 @@ class TruthEstimator:
 
 
 def estimator_setup(
-    truth_vehicle: VehicleModel, nominal_vehicle: NominalVehicle, rate_hz: float
+    truth_vehicle: VehicleModel,
+    nominal_vehicle: NominalVehicle,
+    rate_hz: float,
+    external_force: bool = True,
 ) -> EstimatorSetup:
     """Estimator parameters in the simulation: the NOMINAL inertia and mass, the IMU at the
     control rate, the noise figures of the vehicle file's [sensors] table (the filter is tuned
     for the sensors the vehicle carries, whether or not the case switches the noise on) and the
-    motor time constant of the vehicle file (the nominal file has none), the nominal mixer."""
+    motor time constant of the vehicle file (the nominal file has none), the nominal mixer;
+    ``external_force`` as in ``EstimatorSetup`` (``offboard.controllers.uses_external_force``
+    says whether a controller needs it)."""
     sensors = truth_vehicle.sensors
     return EstimatorSetup(
         J=nominal_vehicle.J,
@@ -94,16 +99,22 @@ def estimator_setup(
             nominal_vehicle.arm_length_m, nominal_vehicle.c_d_m, nominal_vehicle.motor_thrust_max_n
         ),
         velocity_noise_m_s=sensors.velocity_m_s,
+        external_force=external_force,
     )
 
 
 def build_estimator(
-    name: str, truth_vehicle: VehicleModel, nominal_vehicle: NominalVehicle, rate_hz: float
+    name: str,
+    truth_vehicle: VehicleModel,
+    nominal_vehicle: NominalVehicle,
+    rate_hz: float,
+    external_force: bool = True,
 ) -> Estimator:
     """A fresh estimator ``name`` (one of ``SIM_ESTIMATORS``) for ``tools.simulation.simulate``:
-    ``truth`` gives a :class:`TruthEstimator`."""
+    ``truth`` gives a :class:`TruthEstimator`; ``external_force`` as in ``EstimatorSetup``."""
     if name == TRUTH_ESTIMATOR:
         return TruthEstimator()
     if name not in ESTIMATOR_NAMES:
         raise ValueError(f"unknown estimator {name!r}: choose one of {', '.join(SIM_ESTIMATORS)}")
-    return make_estimator(name, estimator_setup(truth_vehicle, nominal_vehicle, rate_hz))
+    setup = estimator_setup(truth_vehicle, nominal_vehicle, rate_hz, external_force)
+    return make_estimator(name, setup)

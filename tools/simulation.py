@@ -36,6 +36,7 @@ import numpy as np
 from estimators.kinematics import v_body_from_ned
 from offboard.control import Command, LyapunovController, State
 from offboard.control.controller import Limits
+from offboard.controllers import uses_external_force
 from offboard.inputs import state_from_telemetry
 from offboard.link import Telemetry
 from offboard.missions import Mission, get_mission
@@ -454,8 +455,9 @@ def run_case(
         The plant's integration rate, Hz.
     estimator : Estimator or str, optional
         A name of ``tools.sim_estimators.SIM_ESTIMATORS`` (``ekf``, the default, ``px4``,
-        ``fd``, ``truth``: a fresh one is built for the flight), an Estimator, or None for the
-        raw sensors (v_dot from the accelerometer, w_dot from the controller's model).
+        ``fd``, ``truth``: a fresh one is built for the flight, with the external-force filter
+        only if the controller uses it), an Estimator, or None for the raw sensors (v_dot from
+        the accelerometer, w_dot from the controller's model).
     delay_s, latency_s : float
         Sample-to-actuation delay and latency compensation, s, as in :func:`simulate`.
     limits : Limits, optional
@@ -472,9 +474,12 @@ def run_case(
         window from ``TRANSIENT_S`` s after the figure-8's start) and the wall time, s.
     """
     truth_vehicle = truth_vehicle or load_vehicle_model()
+    if controller is None and limits is not None:
+        controller = LyapunovController(nominal_vehicle, rate_hz=rate_hz, limits=limits)
     if isinstance(estimator, str):
+        external_force = controller is None or uses_external_force(controller)
         estimator = build_estimator(estimator, truth_vehicle, nominal_vehicle or PAPER_VEHICLE,
-                                    rate_hz)  # fmt: skip
+                                    rate_hz, external_force)  # fmt: skip
     params: dict[str, float | bool] = {"altitude_offset_m": case.altitude_offset_m}
     if case.airborne_start:
         params["airborne_start"] = True
@@ -482,8 +487,6 @@ def run_case(
         params["t_end_s"] = t_end_s
     mission = get_mission(mission_name, **params)
     noise = SensorNoise.from_vehicle(truth_vehicle) if case.noise else SensorNoise.none()
-    if controller is None and limits is not None:
-        controller = LyapunovController(nominal_vehicle, rate_hz=rate_hz, limits=limits)
     t0 = time.perf_counter()
     log = simulate(mission, truth_vehicle, nominal_vehicle, case.plant_perturbations(), noise,
                    seed, rate_hz, physics_hz, estimator, controller, delay_s,
