@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
@@ -285,3 +286,20 @@ def test_a_gust_drawn_by_a_campaign_reaches_the_plant():
     gusty = fly(spec_from_dict({"campaign": base, "parameters": gust}), 0)
     assert not gusty["crashed"] and gusty["gust_east_m_s"] == 3.0
     assert gusty["max_err_m"] > 2.0 * calm["max_err_m"], (gusty, calm)  # it pushed
+
+
+def test_a_remembered_trajectory_gives_the_same_references_and_keeps_them_read_only():
+    from offboard.missions import get_mission
+    from tools.campaign import RememberedTrajectory
+
+    trajectory = get_mission("paper").trajectory
+    remembered = RememberedTrajectory(trajectory, max_kept=3)
+    times = [0.0, 5.0, 12.34, 30.0, 12.34, 30.0]
+    for t in times:
+        got, want = remembered(t), trajectory(t)
+        for name in ("p", "v", "a", "jerk", "snap", "yaw", "yaw_rate", "yaw_acc"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+        with pytest.raises(ValueError, match="read-only"):
+            got.p[0] = 1.0
+    assert remembered(12.34) is remembered(12.34)  # kept: computed once
+    assert remembered(30.0) is not remembered(30.0)  # beyond max_kept: computed each time

@@ -12,17 +12,19 @@ reason, never an exception. Execution and storage are ``tools.campaign_run``'s.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from offboard.control import Reference
 from offboard.controllers import CONTROLLERS, build_controller, uses_external_force
-from offboard.missions import MISSIONS, get_mission
+from offboard.missions import MISSIONS, Mission, get_mission
 from offboard.nominal_vehicle import PAPER_VEHICLE
 from plant_sitl.dynamics import Perturbations
 from plant_sitl.true_vehicle import load_vehicle_model
@@ -172,6 +174,11 @@ class CampaignSpec:
         """The mission every flight flies (``offboard.missions.get_mission``)."""
         return get_mission(self.mission, **dict(self.mission_params))
 
+    def shared_mission(self):
+        """:meth:`build_mission` built once per process, its references remembered
+        (:class:`RememberedTrajectory`): a campaign's flights all ask for the same ones."""
+        return _remembered_mission(self.mission, self.mission_params)
+
     def with_flights(self, flights: int) -> CampaignSpec:
         """The same campaign with another number of flights (``--flights``)."""
         return dataclasses.replace(self, flights=flights)
@@ -226,6 +233,35 @@ def spec_from_dict(data: Mapping, where: str = "campaign") -> CampaignSpec:
         raise ValueError(f"{where}: {exc}") from None
 
 
+class RememberedTrajectory:
+    """A trajectory that keeps the references it gives, by time, up to ``max_kept`` of them.
+
+    Every flight of a campaign samples its mission at the same times (whole plant steps), and
+    a reference costs about as much as the plant's step: computed once per process and shared,
+    read-only (its arrays cannot be written), it is the very same value for every flight."""
+
+    def __init__(self, trajectory: Callable[[float], Reference], max_kept: int = 20_000) -> None:
+        self._trajectory = trajectory
+        self._max_kept = max_kept
+        self._kept: dict[float, Reference] = {}
+
+    def __call__(self, t_s: float) -> Reference:
+        ref = self._kept.get(t_s)
+        if ref is None:
+            ref = self._trajectory(t_s)
+            for a in (ref.p, ref.v, ref.a, ref.jerk, ref.snap):
+                a.setflags(write=False)
+            if len(self._kept) < self._max_kept:
+                self._kept[t_s] = ref
+        return ref
+
+
+@functools.cache
+def _remembered_mission(name: str, params: tuple) -> Mission:
+    mission = get_mission(name, **dict(params))
+    return dataclasses.replace(mission, trajectory=RememberedTrajectory(mission.trajectory))
+
+
 def fly(spec: CampaignSpec, flight: int) -> dict[str, object]:
     """Flight ``flight`` of the campaign, as one row: ``flight``, ``seed``, every parameter,
     the metrics against the true state, ``crashed`` and ``why``, ``sim_s``, ``wall_s``."""
@@ -270,7 +306,7 @@ def noise_seed(seed: int, flight: int) -> int:
 def _simulate(spec: CampaignSpec, p: Mapping[str, float], seed: int):
     truth = load_vehicle_model()
     rate_hz = float(p["rate_hz"])
-    mission = spec.build_mission()
+    mission = spec.shared_mission()
     perturbations = Perturbations(
         inertia_scale=p["inertia_scale"],
         mass_scale=p["mass_scale"],
