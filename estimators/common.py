@@ -135,13 +135,14 @@ def finite_vector(x: np.ndarray, n: int, limit: float = math.inf) -> np.ndarray 
 
 
 def all_finite(*arrays: np.ndarray) -> bool:
-    """Whether every element of ``arrays`` is finite: one sum each, since a NaN or an inf
+    """Whether every element of ``arrays`` is finite: one sum of all, since a NaN or an inf
     anywhere makes the total NaN or infinite (so does a total past 1.8e308 of finite values,
-    which no estimate reaches: such a sample is refused, the safe side)."""
+    which no estimate reaches: such a sample is refused, the safe side). The sum is Python's
+    over the elements as floats, which neither warns nor raises (inf - inf is NaN) and, for
+    the few elements of an estimate, takes a fraction of numpy's per-call cost."""
     total = 0.0
-    with np.errstate(over="ignore", invalid="ignore"):  # inf - inf is NaN: not finite
-        for a in arrays:
-            total += float(a.sum())
+    for a in arrays:
+        total += sum(a.reshape(-1).tolist())
     return math.isfinite(total)
 
 

@@ -10,10 +10,16 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 
 def finite_values(name: str, values: Sequence[float], size: int) -> list[float]:
+    """``values`` as ``size`` floats; ValueError naming ``name`` if they are not that."""
     try:
-        out = [float(v) for v in values]
+        if type(values) is np.ndarray and values.dtype == np.float64 and values.ndim == 1:
+            out = values.tolist()  # the common case (a command's array), without a loop
+        else:
+            out = [float(v) for v in values]
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name} must list {size} numbers, got {values!r}") from exc
     if len(out) != size or not all(math.isfinite(v) for v in out):
