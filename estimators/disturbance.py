@@ -51,7 +51,11 @@ _MAT = float64[:, ::1]
 class DisturbanceTuning:
     """Noise description of the disturbance filter: the measurement noises (per sample, as the
     vehicle file gives them), and the size and time scale of the random walks of d and b (their
-    intensity ``2 sigma² / tau``, as in ``EkfTuning``)."""
+    intensity ``2 sigma² / tau``, as in ``EkfTuning``); ``settled_sd_m_s2``, the standard
+    deviation of d (its largest axis, the filter's own) below which the estimate is given
+    (:attr:`DisturbanceObserver.settled`): on a (re)start d is unknown to g, and the first
+    velocities, before an accelerometer sample has pinned it, pass their noise into it (a
+    tenth of a second after take-off, pushes of 1 m/s² that were not there)."""
 
     velocity_noise_m_s: float
     accel_noise_m_s2: float
@@ -60,10 +64,12 @@ class DisturbanceTuning:
     bias_m_s2: float = 0.05
     bias_time_s: float = 300.0
     velocity_process_m_s2: float = 0.01
+    settled_sd_m_s2: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("velocity_noise_m_s", "accel_noise_m_s2", "push_m_s2", "push_time_s",
-                     "bias_m_s2", "bias_time_s", "velocity_process_m_s2"):  # fmt: skip
+                     "bias_m_s2", "bias_time_s", "velocity_process_m_s2",
+                     "settled_sd_m_s2"):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"DisturbanceTuning.{name} must be finite and > 0, got {v!r}")
@@ -183,6 +189,7 @@ class DisturbanceObserver:
         self._q = np.array([tuning.velocity_process_m_s2**2] * 3 + [q_d] * 3 + [q_b] * 3)
         self._r_v = tuning.velocity_noise_m_s**2
         self._r_a = tuning.accel_noise_m_s2**2
+        self._settled_var = tuning.settled_sd_m_s2**2
         self.x = np.zeros(9)
         """The state [v_ned (m/s), d_ned (m/s²), b_body (m/s²)]."""
         self.P = np.eye(9)
@@ -196,6 +203,13 @@ class DisturbanceObserver:
     def started(self) -> bool:
         """Whether a velocity has started the filter."""
         return self._started
+
+    @property
+    def settled(self) -> bool:
+        """Whether the filter is sure enough of d to give it: started, and the standard
+        deviation of each axis of d below ``DisturbanceTuning.settled_sd_m_s2``."""
+        P, limit = self.P, self._settled_var
+        return self._started and max(P[3, 3], P[4, 4], P[5, 5]) <= limit
 
     def d_ned(self) -> np.ndarray:
         """The external acceleration estimate, m/s², NED (zero before the start)."""

@@ -242,7 +242,8 @@ class EkfEstimator(CountingEstimator):
         None: no limits.
     disturbance : DisturbanceTuning, optional
         Also estimate the external acceleration (``estimators.disturbance``, from the velocity,
-        the accelerometer and the modelled thrust) into ``Estimate.a_ext_ned``; None: not.
+        the accelerometer and the modelled thrust) into ``Estimate.a_ext_ned``, None until
+        that filter has settled (``DisturbanceObserver.settled``); None: not.
 
     Raises
     ------
@@ -522,7 +523,8 @@ class EkfEstimator(CountingEstimator):
         if self._push is not None:
             R = rotation_matrix(q_ok)
             self._push.update(dt, R @ v_ok, accel if accel_taken else None, R, self._u_act[0])
-            a_ext = self._push.d_ned()
+            if self._push.settled:
+                a_ext = self._push.d_ned()
         x = self._ekf.x.tolist()
         w = x[:3]
         a0, a1, a2 = _eq4_floats(w, self._u_act[1:].tolist(), self._J_rows, self._J_inv_rows)

@@ -87,15 +87,49 @@ def test_tuning_refuses_what_is_not_a_noise():
 
 def test_the_feed_forward_is_bounded_up_shrunk_by_its_band_and_bounded_in_all():
     lim = Limits()
-    assert bounded_disturbance((0.0, 0.0, -G), lim) == pytest.approx(
-        (0.0, 0.0, -(lim.d_up_max_m_s2 - lim.d_deadband_m_s2))
-    )  # the ground's reaction: at most a tenth of g up, less the band
-    assert bounded_disturbance((0.5 * lim.d_deadband_m_s2, 0.0, 0.0), lim) == (0.0, 0.0, 0.0)
-    x = bounded_disturbance((1.0, 0.0, 0.0), lim)
-    assert x == pytest.approx((1.0 - lim.d_deadband_m_s2, 0.0, 0.0))
-    big = bounded_disturbance((30.0, 40.0, 0.0), lim)
+    up, _ = bounded_disturbance((0.0, 0.3, -G), lim, True)  # on the ground, a side push
+    shrink = 1.0 - lim.d_deadband_m_s2 / math.hypot(0.3, lim.d_up_max_m_s2)
+    assert up[2] == pytest.approx(-lim.d_up_max_m_s2 * shrink)  # the ground's reaction: bounded
+    x, on = bounded_disturbance((1.0, 0.0, 0.0), lim, False)
+    assert on and x == pytest.approx((1.0 - lim.d_deadband_m_s2, 0.0, 0.0))
+    big, _ = bounded_disturbance((30.0, 40.0, 0.0), lim, False)
     assert math.hypot(*big) == pytest.approx(lim.d_max_m_s2)
     assert big[0] / big[1] == pytest.approx(0.75)  # the direction kept
+
+
+def test_the_feed_forward_engages_above_its_threshold_and_lets_go_within_the_band():
+    """Hysteresis: noise-sized estimates are never fed; a push is, until it is gone."""
+    lim = Limits()
+    between = (0.5 * (lim.d_deadband_m_s2 + lim.d_engage_m_s2), 0.0, 0.0)
+    assert bounded_disturbance(between, lim, False) == ((0.0, 0.0, 0.0), False)
+    fed, on = bounded_disturbance(between, lim, True)  # already engaged: it stays
+    assert on and fed[0] == pytest.approx(between[0] - lim.d_deadband_m_s2)
+    inside = (0.9 * lim.d_deadband_m_s2, 0.0, 0.0)
+    assert bounded_disturbance(inside, lim, True) == ((0.0, 0.0, 0.0), False)
+    assert bounded_disturbance((0.0, 0.0, -G), lim, False) == ((0.0, 0.0, 0.0), False)
+    rng = np.random.default_rng(2)
+    engaged = False
+    for _ in range(30_000):  # five minutes of the estimate's noise at 100 Hz (0.02 per axis)
+        fed, engaged = bounded_disturbance(tuple(rng.normal(0.0, 0.02, 3)), lim, engaged)
+        assert fed == (0.0, 0.0, 0.0)
+
+
+def test_the_controller_keeps_its_feed_engaged_from_one_update_to_the_next():
+    ctrl = LyapunovController(PAPER_VEHICLE)
+    p = np.array([0.0, 0.0, -1.0])
+    half = 0.5 * (Limits().d_deadband_m_s2 + Limits().d_engage_m_s2)
+    thrusts = []
+    for k, push in enumerate((half, 1.0, half, 0.0, half)):
+        state = State(p, np.zeros(3), LEVEL, np.zeros(3), a_ext_ned=np.array([0.0, 0.0, push]))
+        thrusts.append(ctrl.update(0.01 * k, state, Reference(p)).thrust_n)
+        if k in (0, 3, 4):
+            assert tuple(ctrl.diagnostics().d_ned) == (0.0, 0.0, 0.0), k
+        else:
+            assert ctrl.diagnostics().d_ned[2] > 0.0, k
+    ctrl.reset()
+    state = State(p, np.zeros(3), LEVEL, np.zeros(3), a_ext_ned=np.array([0.0, 0.0, half]))
+    ctrl.update(0.0, state, Reference(p))
+    assert tuple(ctrl.diagnostics().d_ned) == (0.0, 0.0, 0.0)  # reset lets go too
 
 
 def _hover_command(ff: bool, a_ext):
@@ -184,7 +218,8 @@ def test_without_the_external_force_the_ekf_gives_the_same_estimates_and_no_push
         torque, thrust = np.array([1e-3 * math.sin(3 * t), 0.0, 0.0]), M * G * 1.1
         a = with_push.update(t, gyro, accel, LEVEL, v_body, torque, thrust)
         b = without.update(t, gyro, accel, LEVEL, v_body, torque, thrust)
-        assert b.a_ext_ned is None and a.a_ext_ned is not None
+        assert b.a_ext_ned is None
+        assert (a.a_ext_ned is None) == (k == 0)  # d unknown to g at the start: not given
         for name in ("w_body", "w_dot_body", "v_dot_body"):
             np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     assert np.linalg.norm(a.a_ext_ned) > 0.5  # the 10 % thrust surplus is a push it sees
@@ -199,3 +234,16 @@ def test_only_the_papers_controller_with_its_feed_forward_uses_the_external_forc
     assert not uses_external_force(LyapunovController(disturbance_feedforward=False))
     for name in CONTROLLERS[1:]:
         assert not uses_external_force(build_controller(name, PAPER_VEHICLE, 100.0))
+
+
+def test_the_estimate_is_settled_only_once_an_accelerometer_sample_has_pinned_it():
+    dob = DisturbanceObserver(M, DisturbanceTuning(0.05, 0.04), GATE)
+    assert not dob.settled
+    hover = np.array([0.0, 0.0, -G])
+    dob.update(0.01, np.zeros(3), None, np.eye(3), M * G)
+    dob.update(0.01, np.array([0.04, -0.05, 0.03]), None, np.eye(3), M * G)  # velocity noise
+    assert dob.started and not dob.settled  # d took it up: 1 m/s² and more, not a push
+    assert np.linalg.norm(dob.d_ned()) > 1.0
+    for _ in range(3):
+        dob.update(0.01, np.zeros(3), hover, np.eye(3), M * G)
+    assert dob.settled and np.linalg.norm(dob.d_ned()) < 0.5

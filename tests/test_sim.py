@@ -40,18 +40,18 @@ ROOT = Path(__file__).resolve().parents[1]
 # (`quad-sim --suite paper --no-disturbance-ff`).
 BOUNDS_M = {
     "nominal": 4.8e-3,  # today 4.56 mm
-    "noise": 5.7e-3,  # today 5.39 mm
+    "noise": 5.7e-3,  # today 5.37 mm
     "inertia+30": 4.9e-3,  # today 4.59 mm
     "inertia-30": 4.8e-3,  # today 4.55 mm
     "slung21": 5.7e-3,  # today 5.34 mm
     "slung49": 7.7e-3,  # today 7.28 mm
     "slung50": 7.8e-3,  # today 7.36 mm
     "slung50_takeoff": 7.9e-3,  # today 7.46 mm
-    "mixer_bias": 4.3e-3,  # today 4.09 mm
-    "combined": 8.8e-3,  # today 8.38 mm
-    "drag": 8.5e-3,  # today 8.02 mm
-    "wind": 6.6e-3,  # today 6.28 mm
-    "gust": 10.6e-3,  # today 10.05 mm
+    "mixer_bias": 4.4e-3,  # today 4.12 mm
+    "combined": 8.9e-3,  # today 8.39 mm
+    "drag": 8.5e-3,  # today 8.03 mm
+    "wind": 6.6e-3,  # today 6.24 mm
+    "gust": 10.9e-3,  # today 10.38 mm
     "thrust_loss20": 6.1e-3,  # today 5.80 mm
 }
 PAPER_LAW_BOUNDS_M = {
@@ -70,11 +70,11 @@ PAPER_LAW_BOUNDS_M = {
     "gust": 20.4e-3,  # today 19.34 mm
     "thrust_loss20": 191.2e-3,  # today 182.06 mm
 }
-# The feed-forward against the paper's law, case by case: no worse than this factor. It helps
-# every case by 1-97 % but the sensor-noise one, where it costs 0.5 % (5.39 against 5.37 mm):
-# the estimate's own noise (attitude, velocity and accelerometer noise alike, measured by
-# switching each off), which its dead band keeps mostly, not wholly, out.
-FF_NO_WORSE_THAN = 1.01
+# The feed-forward against the paper's law, case by case: no worse at all. Where no push lasts
+# (nominal, inertia, noise) the feed never engages and the flight is the paper law's; a motor
+# bias pushes up, which is left to the integral as in the paper's law; every other case is
+# 17-97 % better.
+FF_NO_WORSE_THAN = 1.0
 SETTLE_MAX_S = 3.0  # the paper's transient; today 1.00-1.09 s
 
 
