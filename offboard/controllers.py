@@ -104,7 +104,11 @@ def build_controller(
 
 
 def uses_external_force(controller: object) -> bool:
-    """Whether ``controller`` flies the external-acceleration estimate (``State.a_ext_ned``):
-    only the paper's controller with its disturbance feed-forward on does; an estimator for any
-    other can leave that filter out (``estimators.registry.EstimatorSetup.external_force``)."""
-    return isinstance(controller, LyapunovController) and controller.disturbance_feedforward
+    """Whether ``controller`` may fly the external-acceleration estimate (``State.a_ext_ned``),
+    so that an estimator for it must give one: False only for the controllers known not to,
+    the paper's with its disturbance feed-forward off and the guarded baselines; any other (a
+    wrapper such as ``quad-compare``'s timer, a controller of the user's) is given it
+    (``estimators.registry.EstimatorSetup.external_force``)."""
+    if isinstance(controller, LyapunovController):
+        return controller.disturbance_feedforward
+    return not isinstance(controller, Guarded)

@@ -234,6 +234,18 @@ def test_only_the_papers_controller_with_its_feed_forward_uses_the_external_forc
     assert not uses_external_force(LyapunovController(disturbance_feedforward=False))
     for name in CONTROLLERS[1:]:
         assert not uses_external_force(build_controller(name, PAPER_VEHICLE, 100.0))
+    from tools.compare import TimedController
+
+    assert uses_external_force(TimedController(LyapunovController(PAPER_VEHICLE)))  # unknown
+
+
+def test_quad_compare_flies_the_papers_controller_with_its_feed_forward():
+    """A wrapped controller (quad-compare's timer) still gets the external-force estimate."""
+    from tools.compare import compare
+
+    rows, _ = compare(["lyapunov", "paper-law"], ["thrust_loss20"], say=lambda _: None)
+    ff, law = (r["rmse_m"] for r in rows)
+    assert ff < 0.1 * law, (ff, law)
 
 
 def test_the_estimate_is_settled_only_once_an_accelerometer_sample_has_pinned_it():
