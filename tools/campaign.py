@@ -256,7 +256,7 @@ class RememberedTrajectory:
         return ref
 
 
-@functools.cache
+@functools.lru_cache(maxsize=4)  # a long-lived Dask worker flies many campaigns
 def _remembered_mission(name: str, params: tuple) -> Mission:
     mission = get_mission(name, **dict(params))
     return dataclasses.replace(mission, trajectory=RememberedTrajectory(mission.trajectory))
