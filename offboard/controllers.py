@@ -107,7 +107,8 @@ def uses_external_force(controller: object) -> bool:
     """Whether ``controller`` may fly the external-acceleration estimate (``State.a_ext_ned``),
     so that an estimator for it must give one: False only for the controllers known not to,
     the paper's with its disturbance feed-forward off and the guarded baselines; any other (a
-    wrapper such as ``quad-compare``'s timer, a controller of the user's) is given it
+    wrapper such as ``quad-compare``'s timer, a controller of the user's, or None, the default
+    controller: the paper's with its feed-forward) is given it
     (``estimators.registry.EstimatorSetup.external_force``)."""
     if isinstance(controller, LyapunovController):
         return controller.disturbance_feedforward

@@ -237,6 +237,7 @@ def test_only_the_papers_controller_with_its_feed_forward_uses_the_external_forc
     from tools.compare import TimedController
 
     assert uses_external_force(TimedController(LyapunovController(PAPER_VEHICLE)))  # unknown
+    assert uses_external_force(None)  # the default controller: the paper's, feed-forward on
 
 
 def test_quad_compare_flies_the_papers_controller_with_its_feed_forward():

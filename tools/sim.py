@@ -241,9 +241,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             elif not args.disturbance_ff:
                 controller = LyapunovController(nominal, rate_hz=args.rate_hz, limits=limits,
                                                 disturbance_feedforward=False)  # fmt: skip
-            external_force = controller is None or uses_external_force(controller)
             estimator = build_estimator(args.estimator, truth, nominal, args.rate_hz,
-                                        external_force)  # fmt: skip
+                                        uses_external_force(controller))  # fmt: skip
             result = run_case(case, args.mission, args.duration, truth, nominal, args.seed,
                               args.rate_hz, args.physics_hz, estimator, args.delay_s,
                               args.latency_s, limits, controller)  # fmt: skip

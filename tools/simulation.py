@@ -477,9 +477,8 @@ def run_case(
     if controller is None and limits is not None:
         controller = LyapunovController(nominal_vehicle, rate_hz=rate_hz, limits=limits)
     if isinstance(estimator, str):
-        external_force = controller is None or uses_external_force(controller)
         estimator = build_estimator(estimator, truth_vehicle, nominal_vehicle or PAPER_VEHICLE,
-                                    rate_hz, external_force)  # fmt: skip
+                                    rate_hz, uses_external_force(controller))  # fmt: skip
     params: dict[str, float | bool] = {"altitude_offset_m": case.altitude_offset_m}
     if case.airborne_start:
         params["airborne_start"] = True
