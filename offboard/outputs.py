@@ -23,16 +23,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadlink import px4_release
 from quadlink.mav import mavlink
+from quadlink.px4_release import CAPABILITY_SET_ACTUATOR_TARGET
 
 OUTPUTS = ("actuators", "attitude", "rates")
 CHOICES = ("auto", *OUTPUTS)
 """``--output`` values: ``auto`` picks the best output the vehicle takes (:func:`choose_output`)."""
-CAPABILITY_SET_ACTUATOR_TARGET = 1024
-"""AUTOPILOT_VERSION capability bit 10 (MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET until the
-message was deprecated): set by a vehicle that takes actuator targets."""
-PX4_WITHOUT_ACTUATOR_TARGETS = (1, 14)
-"""The PX4 release that removed SET_ACTUATOR_CONTROL_TARGET from OFFBOARD control."""
 K_ATT_PER_S = 6.0
 """Gain of the ``rates`` output's attitude loop (1/s): a third of the bandwidth of the rate loop
 it commands (plant-sitl's: 2 zeta omega = 19 1/s), so that the two loops stay apart."""
@@ -72,35 +69,63 @@ def attitude_output(
     return AttitudeOutput(None, w, thrust)
 
 
-def takes_actuator_targets(autopilot: int, version) -> tuple[bool, str]:
-    """Whether a vehicle takes SET_ACTUATOR_CONTROL_TARGET, and why we think so, from its
-    HEARTBEAT's ``autopilot`` and its AUTOPILOT_VERSION (None: it did not answer)."""
-    if version is not None and version.capabilities & CAPABILITY_SET_ACTUATOR_TARGET:
-        return True, "its AUTOPILOT_VERSION says it takes actuator targets"
+def takes_actuator_targets(autopilot: int, version) -> tuple[bool | None, str]:
+    """Whether a vehicle takes SET_ACTUATOR_CONTROL_TARGET (None: it cannot be told), and why
+    we think so, from its HEARTBEAT's ``autopilot`` and its AUTOPILOT_VERSION (None: it did not
+    answer).
+
+    ArduPilot never takes them. For PX4 the release decides (``quadlink.px4_release``: 1.14
+    still sets capability bit 10 but has no handler any more); the capability bit only where
+    the vehicle gives no release."""
+    caps = None if version is None else int(version.capabilities)
     if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
         return False, "ArduPilot takes no actuator targets (SET_ACTUATOR_CONTROL_TARGET)"
-    if autopilot == mavlink.MAV_AUTOPILOT_PX4 and version is not None:
-        v = int(version.flight_sw_version)
-        release = ((v >> 24) & 0xFF, (v >> 16) & 0xFF)
-        text = f"PX4 {release[0]}.{release[1]}"
-        if release >= PX4_WITHOUT_ACTUATOR_TARGETS:
-            return False, f"{text} removed actuator targets from OFFBOARD (from 1.14 on)"
-        return True, f"{text} takes actuator targets in OFFBOARD"
-    return True, "no AUTOPILOT_VERSION says otherwise: assuming it takes actuator targets"
+    release = None if version is None else px4_release.release_of(version.flight_sw_version)
+    if autopilot == mavlink.MAV_AUTOPILOT_PX4 and release is not None:
+        text = "PX4 " + ".".join(str(c) for c in release)
+        if release[:2] >= px4_release.FIRST_WITHOUT_ACTUATOR_TARGETS:
+            return False, f"{text}: PX4 removed actuator targets from OFFBOARD in 1.14"
+        return True, f"{text} takes actuator targets in OFFBOARD (PX4 before 1.14)"
+    if caps is None:
+        return None, "no AUTOPILOT_VERSION: cannot tell whether it takes actuator targets"
+    if caps & CAPABILITY_SET_ACTUATOR_TARGET:
+        return True, "its AUTOPILOT_VERSION gives no release and says it takes actuator targets"
+    return False, "its AUTOPILOT_VERSION gives no release and lacks the actuator-target capability"
 
 
 def choose_output(requested: str, autopilot: int, version) -> tuple[str, str]:
     """``(output, why)`` for ``--output requested`` on this vehicle (see
     :func:`takes_actuator_targets`): ``auto`` is the paper's full controller where actuator
-    targets are taken, else the attitude output (it tracks a little better than ``rates``).
-    ValueError, naming ``--output rates``, when actuator targets are asked for and would not be
-    taken."""
+    targets are known to be taken, else the attitude output (it tracks a little better than
+    ``rates``). ValueError, naming ``--output rates``, when actuator targets are asked for and
+    would not be taken; asked for where it cannot be told, they are tried (the vehicle's
+    refusal or a take-off without motor response stops the flight).
+
+    Parameters
+    ----------
+    requested : str
+        The ``--output`` asked for, one of ``CHOICES``.
+    autopilot : int
+        The vehicle HEARTBEAT's ``autopilot``.
+    version : AUTOPILOT_VERSION message or None
+        The vehicle's answer to the version request (None: none came).
+
+    Returns
+    -------
+    tuple of str
+        The output flown and the reason, for the start-up line.
+
+    Raises
+    ------
+    ValueError
+        An unknown output, or actuator targets on a vehicle that does not take them.
+    """
     if requested not in CHOICES:
         raise ValueError(f"output must be one of {', '.join(CHOICES)}, not {requested!r}")
     takes, why = takes_actuator_targets(autopilot, version)
     if requested == "auto":
         return ("actuators" if takes else "attitude"), why
-    if requested == "actuators" and not takes:
+    if requested == "actuators" and takes is False:
         raise ValueError(
             f"{why}: the vehicle would not take the paper's actuator targets. Fly it with "
             "--output rates (or --output attitude); nothing was armed"

@@ -21,6 +21,7 @@ from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.server import ServerConfig, VehicleServer
 from plant_sitl.streams import DEFAULT_RATES_HZ, HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, STREAMS
 from plant_sitl.true_vehicle import load_vehicle_model
+from quadlink import px4_release
 from quadlink.durable import DurableLog
 from quadlink.sched import DEFAULT_NICE, set_nice
 from quadlink.signing import TIMESTAMP_SUFFIX, SigningSession
@@ -50,12 +51,16 @@ def _home(text: str) -> tuple[float, float, float]:
     return lat, lon, alt
 
 
-def _version(text: str) -> tuple[int, int, int]:
+def _version(text: str) -> tuple[int, ...]:
     parts = text.split(".")
     if not (2 <= len(parts) <= 3 and all(x.isdigit() and int(x) < 256 for x in parts)):
         raise argparse.ArgumentTypeError(f"--px4-version wants X.Y or X.Y.Z, got {text!r}")
-    major, minor, patch = (int(x) for x in [*parts, "0"][:3])
-    return major, minor, patch
+    version = tuple(int(x) for x in parts)
+    try:
+        px4_release.release(version[:2])
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return version
 
 
 def _instance(text: str) -> int:
@@ -118,9 +123,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--px4-version",
         type=_version,
         metavar="X.Y[.Z]",
-        help="behave as this PX4 release towards an offboard: from 1.14 on it takes no actuator "
-        "targets (only position, attitude and rate setpoints), as PX4 (default: plant-sitl's "
-        "own, which takes them)",
+        help="behave as this PX4 release (1.13, 1.14, 1.15 or 1.16; a patch X.Y.Z is what "
+        "AUTOPILOT_VERSION then says): what it takes from an offboard (from 1.14 on no actuator "
+        "targets), its AUTOPILOT_VERSION, its offboard-loss failsafe (default 1.13, the last "
+        "release that takes the paper's actuator targets)",
     )
     p.add_argument("--vehicle", metavar="FILE", help="truth vehicle TOML (default: AR.Drone 2.0)")
     timing = p.add_mutually_exclusive_group()

@@ -327,13 +327,12 @@ class Commands:
             return
         if target_answered(link, msg.time_usec, v.timing, v.config.lockstep):
             v.log(f"lockstep partner on {link.url}")
+        if not v.takes_actuator_targets:
+            # ArduPilot has no handler, nor has PX4 from 1.14 on (quadlink.px4_release): the
+            # message is dropped without a word, as theirs is; counted for the exit summary.
+            link.stats.targets_refused += 1
+            return
         try:
-            if v.ardupilot:
-                raise ValueError("ArduPilot takes no actuator targets")
-            if not v.takes_actuator_targets:
-                raise ValueError(
-                    "PX4 >= 1.14 takes no actuator targets in OFFBOARD (send SET_ATTITUDE_TARGET)"
-                )
             if msg.group_mlx != 0:
                 raise ValueError(f"group {msg.group_mlx} not supported (only group 0)")
             thrust_n, torque_nm = thrust_torque_from_controls(

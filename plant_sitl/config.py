@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from plant_sitl.commander import FAILSAFES
 from plant_sitl.link import DEFAULT_LINKS
 from plant_sitl.streams import DEFAULT_RATES_HZ, HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, STREAMS
+from quadlink import px4_release
 from quadlink.mav import mavlink
 
 AUTOPILOTS = ("px4", "ardupilot")
@@ -47,9 +48,10 @@ class ServerConfig:
         Geodetic origin of the local NED frame, (lat_deg, lon_deg, alt_m AMSL): where the
         vehicle starts (PX4 SITL's default place).
     px4_version : tuple or None
-        Behave as this PX4 release (major, minor, patch) in what it takes from an offboard: from
-        1.14 on, no actuator targets (refused and counted; AUTOPILOT_VERSION says the release
-        and lacks the actuator-target capability). None: plant-sitl's own, which takes them.
+        Behave as this PX4 release, (major, minor) or (major, minor, patch), one of
+        ``quadlink.px4_release.RELEASES``: what it takes from an offboard, what its
+        AUTOPILOT_VERSION says (the patch given, else the one emulated). None: the default
+        release (``DEFAULT_RELEASE``, 1.13, the last that takes actuator targets).
     autopilot : str
         "px4" (PX4's modes, arming and OFFBOARD) or "ardupilot" (ArduCopter's modes, arming,
         GUIDED, parameters and streams: ``plant_sitl.arducopter``, ``plant_sitl.guided``).
@@ -68,7 +70,7 @@ class ServerConfig:
     system_id: int = 1
     component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1
     home: tuple[float, float, float] = (HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M)
-    px4_version: tuple[int, int, int] | None = None
+    px4_version: tuple[int, ...] | None = None
     autopilot: str = "px4"
 
     def __post_init__(self) -> None:
@@ -76,6 +78,8 @@ class ServerConfig:
             raise ValueError(f"unknown autopilot {self.autopilot!r}: use px4 or ardupilot")
         if self.autopilot == "ardupilot" and self.px4_version is not None:
             raise ValueError("a PX4 version is for --autopilot px4 only")
+        if self.px4_version is not None:
+            px4_release.release(self.px4_version[:2])
         if not (math.isfinite(self.physics_hz) and self.physics_hz > 0):
             raise ValueError(f"physics rate must be > 0 Hz, got {self.physics_hz}")
         if (1e6 / self.physics_hz) != round(1e6 / self.physics_hz):
@@ -103,6 +107,11 @@ class ServerConfig:
                 f"unknown stream(s) {', '.join(unknown)}; streamable: {', '.join(STREAMS)}"
             )
 
-
-AUTOPILOTS = ("px4", "ardupilot")
-"""The autopilots the vehicle behaves as (``ServerConfig.autopilot``)."""
+    @property
+    def px4(self) -> px4_release.Px4Release:
+        """The PX4 release emulated (``px4_version``; meaningless for ArduPilot)."""
+        key = px4_release.DEFAULT_RELEASE if self.px4_version is None else self.px4_version[:2]
+        emulated = px4_release.release(key)
+        if self.px4_version is not None and len(self.px4_version) == 3:
+            return replace(emulated, version=tuple(self.px4_version))
+        return emulated

@@ -300,11 +300,9 @@ class VehicleServer:
 
     @property
     def takes_actuator_targets(self) -> bool:
-        """False for ArduPilot, which never took them, and when emulating PX4 >= 1.14, which
-        removed them from OFFBOARD."""
-        if self.ardupilot:
-            return False
-        return self.config.px4_version is None or self.config.px4_version < (1, 14, 0)
+        """False for ArduPilot, which never took them, and for PX4 from 1.14 on, which
+        dropped them (``quadlink.px4_release``)."""
+        return not self.ardupilot and self.config.px4.takes_actuator_targets
 
     @property
     def loops_flying(self) -> bool:

@@ -27,10 +27,6 @@ if TYPE_CHECKING:
     from plant_sitl.link import Link
     from plant_sitl.server import VehicleServer
 
-CAPABILITY_SET_ACTUATOR_TARGET = 1024
-"""AUTOPILOT_VERSION capability bit 10, MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET until the
-message was deprecated (RESERVED3 in today's common.xml): this vehicle does take the message."""
-
 HOME_LAT_DEG = 47.397742
 HOME_LON_DEG = 8.545594
 HOME_ALT_M = 488.0
@@ -242,24 +238,19 @@ ARDUCOPTER_VERSION = (4, 5, 7)
 
 
 def _autopilot_version(v: VehicleServer, link: Link) -> None:
+    """AUTOPILOT_VERSION as the PX4 release emulated sends it (``quadlink.px4_release``:
+    ``Mavlink::send_autopilot_capabilities``): its capabilities, its version as a release tag's
+    (``flight_sw_version`` and, as PX4, the same ``middleware_sw_version``), board version 1
+    as PX4 SITL; the uid is the system id (SITL's is the simulation id plus the instance)."""
     if v.ardupilot:
         _ardupilot_version(v, link)
         return
-    caps = (
-        mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-        | (CAPABILITY_SET_ACTUATOR_TARGET if v.takes_actuator_targets else 0)
-        | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-        | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-        | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
-        | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-        | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-    )
-    major, minor, patch = v.config.px4_version or (0, 1, 0)
-    kind = mavlink.FIRMWARE_VERSION_TYPE_DEV if v.config.px4_version is None else 255  # OFFICIAL
-    version = (major << 24) | (minor << 16) | (patch << 8) | kind
+    release = v.config.px4
+    version = release.flight_sw_version
     link.conn.mav.autopilot_version_send(
-        caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.config.system_id
-    )
+        release.capabilities, version, version, 0, 1, [0] * 8, [0] * 8, [0] * 8, 0, 0,
+        v.config.system_id,
+    )  # fmt: skip
 
 
 def _ardupilot_version(v: VehicleServer, link: Link) -> None:

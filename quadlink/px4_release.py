@@ -1,0 +1,136 @@
+"""What each PX4 release does with an offboard computer, read from the firmware's source.
+
+One row per release this project emulates (``plant-sitl --px4-version``) and recognises
+(``offboard --output auto``). Each fact names the file and function of PX4-Autopilot it was read
+from; ``docs/conformance.md`` lists them with the tests that hold them.
+
+* ``takes_actuator_targets``: ``src/modules/mavlink/mavlink_receiver.cpp``,
+  ``MavlinkReceiver::handle_message_set_actuator_control_target``. 1.13 has it (in OFFBOARD it
+  publishes ``controls[0..7]`` to actuator group ``group_mlx`` 0-3, with every controller off);
+  from 1.14 on the case is gone from ``handle_message`` and the message is dropped without a
+  word. A 1.13 SITL built with the lockstep scheduler refuses it too (``PX4_ERR`` and return);
+  plant-sitl as 1.13 behaves as 1.13 on a flight controller, which takes it.
+* ``capabilities``: ``src/modules/mavlink/mavlink_main.cpp``,
+  ``Mavlink::send_autopilot_capabilities``. 1.13 and 1.14 set bit 10
+  (MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET); 1.14 does so although it has no handler any
+  more, so the release, not the bit, tells whether actuator targets are taken. 1.15 and later
+  drop the bit.
+* ``flight_sw_version``: ``src/lib/version/version.c``, ``px4_firmware_version``:
+  ``major << 24 | minor << 16 | patch << 8 | type``, type 255 for a release tag, 0 for a
+  build past one (``FIRMWARE_VERSION_TYPE_DEV``).
+* SET_ATTITUDE_TARGET: ``MavlinkReceiver::handle_message_set_attitude_target`` is the same in
+  every release here (1.13 to main): two independent branches, ``if (attitude) {...}`` and
+  ``if (body_rates) {...}``, ``body_rates`` meaning the roll AND pitch rate ignore bits are
+  both clear (the yaw bit does not count). The attitude branch publishes
+  ``vehicle_attitude_setpoint`` with ``yaw_sp_move_rate`` = the body yaw rate (roll and pitch
+  rates unused); the rates branch publishes ``vehicle_rates_setpoint`` with the three rates
+  (NaN where ignored). With both, the commander's OFFBOARD chain enables attitude control
+  (``mode_util::getVehicleControlMode``), ``mc_att_control`` republishes the rate setpoint on
+  every attitude update and ``mc_rate_control`` flies whichever came last: the message's raw
+  rates for one attitude-loop period after each arrival, the attitude loop's output otherwise.
+  1.12 had ``else if`` (the rates dropped); it is not emulated.
+* Offboard loss: ``COM_OF_LOSS_T`` 1.0 s in every release here (``commander_params.c``).
+  Without RC (a companion computer, SITL): 1.13 applies ``COM_OBL_ACT`` (default 0, Land;
+  ``state_machine_helper.cpp``, ``set_nav_state``); 1.14 to 1.16 fall back to Position mode
+  (``failsafe/failsafe.cpp``, ``Failsafe::checkModeFallback`` with ``COM_OBL_RC_ACT`` 0) and
+  hold, since that path does not check for RC (fixed after 1.16.0 by PX4 PR 26289). In every
+  release the vehicle returns to OFFBOARD by itself when setpoints come back: the mode the user
+  asked for is still OFFBOARD (1.13: only ``nav_state`` changed; 1.14+: the user intended mode).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from quadlink.mav import mavlink
+
+FIRMWARE_VERSION_TYPE_OFFICIAL = 255
+"""``FIRMWARE_VERSION_TYPE_OFFICIAL``: a build of a release tag."""
+
+_CAPS_1_13 = (
+    mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | mavlink.MAV_PROTOCOL_CAPABILITY_FTP
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | 1024  # SET_ACTUATOR_TARGET (RESERVED3 in today's common.xml)
+    | mavlink.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+)
+CAPABILITY_SET_ACTUATOR_TARGET = 1024
+"""AUTOPILOT_VERSION capability bit 10 (MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET until the
+message was deprecated)."""
+_CAPS_1_15 = _CAPS_1_13 & ~CAPABILITY_SET_ACTUATOR_TARGET
+
+
+@dataclass(frozen=True)
+class Px4Release:
+    """One PX4 release's behaviour towards an offboard computer (module docstring).
+
+    Parameters
+    ----------
+    version : tuple of int
+        (major, minor, patch) of the release tag emulated.
+    takes_actuator_targets : bool
+        Whether SET_ACTUATOR_CONTROL_TARGET reaches the motors in OFFBOARD.
+    capabilities : int
+        AUTOPILOT_VERSION ``capabilities`` as the release sends them.
+    offboard_loss_no_rc : str
+        What the release does on offboard loss without RC: "land" or "position" (hold).
+    """
+
+    version: tuple[int, int, int]
+    takes_actuator_targets: bool
+    capabilities: int
+    offboard_loss_no_rc: str
+
+    @property
+    def flight_sw_version(self) -> int:
+        """AUTOPILOT_VERSION ``flight_sw_version`` of the release tag (``px4_firmware_version``)."""
+        major, minor, patch = self.version
+        return (major << 24) | (minor << 16) | (patch << 8) | FIRMWARE_VERSION_TYPE_OFFICIAL
+
+    @property
+    def name(self) -> str:
+        """ "PX4 1.14.3"."""
+        return "PX4 " + ".".join(str(c) for c in self.version)
+
+
+COM_OF_LOSS_T_S = 1.0
+"""PX4's default ``COM_OF_LOSS_T`` (s) in every release here."""
+
+RELEASES: dict[tuple[int, int], Px4Release] = {
+    (1, 13): Px4Release((1, 13, 3), True, _CAPS_1_13, "land"),
+    (1, 14): Px4Release((1, 14, 3), False, _CAPS_1_13, "position"),
+    (1, 15): Px4Release((1, 15, 4), False, _CAPS_1_15, "position"),
+    (1, 16): Px4Release((1, 16, 0), False, _CAPS_1_15, "position"),
+}
+"""The releases emulated, by (major, minor); the patch is the one whose source was read."""
+DEFAULT_RELEASE = (1, 13)
+"""plant-sitl's default: the last release that takes the paper's actuator targets."""
+FIRST_WITHOUT_ACTUATOR_TARGETS = (1, 14)
+
+
+def release(major_minor: tuple[int, int]) -> Px4Release:
+    """The emulated release ``(major, minor)``; ValueError naming those there are."""
+    try:
+        return RELEASES[tuple(major_minor)[:2]]
+    except KeyError:
+        known = ", ".join(f"{a}.{b}" for a, b in RELEASES)
+        raise ValueError(
+            f"PX4 {major_minor[0]}.{major_minor[1]} is not emulated: choose one of {known}"
+        ) from None
+
+
+def release_of(flight_sw_version: int) -> tuple[int, int, int] | None:
+    """``(major, minor, patch)`` an AUTOPILOT_VERSION ``flight_sw_version`` says, or None when
+    it says nothing (0: a build that reports no version)."""
+    v = int(flight_sw_version)
+    if v == 0:
+        return None
+    return (v >> 24) & 0xFF, (v >> 16) & 0xFF, (v >> 8) & 0xFF
