@@ -83,9 +83,6 @@ class TelemetryAssembler:
         return None
 
 
-ATTITUDE_IGNORE = 128
-"""SET_ATTITUDE_TARGET type_mask bit: the attitude is not used (body rates only)."""
-
 MAX_REFUSED_LISTED = 8
 """Distinct refused vehicles (system, component, address) named; more are only counted, so
 that heartbeats from many forged ids cannot grow the list or the log."""
@@ -358,18 +355,18 @@ class VehicleLink:
     def send_attitude_target(
         self,
         stamp_us: int,
-        q_xyzw: Sequence[float],
+        q_xyzw: Sequence[float] | None,
         w_body_rad_s: Sequence[float],
         thrust: float,
-        rates_only: bool,
+        type_mask: int,
     ) -> None:
-        """SET_ATTITUDE_TARGET: attitude (scalar last, body FRD to NED) with body-rate
-        feed-forward, or body rates alone (``rates_only``), and normalised collective thrust;
-        ``time_boot_ms`` is the answered sample's stamp (lockstep vehicles match it)."""
-        x, y, z, w = (float(c) for c in q_xyzw)
-        mask = ATTITUDE_IGNORE if rates_only else 0
+        """SET_ATTITUDE_TARGET: attitude (scalar last, body FRD to NED; None: identity, for a
+        ``type_mask`` that ignores it), body rates and normalised collective thrust, as
+        ``type_mask`` says (``offboard.outputs``); ``time_boot_ms`` is the answered sample's
+        stamp (lockstep vehicles match it)."""
+        x, y, z, w = (0.0, 0.0, 0.0, 1.0) if q_xyzw is None else (float(c) for c in q_xyzw)
         self.conn.mav.set_attitude_target_send(
-            int(stamp_us) // 1000, self.target_system, self.target_component, mask,
+            int(stamp_us) // 1000, self.target_system, self.target_component, int(type_mask),
             [w, x, y, z], *(float(c) for c in w_body_rad_s), float(thrust),
         )  # fmt: skip
 

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from offboard.control.vec import rotation_from_quat
 from quadlink import px4_release
 from quadlink.mav import mavlink
 from quadlink.px4_release import CAPABILITY_SET_ACTUATOR_TARGET
@@ -35,14 +36,33 @@ K_ATT_PER_S = 6.0
 it commands (plant-sitl's: 2 zeta omega = 19 1/s), so that the two loops stay apart."""
 
 
+ATTITUDE_READERS = ("px4", "ardupilot")
+"""How a vehicle reads an attitude with body rates in SET_ATTITUDE_TARGET (:func:`reader_of`)."""
+BEST_SETPOINT_OUTPUT = {"px4": "rates", "ardupilot": "attitude"}
+"""What ``--output auto`` flies where actuator targets are not taken, by reader: the output with
+the lower lockstep RMSE on the paper's scenario (``quad-demo --output X [--px4-version 1.14 |
+--autopilot ardupilot]``, docs/conformance.md): on PX4 the attitude output has no roll and
+pitch feed-forward (PX4 takes only a yaw rate with an attitude), so the rate output, which
+closes the attitude loop here with omega_d as feed-forward, tracks better."""
+ROLL_PITCH_RATE_IGNORE = 0b011
+ATTITUDE_IGNORE = 0b1000_0000
+
+
 @dataclass(frozen=True)
 class AttitudeOutput:
     """One SET_ATTITUDE_TARGET: attitude (None: rates only), body rates (rad/s, FRD), thrust
-    as a fraction of the maximum."""
+    as a fraction of the maximum, and the ``type_mask`` that says which of them count."""
 
     q_xyzw: tuple[float, float, float, float] | None
     w_body_rad_s: tuple[float, float, float]
     thrust: float
+    type_mask: int = 0
+
+
+def reader_of(autopilot: int) -> str:
+    """``"ardupilot"`` for ArduPilot, else ``"px4"`` (PX4 and vehicles that say nothing: the
+    form every reader takes)."""
+    return "ardupilot" if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA else "px4"
 
 
 def attitude_output(
@@ -53,20 +73,64 @@ def attitude_output(
     omega_d: np.ndarray,
     e_q: np.ndarray,
     q4e: float,
+    reader: str = "px4",
 ) -> AttitudeOutput:
     """The SET_ATTITUDE_TARGET of the ``attitude`` or ``rates`` output for one controller
-    step (module docstring)."""
+    step (module docstring), in the form the vehicle's firmware handles well.
+
+    The attitude output to PX4 (``reader`` "px4") carries q_d with the roll and pitch rates
+    ignored and, in the yaw rate field, the desired rate about NED down, ``(R(q_d) omega_d)_z``:
+    PX4 (1.13 to 1.16, ``quadlink.px4_release``) adds that field to its attitude loop as
+    ``yaw_sp_move_rate`` about NED down, and with roll and pitch rates given it also publishes
+    them raw as a second rate setpoint, which its rate loop then flies between attitude updates
+    without the attitude error. ArduCopter (``"ardupilot"``) takes all three body rates as the
+    attitude loop's feed-forward: type_mask 0 with omega_d.
+
+    Parameters
+    ----------
+    output : str
+        "attitude" or "rates".
+    thrust_n : float
+        The controller's collective thrust (N).
+    thrust_max_n : float
+        The thrust that normalises it (N): the fraction sent is clipped to [0, 1].
+    q_d : numpy.ndarray
+        The desired attitude, scalar last (body FRD to NED).
+    omega_d : numpy.ndarray
+        The desired body rates (rad/s).
+    e_q, q4e : numpy.ndarray, float
+        The attitude error's vector and scalar parts (Eq. 37), for the ``rates`` output.
+    reader : str
+        How the vehicle reads the message, one of ``ATTITUDE_READERS``.
+
+    Returns
+    -------
+    AttitudeOutput
+        What to send.
+
+    Raises
+    ------
+    ValueError
+        An unknown output or reader, or body rates that are not finite.
+    """
+    if reader not in ATTITUDE_READERS:
+        raise ValueError(f"reader must be one of {', '.join(ATTITUDE_READERS)}, not {reader!r}")
     thrust = min(max(float(thrust_n) / float(thrust_max_n), 0.0), 1.0)
     w_d = tuple(float(c) for c in omega_d)
     if output == "attitude":
-        return AttitudeOutput(tuple(float(c) for c in q_d), w_d, thrust)
+        q = tuple(float(c) for c in q_d)
+        if reader == "ardupilot":
+            return AttitudeOutput(q, w_d, thrust, 0)
+        R = rotation_from_quat(q)  # row-major: its last row is NED down in the body frame
+        yaw_rate_ned = R[6] * w_d[0] + R[7] * w_d[1] + R[8] * w_d[2]
+        return AttitudeOutput(q, (0.0, 0.0, yaw_rate_ned), thrust, ROLL_PITCH_RATE_IGNORE)
     if output != "rates":
         raise ValueError(f"output must be one of {', '.join(OUTPUTS[1:])}, not {output!r}")
     sign = 1.0 if q4e >= 0.0 else -1.0
     w = tuple(w_d[i] - 2.0 * K_ATT_PER_S * sign * float(e_q[i]) for i in range(3))
     if not all(math.isfinite(c) for c in w):
         raise ValueError(f"body rates {w} are not finite")
-    return AttitudeOutput(None, w, thrust)
+    return AttitudeOutput(None, w, thrust, ATTITUDE_IGNORE)
 
 
 def takes_actuator_targets(autopilot: int, version) -> tuple[bool | None, str]:
@@ -96,10 +160,10 @@ def takes_actuator_targets(autopilot: int, version) -> tuple[bool | None, str]:
 def choose_output(requested: str, autopilot: int, version) -> tuple[str, str]:
     """``(output, why)`` for ``--output requested`` on this vehicle (see
     :func:`takes_actuator_targets`): ``auto`` is the paper's full controller where actuator
-    targets are known to be taken, else the attitude output (it tracks a little better than
-    ``rates``). ValueError, naming ``--output rates``, when actuator targets are asked for and
-    would not be taken; asked for where it cannot be told, they are tried (the vehicle's
-    refusal or a take-off without motor response stops the flight).
+    targets are known to be taken, else the output that tracks best on that firmware
+    (:data:`BEST_SETPOINT_OUTPUT`). ValueError, naming ``--output rates``, when actuator
+    targets are asked for and would not be taken; asked for where it cannot be told, they are
+    tried (the vehicle's refusal or a take-off without motor response stops the flight).
 
     Parameters
     ----------
@@ -124,7 +188,10 @@ def choose_output(requested: str, autopilot: int, version) -> tuple[str, str]:
         raise ValueError(f"output must be one of {', '.join(CHOICES)}, not {requested!r}")
     takes, why = takes_actuator_targets(autopilot, version)
     if requested == "auto":
-        return ("actuators" if takes else "attitude"), why
+        if takes:
+            return "actuators", why
+        best = BEST_SETPOINT_OUTPUT[reader_of(autopilot)]
+        return best, f"{why}; {best} tracks best on {reader_of(autopilot)} (docs/conformance.md)"
     if requested == "actuators" and takes is False:
         raise ValueError(
             f"{why}: the vehicle would not take the paper's actuator targets. Fly it with "

@@ -40,10 +40,12 @@ from offboard.link import Telemetry, TelemetryAssembler, VehicleLink
 from offboard.missions import Mission
 from offboard.nominal_vehicle import NominalVehicle
 from offboard.outputs import (
+    ATTITUDE_IGNORE,
     CHOICES,
     AttitudeOutput,
     attitude_output,
     choose_output,
+    reader_of,
     refuses_actuator_targets,
 )
 from offboard.predictor import predict_state
@@ -356,15 +358,15 @@ class OffboardRunner:
             return
         if active:
             d = self.controller.diagnostics()
-            out = attitude_output(
-                self.output, cmd.thrust_n, self.thrust_max_n, d.q_d, d.omega_d, d.e_q, d.q4e
-            )
+            out = attitude_output(self.output, cmd.thrust_n, self.thrust_max_n, d.q_d,
+                                  d.omega_d, d.e_q, d.q4e, reader_of(self.autopilot))  # fmt: skip
         else:  # motors off: zero thrust, level, still
             level = None if self.output == "rates" else (0.0, 0.0, 0.0, 1.0)
-            out = AttitudeOutput(level, (0.0, 0.0, 0.0), 0.0)
-        rates_only = out.q_xyzw is None
-        q = (0.0, 0.0, 0.0, 1.0) if rates_only else out.q_xyzw
-        self.link.send_attitude_target(tel.stamp_us, q, out.w_body_rad_s, out.thrust, rates_only)
+            out = AttitudeOutput(
+                level, (0.0, 0.0, 0.0), 0.0, ATTITUDE_IGNORE if level is None else 0
+            )
+        self.link.send_attitude_target(tel.stamp_us, out.q_xyzw, out.w_body_rad_s, out.thrust,
+                                       out.type_mask)  # fmt: skip
 
     def _update_ahead(self, t_m: float, tel: Telemetry, state: State) -> Command:
         """Latency compensation (``OffboardConfig.latency_s``, rounded to whole control periods):

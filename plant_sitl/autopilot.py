@@ -88,12 +88,16 @@ class Setpoint:
 
 @dataclass(frozen=True)
 class AttitudeSetpoint:
-    """SET_ATTITUDE_TARGET as PX4 takes it: a scalar-last attitude (body FRD to NED), or body
-    rates when ``q`` is None; normalised collective thrust in [0, 1]."""
+    """An attitude or body-rate setpoint for the loops: a scalar-last attitude (body FRD to
+    NED) with body-rate feed-forward ``w_body_rad_s`` (ArduCopter's) and a heading-rate
+    feed-forward about NED down ``yaw_rate_rad_s`` (PX4's ``yaw_sp_move_rate``); or, with ``q``
+    None, the body rates ``w_body_rad_s`` alone (a NaN axis holds its measured rate, as PX4's
+    rate loop); normalised collective thrust in [0, 1]."""
 
     thrust: float
     q: tuple[float, float, float, float] | None = None
     w_body_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw_rate_rad_s: float = 0.0
 
 
 @dataclass
@@ -197,16 +201,19 @@ class BuiltinAutopilot:
     def track_attitude(
         self, sp: AttitudeSetpoint, q: np.ndarray, w_body: np.ndarray, dt_s: float = 0.0
     ) -> tuple[float, np.ndarray]:
-        """``(thrust_n, torque_nm)`` for an attitude (its body rates added to the attitude
-        loop's as feed-forward) or, with ``sp.q`` None, a body-rate setpoint; thrust =
-        ``sp.thrust`` * maximum thrust."""
+        """``(thrust_n, torque_nm)`` for an attitude (the attitude loop's rates, plus its
+        heading-rate and body-rate feed-forwards) or, with ``sp.q`` None, a body-rate setpoint
+        (NaN axes: the measured rate); thrust = ``sp.thrust`` * maximum thrust."""
         _, attitude, rates = self._loops()
         thrust_n = float(np.clip(sp.thrust, 0.0, 1.0)) * self.thrust_max_n
+        w_body = np.asarray(w_body, dtype=float)
         w_sp = np.asarray(sp.w_body_rad_s, dtype=float)
+        w_sp = np.where(np.isnan(w_sp), w_body, w_sp)
         if sp.q is not None:
             w_sp = w_sp + attitude.rate_setpoint(np.asarray(q, dtype=float),
-                                                 np.asarray(sp.q, dtype=float))  # fmt: skip
-        torque, _ = rates.update(dt_s, w_sp, np.asarray(w_body, dtype=float))
+                                                 np.asarray(sp.q, dtype=float),
+                                                 sp.yaw_rate_rad_s)  # fmt: skip
+        torque, _ = rates.update(dt_s, w_sp, w_body)
         return thrust_n, torque
 
     def track_climb(

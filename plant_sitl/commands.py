@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from plant_sitl import ftp
 from plant_sitl.ardupilot_streams import request_data_stream
 from plant_sitl.clock import target_answered
 from plant_sitl.command_params import (
@@ -29,7 +30,11 @@ from plant_sitl.commander import AUTO_TAKEOFF, Decision
 from plant_sitl.link import Link, interval_us_from_hz
 from plant_sitl.navigator import LOITER
 from plant_sitl.rotation import yaw_from_quat
-from plant_sitl.setpoints import setpoint_from_attitude_target, setpoint_from_position_target
+from plant_sitl.setpoints import (
+    ardupilot_attitude_target,
+    px4_attitude_target,
+    setpoint_from_position_target,
+)
 from plant_sitl.streams import (
     STREAMS,
     geodetic_from_ned,
@@ -91,6 +96,19 @@ class Commands:
             v.params.handle(link, msg)
         elif kind in ("MISSION_REQUEST_LIST", "MISSION_CLEAR_ALL", "MISSION_COUNT"):
             self._mission(link, msg)
+        elif kind == "FILE_TRANSFER_PROTOCOL" and not v.ardupilot:
+            self._ftp(link, msg)
+
+    def _ftp(self, link: Link, msg) -> None:
+        """MAVLink FTP as a vehicle with no files (``plant_sitl.ftp``)."""
+        if msg.target_system not in (0, self.vehicle.config.system_id):
+            link.rx.wrong_target += 1
+            return
+        answer = ftp.reply(msg.payload)
+        if answer is not None:
+            link.conn.mav.file_transfer_protocol_send(
+                0, msg.get_srcSystem(), msg.get_srcComponent(), list(answer)
+            )
 
     def _mission(self, link: Link, msg) -> None:
         """The mission protocol for every mission type: the vehicle holds no mission (an empty
@@ -301,12 +319,23 @@ class Commands:
         if msg.target_system not in (0, v.config.system_id):
             link.rx.wrong_target += 1
             return
+        raw_rates = None
         try:
-            if msg.get_type() == "SET_ATTITUDE_TARGET":
-                setpoint = setpoint_from_attitude_target(msg)
-            else:
+            if msg.get_type() != "SET_ATTITUDE_TARGET":
                 setpoint = setpoint_from_position_target(msg, yaw_from_quat(v.sensor_sample().q))
+            elif v.ardupilot:
+                setpoint = ardupilot_attitude_target(msg)
+            else:
+                attitude, raw_rates = px4_attitude_target(msg)
+                setpoint = raw_rates if attitude is None else attitude
+                raw_rates = None if attitude is None else raw_rates
         except ValueError as exc:
+            if (
+                v.ardupilot
+                and msg.get_type() == "SET_ATTITUDE_TARGET"
+                and v.commander.offboard_flying
+            ):
+                v.flight.stop(v.sensor_sample().p_ned, v.now_us, v.on_ground)
             self._refuse_target(link, exc, "Setpoint")
             return
         if target_answered(link, int(msg.time_boot_ms) * 1000, v.timing, v.config.lockstep):
@@ -314,7 +343,7 @@ class Commands:
         if not v.flight.takes(setpoint):  # GUIDED_NOGPS and a position target
             link.stats.targets_ignored += 1
             return
-        v.flight.offboard_target(setpoint, v.now_us)
+        v.flight.offboard_target(setpoint, v.now_us, raw_rates)
         if v.commander.target_received(v.now_us):
             link.stats.targets_applied += 1
         else:

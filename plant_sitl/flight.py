@@ -28,6 +28,10 @@ class FlightModes:
         self.navigator = navigator or Navigator()
         self.offboard_setpoint: OffboardSetpoint | None = None
         """The latest OFFBOARD setpoint for the loops; None when actuator targets drive."""
+        self.raw_rates: AttitudeSetpoint | None = None
+        """PX4's second publisher: a SET_ATTITUDE_TARGET with an attitude and rates also
+        publishes ``vehicle_rates_setpoint``, which the rate loop flies until the attitude
+        loop next publishes its own (``quadlink.px4_release``): one loop step here."""
 
     def armed_at(self, p_ned: np.ndarray) -> None:
         """Arming: home is here."""
@@ -55,10 +59,17 @@ class FlightModes:
         """Whether this kind of setpoint is flown (PX4's OFFBOARD: every kind)."""
         return True
 
-    def offboard_target(self, setpoint: OffboardSetpoint | None, now_us: int = 0) -> None:
+    def offboard_target(
+        self,
+        setpoint: OffboardSetpoint | None,
+        now_us: int = 0,
+        raw_rates: AttitudeSetpoint | None = None,
+    ) -> None:
         """The offboard's latest setpoint (None: an actuator target), received at ``now_us``
-        (not used: PX4's offboard-loss timeout is the commander's)."""
+        (not used: PX4's offboard-loss timeout is the commander's), and the rate setpoint
+        published beside an attitude one (``raw_rates``, flown at the next loop step)."""
         self.offboard_setpoint = setpoint
+        self.raw_rates = raw_rates
 
     def builtin(
         self, p_ned, v_ned, q, w_body, dt_s: float
@@ -75,6 +86,8 @@ class FlightModes:
         sp = self.offboard_setpoint
         if sp is None:
             return None
+        if self.raw_rates is not None:
+            sp, self.raw_rates = self.raw_rates, None
         if isinstance(sp, AttitudeSetpoint):
             return self.autopilot.track_attitude(sp, q, w_body)
         return self.autopilot.track(sp, p_ned, v_ned, q, w_body, dt_s)

@@ -92,10 +92,22 @@ class GuidedFlight(FlightModes):
         """Whether GUIDED takes this kind of setpoint now (GUIDED_NOGPS: attitude only)."""
         return isinstance(setpoint, AttitudeSetpoint) or not self.nogps
 
-    def offboard_target(self, setpoint: OffboardSetpoint | None, now_us: int = 0) -> None:
-        """The offboard's latest setpoint, received at ``now_us``."""
+    def offboard_target(
+        self,
+        setpoint: OffboardSetpoint | None,
+        now_us: int = 0,
+        raw_rates: AttitudeSetpoint | None = None,
+    ) -> None:
+        """The offboard's latest setpoint, received at ``now_us`` (``raw_rates``: PX4's only)."""
         self.offboard_setpoint = setpoint
         self.target_us = now_us
+
+    def stop(self, p_ned, now_us: int, on_ground: bool) -> None:
+        """A target GUIDED cannot fly (``GCS_MAVLink_Copter.cpp``,
+        ``handle_message_set_attitude_target``, calls ``mode_guided.init(true)``): it holds
+        where it is (in the air; on the ground it stays idle)."""
+        held = None if on_ground else Setpoint(tuple(float(c) for c in p_ned))
+        self.offboard_target(held, now_us)
 
     def fly_guided(
         self, p_ned, v_ned, q, w_body, dt_s: float, now_us: int, on_ground: bool

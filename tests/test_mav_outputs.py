@@ -1,9 +1,10 @@
 """The offboard's attitude and body-rate outputs (SET_ATTITUDE_TARGET, what PX4 >= 1.14 and
 ArduPilot take from an offboard computer) flying the paper's scenario in lockstep against
-plant-sitl as PX4 (OFFBOARD, over UDP) and as ArduCopter (GUIDED, over TCP as ArduPilot SITL),
-whose own attitude and rate loops close the inner loop. Each must track within 2 times what the
-full controller (``--output actuators``, 4.56 mm) does; the bounds sit just above today's
-figures."""
+plant-sitl as PX4 1.14 (OFFBOARD, over UDP) and as ArduCopter (GUIDED, over TCP as ArduPilot
+SITL), whose own attitude and rate loops close the inner loop, each reading the message as its
+firmware does (``plant_sitl.setpoints``). The output ``--output auto`` picks on each firmware
+must track within 2 times what the full controller (``--output actuators``, 4.56 mm) does;
+every figure is held within 5 % both ways of today's (docs/conformance.md)."""
 
 from __future__ import annotations
 
@@ -17,17 +18,19 @@ from tools.simulation import get_case
 
 ACTUATORS_RMSE_M = 4.56e-3  # test_mav_loop: the paper scenario with --output actuators
 TODAY_M = {
-    ("px4", "attitude"): 6.78e-3,
-    ("px4", "rates"): 7.23e-3,
-    ("ardupilot", "attitude"): 6.64e-3,
-    ("ardupilot", "rates"): 7.08e-3,
+    ("px4", "attitude"): 18.17e-3,  # PX4 feeds forward only the yaw rate with an attitude
+    ("px4", "rates"): 7.15e-3,
+    ("ardupilot", "attitude"): 6.63e-3,
+    ("ardupilot", "rates"): 7.01e-3,
 }
+AUTO = {"px4": "rates", "ardupilot": "attitude"}  # offboard.outputs.BEST_SETPOINT_OUTPUT
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("autopilot", "output"), sorted(TODAY_M))
 def test_paper_scenario_with_an_attitude_or_rate_output(tmp_path, autopilot, output):
-    run = fly_loopback(tmp_path, "paper", plant_args=["--lockstep"],
+    release = ["--px4-version", "1.14"] if autopilot == "px4" else []
+    run = fly_loopback(tmp_path, "paper", plant_args=["--lockstep", *release],
                        offboard_args=[f"--output={output}"], timeout_s=900,
                        autopilot=autopilot)  # fmt: skip
     assert run.offboard_rc == 0 and run.plant_rc == 0, run.output()
@@ -36,8 +39,10 @@ def test_paper_scenario_with_an_attitude_or_rate_output(tmp_path, autopilot, out
     case = get_case("nominal")
     loop = score_run(run, get_mission("paper"), case, load_vehicle_model().motor_thrust_max_n)
     rmse = loop.metrics.rmse_m
-    assert rmse <= 2.0 * ACTUATORS_RMSE_M, loop.metrics  # the issue's bound
-    assert rmse <= TODAY_M[autopilot, output] * 1.05, loop.metrics  # today's + 5 % (lockstep)
+    if AUTO[autopilot] == output:
+        assert rmse <= 2.0 * ACTUATORS_RMSE_M, loop.metrics  # the issue's bound
+    today = TODAY_M[autopilot, output]
+    assert today / 1.05 <= rmse <= today * 1.05, loop.metrics  # today's, both ways
     truth = read_csv(run.truth_log)
     assert truth["armed"][-1] == 0 and abs(truth["z_m"][-1]) < 0.01  # landed and disarmed
     sent = set()
@@ -55,7 +60,8 @@ SHORT_HOVER = {"altitude_m": 0.5, "hold_s": 1.0, "t_takeoff_s": 0.3, "climb_s": 
 @pytest.mark.parametrize(
     ("autopilot", "plant_args", "why"),
     [
-        ("px4", ["--px4-version", "1.14"], "PX4 1.14 removed actuator targets"),
+        ("px4", ["--px4-version", "1.14"], "PX4 removed actuator targets from OFFBOARD in 1.14"),
+        ("px4", ["--px4-version", "1.16"], "PX4 1.16.0: PX4 removed actuator targets"),
         ("ardupilot", [], "ArduPilot takes no actuator targets"),
     ],
 )
@@ -78,8 +84,8 @@ def test_a_vehicle_that_takes_no_actuator_targets_is_refused_before_anything_spi
 @pytest.mark.parametrize(
     ("autopilot", "plant_args", "chosen", "why"),
     [
-        ("px4", ["--px4-version", "1.14"], "attitude", "PX4 1.14 removed actuator targets"),
-        ("px4", [], "actuators", "its AUTOPILOT_VERSION says it takes actuator targets"),
+        ("px4", ["--px4-version", "1.14"], "rates", "PX4 1.14.3: PX4 removed actuator targets"),
+        ("px4", [], "actuators", "PX4 1.13.3 takes actuator targets in OFFBOARD"),
         ("ardupilot", [], "attitude", "ArduPilot takes no actuator targets"),
     ],
 )

@@ -19,12 +19,25 @@ def _about_z(angle: float) -> np.ndarray:
 
 
 def test_attitude_output_sends_q_d_omega_d_and_the_thrust_fraction():
+    """To ArduCopter: q_d with all of omega_d as feed-forward (type_mask 0)."""
     out = attitude_output("attitude", 2.5, 10.0, _about_z(0.3), np.array([0.1, 0, 0.2]),
-                          np.zeros(3), 1.0)  # fmt: skip
-    assert out.q_xyzw == pytest.approx(tuple(_about_z(0.3)))
+                          np.zeros(3), 1.0, "ardupilot")  # fmt: skip
+    assert out.q_xyzw == pytest.approx(tuple(_about_z(0.3))) and out.type_mask == 0
     assert out.w_body_rad_s == pytest.approx((0.1, 0.0, 0.2)) and out.thrust == 0.25
     assert attitude_output("attitude", 12.0, 10.0, LEVEL, np.zeros(3), np.zeros(3), 1).thrust == 1
     assert attitude_output("attitude", -1.0, 10.0, LEVEL, np.zeros(3), np.zeros(3), 1).thrust == 0
+
+
+def test_attitude_output_to_px4_ignores_roll_and_pitch_rates_and_sends_the_ned_yaw_rate():
+    """To PX4: roll and pitch rates ignored (else PX4 also publishes them raw as a rate
+    setpoint), the yaw rate field the rate about NED down (PX4's ``yaw_sp_move_rate``)."""
+    tilt = 0.4  # q_d rolled: a body yaw rate is partly a rate about NED down
+    q_d = np.array([math.sin(tilt / 2), 0.0, 0.0, math.cos(tilt / 2)])
+    out = attitude_output("attitude", 2.5, 10.0, q_d, np.array([0.1, 0.3, 0.2]), np.zeros(3), 1.0)
+    assert out.type_mask == 0b011 and out.w_body_rad_s[:2] == (0.0, 0.0)
+    assert out.w_body_rad_s[2] == pytest.approx(math.sin(tilt) * 0.3 + math.cos(tilt) * 0.2)
+    with pytest.raises(ValueError, match="reader must be one of px4, ardupilot"):
+        attitude_output("attitude", 1.0, 10.0, LEVEL, np.zeros(3), np.zeros(3), 1.0, "inav")
 
 
 @pytest.mark.parametrize("yaw_error", [0.2, -0.2])

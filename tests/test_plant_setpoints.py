@@ -16,7 +16,8 @@ from plant_sitl.navigator import LAND, LOITER, RTL, TAKEOFF, Navigator
 from plant_sitl.setpoints import (
     ATTITUDE_IGNORE,
     THRUST_IGNORE,
-    setpoint_from_attitude_target,
+    ardupilot_attitude_target,
+    px4_attitude_target,
     setpoint_from_position_target,
 )
 from plant_sitl.true_vehicle import load_vehicle_model
@@ -98,20 +99,50 @@ def _attitude_target(mask, q=(1.0, 0.0, 0.0, 0.0), rates=(0.1, 0.2, 0.3), thrust
     return mavlink.MAVLink_set_attitude_target_message(0, 1, 1, mask, q, *rates, thrust)
 
 
-def test_attitude_target_gives_attitude_or_body_rates_with_thrust():
-    sp = setpoint_from_attitude_target(_attitude_target(0b0000_0111))  # attitude, rates ignored
-    assert sp.q == pytest.approx((0.0, 0.0, 0.0, 1.0)) and sp.w_body_rad_s == (0, 0, 0)
-    rates = setpoint_from_attitude_target(_attitude_target(ATTITUDE_IGNORE, q=(0, 0, 0, 0)))
+def test_px4_publishes_an_attitude_and_a_rate_setpoint_side_by_side():
+    """``handle_message_set_attitude_target`` (1.13 to 1.16): two independent branches; the
+    rates count only with the roll AND pitch bits clear; the attitude branch takes the yaw rate
+    as its heading feed-forward and no roll or pitch rate."""
+    attitude, rates = px4_attitude_target(_attitude_target(0))
+    assert attitude.q == pytest.approx((0.0, 0.0, 0.0, 1.0)) and attitude.yaw_rate_rad_s == 0.3
+    assert attitude.w_body_rad_s == (0, 0, 0) and attitude.thrust == 0.5
     assert rates.q is None and rates.w_body_rad_s == pytest.approx((0.1, 0.2, 0.3))
-    assert rates.thrust == 0.5
+    attitude, rates = px4_attitude_target(_attitude_target(0b011))  # roll, pitch ignored
+    assert rates is None and attitude.yaw_rate_rad_s == 0.3
+    attitude, rates = px4_attitude_target(_attitude_target(0b100))  # yaw ignored: still rates
+    assert attitude.yaw_rate_rad_s == 0.0 and math.isnan(rates.w_body_rad_s[2])
+    attitude, rates = px4_attitude_target(_attitude_target(ATTITUDE_IGNORE, q=(0, 0, 0, 0)))
+    assert attitude is None and rates.w_body_rad_s == pytest.approx((0.1, 0.2, 0.3))
+    half = px4_attitude_target(_attitude_target(0b111, q=(0.5, 0.0, 0.0, 0.0)))[0]
+    assert half.q == pytest.approx((0.0, 0.0, 0.0, 1.0))  # PX4 normalises q_d
+    assert px4_attitude_target(_attitude_target(0b111, thrust=1.5))[0].thrust == 1.0
+    assert px4_attitude_target(_attitude_target(0b111 | THRUST_IGNORE))[0].thrust == 0.0
     for bad, message in (
-        (_attitude_target(THRUST_IGNORE), "thrust must be given"),
-        (_attitude_target(0, thrust=1.5), r"thrust 1.5 outside \[0, 1\]"),
-        (_attitude_target(0, q=(0.5, 0, 0, 0)), "not a unit quaternion"),
-        (_attitude_target(ATTITUDE_IGNORE | 7), "neither the attitude nor a body rate"),
+        (_attitude_target(ATTITUDE_IGNORE | 0b011), "neither the attitude nor the roll and"),
+        (_attitude_target(0, q=(0, 0, 0, 0)), "not finite and non-zero"),
+        (_attitude_target(0, thrust=NAN), "thrust nan is not finite"),
     ):
         with pytest.raises(ValueError, match=message):
-            setpoint_from_attitude_target(bad)
+            px4_attitude_target(bad)
+
+
+def test_arducopter_takes_all_three_rates_as_feed_forward_or_stops():
+    """``GCS_MAVLink_Copter.cpp``: the rates all used or all ignored; the quaternion within
+    1e-3 of unit length squared; thrust used. Anything else: GUIDED stops (ValueError)."""
+    sp = ardupilot_attitude_target(_attitude_target(0))
+    assert sp.q == pytest.approx((0.0, 0.0, 0.0, 1.0)) and sp.w_body_rad_s == (0.1, 0.2, 0.3)
+    assert ardupilot_attitude_target(_attitude_target(0b111)).w_body_rad_s == (0, 0, 0)
+    rates = ardupilot_attitude_target(_attitude_target(ATTITUDE_IGNORE, q=(0, 0, 0, 0)))
+    assert rates.q is None and rates.w_body_rad_s == (0.1, 0.2, 0.3)
+    assert ardupilot_attitude_target(_attitude_target(0, q=(1.0004, 0, 0, 0))).q is not None
+    for bad, message in (
+        (_attitude_target(THRUST_IGNORE), "thrust ignored"),
+        (_attitude_target(0, q=(1.001, 0, 0, 0)), "not of unit length"),
+        (_attitude_target(0b011), "some body rates ignored"),
+        (_attitude_target(0, thrust=NAN), "not finite"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            ardupilot_attitude_target(bad)
 
 
 def _fly_navigator(nav: Navigator, seconds: float, start=(0.0, 0.0, 0.0)):

@@ -307,6 +307,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
                    help="the plant behaves as PX4 (default; UDP) or ArduCopter (plant-sitl "
                    "--autopilot ardupilot; TCP as ArduPilot SITL)")  # fmt: skip
+    p.add_argument("--px4-version", metavar="X.Y",
+                   help="the PX4 release the plant behaves as (plant-sitl --px4-version; "
+                   "default its own, 1.13)")  # fmt: skip
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--timeout", type=float, default=600.0, help="wall seconds (default 600)")
     return p
@@ -331,6 +334,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         plant_args += ["--noise", "--bias"]
     plant_args += ["--mass-scale", str(args.mass_scale), "--inertia-scale",
                    str(args.inertia_scale), "--slung-load", str(args.slung_load)]  # fmt: skip
+    if args.px4_version is not None:
+        if args.autopilot != "px4":
+            print("quad-demo: --px4-version is for --autopilot px4", file=sys.stderr)
+            return 2
+        plant_args += ["--px4-version", args.px4_version]
     timing = "lockstep" if plant_args[0] == "--lockstep" else f"{plant_args[1]}x real time"
     print(f"quad-demo: flying {mission.name} over MAVLink ({timing}, output {args.output}, "
           f"{args.autopilot}); logs in {args.out}")  # fmt: skip
