@@ -133,6 +133,25 @@ def attitude_output(
     return AttitudeOutput(None, w, thrust, ATTITUDE_IGNORE)
 
 
+_VERSION_TYPES = {0: "dev", 64: "alpha", 128: "beta", 192: "rc", 255: "release"}
+
+
+def firmware_name(autopilot: int, version) -> str:
+    """The firmware and release a vehicle says it runs ("PX4 1.14.3 release", "ArduPilot
+    4.5.7 release", "PX4, release not given"), from its HEARTBEAT's ``autopilot`` and its
+    AUTOPILOT_VERSION (None: none came); ``flight_sw_version`` as PX4's
+    ``px4_firmware_version`` and ArduPilot's ``AP_FWVersion`` pack it."""
+    names = {mavlink.MAV_AUTOPILOT_PX4: "PX4", mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ArduPilot"}
+    name = names.get(autopilot, f"autopilot {autopilot}")
+    if version is None:
+        return f"{name}, no AUTOPILOT_VERSION"
+    release = px4_release.release_of(version.flight_sw_version)
+    if release is None:
+        return f"{name}, release not given"
+    kind = _VERSION_TYPES.get(int(version.flight_sw_version) & 0xFF, "type unknown")
+    return f"{name} {'.'.join(str(c) for c in release)} {kind}"
+
+
 def takes_actuator_targets(autopilot: int, version) -> tuple[bool | None, str]:
     """Whether a vehicle takes SET_ACTUATOR_CONTROL_TARGET (None: it cannot be told), and why
     we think so, from its HEARTBEAT's ``autopilot`` and its AUTOPILOT_VERSION (None: it did not

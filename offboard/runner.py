@@ -45,6 +45,7 @@ from offboard.outputs import (
     AttitudeOutput,
     attitude_output,
     choose_output,
+    firmware_name,
     reader_of,
     refuses_actuator_targets,
 )
@@ -430,6 +431,7 @@ class OffboardRunner:
             f"({autopilot_name(hb.autopilot)}, mode {mode_name(hb.autopilot, hb.custom_mode)})"
         )
         version, early = self.link.request_autopilot_version(cfg.version_timeout_s)
+        self._say(f"firmware: {firmware_name(hb.autopilot, version)}")
         try:
             self.output, why = choose_output(cfg.output, hb.autopilot, version)
         except ValueError as exc:

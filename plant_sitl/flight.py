@@ -28,6 +28,8 @@ class FlightModes:
         self.navigator = navigator or Navigator()
         self.offboard_setpoint: OffboardSetpoint | None = None
         """The latest OFFBOARD setpoint for the loops; None when actuator targets drive."""
+        self.target_us: int | None = None
+        """When the latest setpoint came (µs, vehicle time)."""
         self.raw_rates: AttitudeSetpoint | None = None
         """PX4's second publisher: a SET_ATTITUDE_TARGET with an attitude and rates also
         publishes ``vehicle_rates_setpoint``, which the rate loop flies until the attitude
@@ -66,10 +68,12 @@ class FlightModes:
         raw_rates: AttitudeSetpoint | None = None,
     ) -> None:
         """The offboard's latest setpoint (None: an actuator target), received at ``now_us``
-        (not used: PX4's offboard-loss timeout is the commander's), and the rate setpoint
-        published beside an attitude one (``raw_rates``, flown at the next loop step)."""
+        (GUIDED's timeouts count from it; PX4's offboard-loss timeout is the commander's), and
+        the rate setpoint published beside an attitude one (``raw_rates``, PX4's: flown at the
+        next loop step)."""
         self.offboard_setpoint = setpoint
         self.raw_rates = raw_rates
+        self.target_us = now_us
 
     def builtin(
         self, p_ned, v_ned, q, w_body, dt_s: float

@@ -74,7 +74,6 @@ class GuidedFlight(FlightModes):
         super().__init__(autopilot, navigator)
         self.settings = settings or GuidedSettings()
         self.nogps = False
-        self.target_us: int | None = None
 
     def engage(self, mode, p_ned, q, takeoff_alt_m: float | None = None) -> None:
         """A new behaviour; GUIDED (and GUIDED_NOGPS) start holding where the vehicle is, with
@@ -91,16 +90,6 @@ class GuidedFlight(FlightModes):
     def takes(self, setpoint: OffboardSetpoint) -> bool:
         """Whether GUIDED takes this kind of setpoint now (GUIDED_NOGPS: attitude only)."""
         return isinstance(setpoint, AttitudeSetpoint) or not self.nogps
-
-    def offboard_target(
-        self,
-        setpoint: OffboardSetpoint | None,
-        now_us: int = 0,
-        raw_rates: AttitudeSetpoint | None = None,
-    ) -> None:
-        """The offboard's latest setpoint, received at ``now_us`` (``raw_rates``: PX4's only)."""
-        self.offboard_setpoint = setpoint
-        self.target_us = now_us
 
     def stop(self, p_ned, now_us: int, on_ground: bool) -> None:
         """A target GUIDED cannot fly (``GCS_MAVLink_Copter.cpp``,

@@ -21,6 +21,7 @@ from plant_sitl.commander import LandedState
 from plant_sitl.rotation import rotation_matrix
 from quadlink.actuators import controls_from_thrust_torque
 from quadlink.mav import mavlink
+from quadlink.px4_release import version_number
 from quadlink.quat import q_mavlink_from_xyzw
 
 if TYPE_CHECKING:
@@ -265,8 +266,7 @@ def _ardupilot_version(v: VehicleServer, link: Link) -> None:
         | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
         | mavlink.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
     )
-    major, minor, patch = ARDUCOPTER_VERSION
-    version = (major << 24) | (minor << 16) | (patch << 8) | mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
+    version = version_number(ARDUCOPTER_VERSION)
     link.conn.mav.autopilot_version_send(
         caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.config.system_id
     )

@@ -92,8 +92,7 @@ class Px4Release:
     @property
     def flight_sw_version(self) -> int:
         """AUTOPILOT_VERSION ``flight_sw_version`` of the release tag (``px4_firmware_version``)."""
-        major, minor, patch = self.version
-        return (major << 24) | (minor << 16) | (patch << 8) | FIRMWARE_VERSION_TYPE_OFFICIAL
+        return version_number(self.version)
 
     @property
     def name(self) -> str:
@@ -125,6 +124,15 @@ def release(major_minor: tuple[int, int]) -> Px4Release:
         raise ValueError(
             f"PX4 {major_minor[0]}.{major_minor[1]} is not emulated: choose one of {known}"
         ) from None
+
+
+def version_number(
+    version: tuple[int, int, int], kind: int = FIRMWARE_VERSION_TYPE_OFFICIAL
+) -> int:
+    """AUTOPILOT_VERSION's packing of a release, ``major << 24 | minor << 16 | patch << 8 |
+    type``, as PX4's ``px4_firmware_version`` and ArduPilot's ``AP_FWVersion`` both send it."""
+    major, minor, patch = version
+    return (major << 24) | (minor << 16) | (patch << 8) | kind
 
 
 def release_of(flight_sw_version: int) -> tuple[int, int, int] | None:

@@ -82,22 +82,27 @@ def test_a_vehicle_that_takes_no_actuator_targets_is_refused_before_anything_spi
 
 
 @pytest.mark.parametrize(
-    ("autopilot", "plant_args", "chosen", "why"),
+    ("autopilot", "plant_args", "chosen", "why", "firmware"),
     [
-        ("px4", ["--px4-version", "1.14"], "rates", "PX4 1.14.3: PX4 removed actuator targets"),
-        ("px4", [], "actuators", "PX4 1.13.3 takes actuator targets in OFFBOARD"),
-        ("ardupilot", [], "attitude", "ArduPilot takes no actuator targets"),
+        ("px4", ["--px4-version", "1.14"], "rates", "PX4 1.14.3: PX4 removed actuator targets",
+         "PX4 1.14.3 release"),
+        ("px4", [], "actuators", "PX4 1.13.3 takes actuator targets in OFFBOARD",
+         "PX4 1.13.3 release"),
+        ("ardupilot", [], "attitude", "ArduPilot takes no actuator targets",
+         "ArduPilot 4.5.7 release"),
     ],
-)
+)  # fmt: skip
 def test_auto_output_picks_what_the_vehicle_takes_and_flies(
-    tmp_path, autopilot, plant_args, chosen, why
+    tmp_path, autopilot, plant_args, chosen, why, firmware
 ):
+    """At start the offboard says the firmware and release it found and the output it chose
+    with the reason; then it flies it."""
     run = fly_loopback(tmp_path, "hover", SHORT_HOVER, ["--lockstep", *plant_args],
                        offboard_args=["--output=auto"], timeout_s=300,
                        autopilot=autopilot)  # fmt: skip
     out = run.offboard_out.read_text()
     assert run.offboard_rc == 0, run.output()
-    assert f"output {chosen}: {why}" in out, out
+    assert f"firmware: {firmware}" in out and f"output {chosen}: {why}" in out, out
     truth = read_csv(run.truth_log)
     assert max(-truth["z_m"]) > 0.4 and truth["armed"][-1] == 0  # flew, landed, disarmed
 

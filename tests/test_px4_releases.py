@@ -9,7 +9,7 @@ import subprocess
 import pytest
 from mavclient import recv
 
-from offboard.outputs import choose_output, takes_actuator_targets
+from offboard.outputs import choose_output, firmware_name, takes_actuator_targets
 from plant_sitl import ftp
 from quadlink.mav import mavutil
 from tools.netutil import free_udp_ports, python_module_command, stop_process
@@ -132,3 +132,11 @@ def test_an_unknown_release_is_refused_naming_those_there_are():
     run = subprocess.run(python_module_command("plant_sitl", ["--px4-version", "1.12"]),
                          capture_output=True, text=True, timeout=120)  # fmt: skip
     assert run.returncode == 2 and "PX4 1.12 is not emulated" in run.stderr
+
+
+def test_the_firmware_found_is_said_with_its_release_and_build_type():
+    assert firmware_name(PX4, _Version(CAPS_1_13, 0x010E03FF)) == "PX4 1.14.3 release"
+    assert firmware_name(PX4, _Version(CAPS_1_13, 0x010E0300)) == "PX4 1.14.3 dev"
+    assert firmware_name(ARDUPILOT, _Version(0, 0x040507FF)) == "ArduPilot 4.5.7 release"
+    assert firmware_name(PX4, _Version(0, 0)) == "PX4, release not given"
+    assert firmware_name(PX4, None) == "PX4, no AUTOPILOT_VERSION"
