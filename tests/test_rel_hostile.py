@@ -13,6 +13,7 @@ import time
 import pytest
 
 from quadlink.mav import mavlink
+from tools.demo import wait_for_text
 from tools.hostile import KINDS, FrameFactory, flood, main
 from tools.keygen import write_key
 
@@ -76,8 +77,11 @@ def test_mavtail_with_the_key_sees_the_vehicle_and_with_another_sees_nothing(
     key, other = tmp_path / "key", tmp_path / "other"
     write_key(key)
     write_key(other)
-    spawn("plant_sitl", ["--mavlink", f"udpin:127.0.0.1:{ports[0]}@127.0.0.1:{ports[1]}",
-                         "--signing-key", str(key)], "plant")  # fmt: skip
+    plant = spawn("plant_sitl", ["--mavlink", f"udpin:127.0.0.1:{ports[0]}@127.0.0.1:{ports[1]}",
+                                 "--signing-key", str(key)], "plant")  # fmt: skip
+    # its links are bound and it streams from here on: a cold start (numba compiling) takes
+    # tens of seconds, which mavtail's 1.5 s of listening must not have to cover
+    wait_for_text(plant.out_path, "listening on", 180, plant)
 
     def tail(key_file) -> subprocess.CompletedProcess:
         return subprocess.run(
