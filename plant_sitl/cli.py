@@ -186,6 +186,23 @@ def build_parser() -> argparse.ArgumentParser:
         help="constant thrust error of motors 1-4 (N) added after the Eq. 64 allocation",
     )
     p.add_argument(
+        "--motor-curve",
+        type=float,
+        metavar="K",
+        help="true motors' thrust curve: relative thrust K u^2 + (1-K) u of the normalised motor "
+        "command u, K in [-1, 1]; the firmware's compensation (PX4 THR_MDL_FAC, default 0; "
+        "ArduCopter MOT_THST_EXPO, default 0.65) inverts its own curve. Default: the curve "
+        "that compensation makes exactly linear (0 as PX4, 0.65 as ArduCopter)",
+    )
+    p.add_argument(
+        "--hover-thrust",
+        type=float,
+        metavar="X",
+        help="MPC_THR_HOVER (PX4: a setting the vehicle never changes, 0.1-0.8) or "
+        "MOT_THST_HOVER's initial value (ArduCopter: then learned in flight, 0.125-0.6875); "
+        "default the true hover thrust (weight / maximum thrust)",
+    )
+    p.add_argument(
         "--truth-log", metavar="FILE", help="CSV of the true state at every HIGHRES_IMU sample"
     )
     p.add_argument(
@@ -273,6 +290,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             home=args.home,
             px4_version=args.px4_version,
             autopilot=args.autopilot,
+            motor_curve=args.motor_curve,
+            hover_thrust=args.hover_thrust,
         )
         signing = SigningSession.from_key_file(args.signing_key) if args.signing_key else None
         priority = set_nice(args.nice)

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field, replace
 
 from plant_sitl.commander import FAILSAFES
 from plant_sitl.link import DEFAULT_LINKS
+from plant_sitl.motors import HOVER_LIMITS, PX4_HOVER_RANGE, check_curve
 from plant_sitl.streams import DEFAULT_RATES_HZ, HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, STREAMS
 from quadlink import px4_release
 from quadlink.mav import mavlink
@@ -55,6 +56,14 @@ class ServerConfig:
     autopilot : str
         "px4" (PX4's modes, arming and OFFBOARD) or "ardupilot" (ArduCopter's modes, arming,
         GUIDED, parameters and streams: ``plant_sitl.arducopter``, ``plant_sitl.guided``).
+    motor_curve : float or None
+        The true motors' curve K, relative thrust K u^2 + (1 - K) u of the normalised command
+        (``plant_sitl.motors``), in [-1, 1]. None: the one the firmware's default compensation
+        linearises exactly (PX4's THR_MDL_FAC 0, ArduCopter's MOT_THST_EXPO 0.65).
+    hover_thrust : float or None
+        MPC_THR_HOVER (PX4: a setting, within [0.1, 0.8]) or MOT_THST_HOVER's initial value
+        (ArduCopter: then learned in flight; within [0.125, 0.6875]). None: the true hover
+        thrust, weight over maximum thrust.
     """
 
     links: tuple[str, ...] = DEFAULT_LINKS
@@ -72,6 +81,8 @@ class ServerConfig:
     home: tuple[float, float, float] = (HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M)
     px4_version: tuple[int, ...] | None = None
     autopilot: str = "px4"
+    motor_curve: float | None = None
+    hover_thrust: float | None = None
 
     def __post_init__(self) -> None:
         if self.autopilot not in AUTOPILOTS:
@@ -80,6 +91,13 @@ class ServerConfig:
             raise ValueError("a PX4 version is for --autopilot px4 only")
         if self.px4_version is not None:
             px4_release.release(self.px4_version[:2])
+        if self.motor_curve is not None:
+            check_curve("--motor-curve", self.motor_curve)
+        if self.hover_thrust is not None:
+            low, high = PX4_HOVER_RANGE if self.autopilot == "px4" else HOVER_LIMITS
+            if not (math.isfinite(self.hover_thrust) and low <= self.hover_thrust <= high):
+                raise ValueError(f"--hover-thrust must be within [{low:g}, {high:g}] for "
+                                 f"{self.autopilot}, got {self.hover_thrust}")  # fmt: skip
         if not (math.isfinite(self.physics_hz) and self.physics_hz > 0):
             raise ValueError(f"physics rate must be > 0 Hz, got {self.physics_hz}")
         if (1e6 / self.physics_hz) != round(1e6 / self.physics_hz):

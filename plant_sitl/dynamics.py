@@ -10,8 +10,11 @@ Model (NED inertial frame, FRD body frame, g = 9.81 m/s² along +z NED):
   ``J w_dot = -w × J w + tau`` (Eq. 4), J diagonal. q is renormalised after every step.
 * Motors: the command is allocated with the inverse of Eq. 64 (plus the mixer bias), each motor
   set-point clipped to ``[0, T_i,max]``; each thrust follows its set-point with a first-order lag
-  ``T_i_dot = (T_i,cmd - T_i) / tau_m``. The lag is solved exactly over the step and evaluated at
-  the RK4 stage times, so RK4 integrates the body with the true thrust history.
+  ``T_i_dot = (T_i,cmd - T_i) / tau_m``. With a ``motor_model`` (``plant_sitl.motors``: the
+  firmware's thrust-curve compensation and the motors' true curve; plant-sitl sets one) the
+  clipped set-point is the thrust that curve gives for it. The lag is solved exactly over the
+  step and evaluated at the RK4 stage times, so RK4 integrates the body with the true thrust
+  history.
 * Fixed-step classic RK4 at ``physics_hz`` (1 kHz default); the command is held over each step.
 * Ground (z = 0): the vehicle starts at rest on it. While on the ground it is held level and
   still; it lifts off in the first step whose end-of-step net force points up. When z would pass
@@ -53,6 +56,7 @@ import numpy as np
 
 from plant_sitl import rigid_body as rb
 from plant_sitl.mixer import unmix_floats
+from plant_sitl.motors import MotorModel
 from plant_sitl.perturbations import NO_PERTURBATIONS, Perturbations, finite_values
 from plant_sitl.rotation import quat_from_yaw, quat_normalize, yaw_from_quat
 from plant_sitl.vehicle_model import GRAVITY_M_S2, VehicleModel
@@ -222,6 +226,10 @@ class Quadrotor:
         self._target = np.zeros(4)
         self._steps = 0
         self._t_requested_s = 0.0
+        self.motor_model: MotorModel | None = None
+        """The firmware's thrust curve compensation and the motors' true curve
+        (``plant_sitl.motors``), applied to each motor's clipped set-point; None (the default,
+        and what the in-process simulations fly): the motors give what they are asked."""
 
     def _init_load(
         self,
@@ -315,7 +323,11 @@ class Quadrotor:
 
     def _set_targets(self, motors: list[float]) -> None:
         tmax = self._tmax
-        self._target = np.array([0.0 if t < 0.0 else tmax if t > tmax else t for t in motors])
+        clipped = [0.0 if t < 0.0 else tmax if t > tmax else t for t in motors]
+        model = self.motor_model
+        if model is not None and not model.linear:
+            clipped = [tmax * model.thrust_fraction(t / tmax) for t in clipped]
+        self._target = np.array(clipped)
 
     # ----------------------------------------------------------------- time
     @property

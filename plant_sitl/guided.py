@@ -8,7 +8,10 @@ small (``GuidedSettings`` holds its parameters):
 * SET_ATTITUDE_TARGET: an attitude with body-rate feed-forward, or body rates alone, with
   the thrust field read as ArduCopter reads it: as thrust (fraction of the maximum) when
   GUID_OPTIONS bit 3 is set, else as a climb rate (0.5 holds the altitude, 1 climbs at
-  WPNAV_SPEED_UP, 0 descends at WPNAV_SPEED_DN). With no new one for GUID_TIMEOUT, the vehicle
+  WPNAV_SPEED_UP, 0 descends at WPNAV_SPEED_DN). Thrust as thrust is angle-boosted as
+  ``ModeGuided::angle_control_run`` does (``set_throttle_out(thrust, true, ...)``, hence
+  ``AC_AttitudeControl_Multi::get_throttle_boosted``: thrust / cos tilt, ``plant_sitl.motors
+  .angle_boost``) unless ATC_ANGLE_BOOST is 0. With no new one for GUID_TIMEOUT, the vehicle
   levels at its heading and holds its altitude;
 * SET_POSITION_TARGET_LOCAL_NED (GUIDED only; GUIDED_NOGPS ignores them): a position target is
   held for good; velocity and acceleration targets time out after GUID_TIMEOUT and the vehicle
@@ -19,6 +22,7 @@ small (``GuidedSettings`` holds its parameters):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -27,8 +31,9 @@ import numpy as np
 from plant_sitl.arducopter import GUIDED_NOGPS_BEHAVIOUR
 from plant_sitl.autopilot import AttitudeSetpoint, Setpoint
 from plant_sitl.flight import FlightModes, OffboardSetpoint
+from plant_sitl.motors import angle_boost
 from plant_sitl.navigator import LOITER, TAKEOFF
-from plant_sitl.rotation import yaw_from_quat
+from plant_sitl.rotation import rotation_matrix, yaw_from_quat
 from quadlink import px4
 
 GUIDED_OPTION_THRUST_AS_THRUST = 8
@@ -43,6 +48,7 @@ class GuidedSettings:
     timeout_s: float = 3.0  # [GUID_TIMEOUT]
     speed_up_m_s: float = 2.5  # [WPNAV_SPEED_UP, cm/s]
     speed_down_m_s: float = 1.5  # [WPNAV_SPEED_DN, cm/s]
+    angle_boost: int = 1  # [ATC_ANGLE_BOOST]
 
     @property
     def thrust_as_thrust(self) -> bool:
@@ -113,6 +119,9 @@ class GuidedFlight(FlightModes):
             if self.settings.thrust_as_thrust:
                 if on_ground and sp.thrust <= 0.0:
                     return 0.0, np.zeros(3), None
+                if self.settings.angle_boost:  # set_throttle_out(thrust, true, ...)
+                    cos_tilt = float(rotation_matrix(q)[2, 2])
+                    sp = dataclasses.replace(sp, thrust=angle_boost(sp.thrust, cos_tilt))
                 return (*ap.track_attitude(sp, q, w_body), None)
             climb = climb_rate_from_thrust(sp.thrust, self.settings)
             if on_ground and climb <= 0.0:

@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from plant_sitl.vehicle_model import GRAVITY_M_S2
+from plant_sitl.motors import HOVER_LIMITS, PX4_HOVER_RANGE
 from quadlink.mav import mavlink
 
 if TYPE_CHECKING:
@@ -26,7 +26,8 @@ if TYPE_CHECKING:
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 INT32 = mavlink.MAV_PARAM_TYPE_INT32
 INT16 = mavlink.MAV_PARAM_TYPE_INT16
-_INTEGERS = (INT16, INT32)
+INT8 = mavlink.MAV_PARAM_TYPE_INT8
+_INTEGERS = (INT8, INT16, INT32)
 
 OBL_ACTIONS = {4: "land", 7: "kill"}
 """COM_OBL_RC_ACT values this vehicle has (PX4: 4 Land, 7 Disarm; its 0 Position, 3 Return,
@@ -85,7 +86,6 @@ def _replace(holder, attr: str, field_name: str) -> Callable[[float], None]:
 def vehicle_parameters(v: VehicleServer) -> list[Parameter]:
     """The parameters of a running vehicle, in PARAM_VALUE index order."""
     cmd, nav, ap = v.commander, v.flight.navigator, v.flight.autopilot
-    hover = v.vehicle.mass_kg * GRAVITY_M_S2 / v.thrust_max_n
 
     def land_speed(value: float) -> None:
         _replace(nav, "settings", "land_speed_m_s")(value)
@@ -135,7 +135,15 @@ def vehicle_parameters(v: VehicleServer) -> list[Parameter]:
                   "attitude loop natural frequency, rad/s"),
         Parameter("SIM_ATT_ZETA", REAL32, g("zeta_att"), _replace(ap, "gains", "zeta_att"),
                   0.3, 2.0, "attitude loop damping"),
-        Parameter("MPC_THR_HOVER", REAL32, lambda: hover, None, doc="hover thrust / maximum"),
+        # PX4 mc_pos_control/multicopter_position_control_params.c: a setting (0.1-0.8), which
+        # only seeds the hover thrust estimator; the vehicle never writes it back
+        Parameter("MPC_THR_HOVER", REAL32, lambda: v.hover.value,
+                  lambda x: setattr(v.hover, "value", x), *PX4_HOVER_RANGE,
+                  "hover thrust / maximum (a setting; the loops here fly the true one)"),
+        # PX4 src/lib/mixer_module/motor_params.c; FunctionMotors::updateValues inverts it
+        Parameter("THR_MDL_FAC", REAL32, lambda: v.quad.motor_model.thr_mdl_fac,
+                  _replace(v.quad, "motor_model", "thr_mdl_fac"), 0.0, 1.0,
+                  "thrust model: rel_thrust = f u^2 + (1 - f) u"),
         Parameter("MAV_SYS_ID", INT32, lambda: v.config.system_id, None, doc="system id"),
         *simulation_parameters(v),
     ]  # fmt: skip
@@ -150,6 +158,8 @@ def simulation_parameters(v: VehicleServer) -> list[Parameter]:
                   doc="true/file inertia"),
         Parameter("SIM_SLUNG_KG", REAL32, lambda: p.slung_load_kg, None, doc="slung load, kg"),
         Parameter("SIM_DRAG", INT32, lambda: int(p.drag), None, doc="aerodynamic drag on"),
+        Parameter("SIM_MOTOR_CURVE", REAL32, lambda: v.quad.motor_model.true_curve, None,
+                  doc="true motors: rel_thrust = K u^2 + (1 - K) u"),
         Parameter("SIM_GPS_NOISE_M", REAL32, lambda: n.position_m, None,
                   doc="position sensor white noise, 1 sigma, m"),
         Parameter("SIM_GYRO_NOISE", REAL32, lambda: n.gyro_rad_s, None,
@@ -163,7 +173,8 @@ def arducopter_parameters(v: VehicleServer) -> list[Parameter]:
     """The parameters of ``--autopilot ardupilot``, under ArduCopter's names and units (cm,
     cm/s, centidegrees), in PARAM_VALUE index order."""
     cmd, nav, ap, flight = v.commander, v.flight.navigator, v.flight.autopilot, v.flight
-    hover = v.vehicle.mass_kg * GRAVITY_M_S2 / v.thrust_max_n
+    motors = (lambda f: lambda: getattr(v.quad.motor_model, f)), (
+        lambda f: _replace(v.quad, "motor_model", f))  # fmt: skip
 
     def land_speed(cm_s: float) -> None:
         _replace(nav, "settings", "land_speed_m_s")(cm_s / 100.0)
@@ -193,7 +204,23 @@ def arducopter_parameters(v: VehicleServer) -> list[Parameter]:
         Parameter("ANGLE_MAX", INT16, lambda: round(math.degrees(ap.gains.tilt_max_rad) * 100),
                   lambda x: _replace(ap, "gains", "tilt_max_rad")(math.radians(x / 100.0)),
                   1000, 8000, "tilt limit, centidegrees"),
-        Parameter("MOT_THST_HOVER", REAL32, lambda: hover, None, doc="hover thrust / maximum"),
+        # AP_MotorsMulticopter var_info; learned in flight (plant_sitl.motors.HoverThrustLearner)
+        Parameter("MOT_THST_HOVER", REAL32, lambda: v.hover.value,
+                  lambda x: setattr(v.hover, "value", x), *HOVER_LIMITS,
+                  "hover thrust / maximum (learned in flight with MOT_HOVER_LEARN)"),
+        Parameter("MOT_HOVER_LEARN", INT8, lambda: v.hover.learn,
+                  lambda x: setattr(v.hover, "learn", int(x)), 0, 2,
+                  "hover thrust learning: 0 off, 1 learn, 2 learn and save"),
+        # AP_Motors_Thrust_Linearization: thrust_to_actuator
+        Parameter("MOT_THST_EXPO", REAL32, motors[0]("thst_expo"), motors[1]("thst_expo"),
+                  -1.0, 1.0, "thrust curve expo: 0 linear, 1 second order"),
+        Parameter("MOT_SPIN_MIN", REAL32, motors[0]("spin_min"), motors[1]("spin_min"),
+                  0.0, 0.3, "actuator at zero thrust (armed, flying)"),
+        Parameter("MOT_SPIN_MAX", REAL32, motors[0]("spin_max"), motors[1]("spin_max"),
+                  0.9, 1.0, "actuator at full thrust"),
+        # AC_AttitudeControl_Multi::get_throttle_boosted, in GUIDED thrust as thrust
+        Parameter("ATC_ANGLE_BOOST", INT8, *guided("angle_boost"), 0, 1,
+                  "angle boost: thrust / cos(tilt) (GUIDED, GUID_OPTIONS bit 3)"),
         Parameter("SYSID_THISMAV", INT16, lambda: v.config.system_id, None, doc="system id"),
         *simulation_parameters(v),
     ]  # fmt: skip

@@ -48,6 +48,7 @@ from plant_sitl.link import (
     parse_link_url,
     receive,
 )
+from plant_sitl.motors import HoverThrustLearner, MotorModel
 from plant_sitl.param_protocol import ParamProtocol
 from plant_sitl.streams import (
     euler_from_q,
@@ -133,6 +134,15 @@ class VehicleServer:
         )
         self.ardupilot = config.autopilot == "ardupilot"
         self.flight = GuidedFlight(loops) if self.ardupilot else FlightModes(loops)
+        quad.motor_model = MotorModel.default(config.autopilot, config.motor_curve)
+        true_hover = vehicle.mass_kg * GRAVITY_M_S2 / self.thrust_max_n
+        self.hover = HoverThrustLearner(
+            true_hover if config.hover_thrust is None else config.hover_thrust,
+            learn=2 if self.ardupilot else 0,
+        )
+        """MPC_THR_HOVER (PX4: a setting) or MOT_THST_HOVER (ArduCopter: learned in GUIDED,
+        ``plant_sitl.motors.HoverThrustLearner``); the vehicle's own loops fly the true hover
+        thrust (PX4's converged hover thrust estimate)."""
         self.log = log or (lambda text: print(f"plant-sitl: {text}", file=sys.stderr, flush=True))
         self.links = [
             Link(u, config.system_id, config.component_id, config.rates_hz, self.tick_us,
@@ -296,6 +306,9 @@ class VehicleServer:
             if done is not None:
                 self.execute(self.commander.mode_done(done))
             self.apply_motors()
+            roll, pitch, _ = euler_from_q(s.q)
+            self.hover.update(self.thrust_n / self.thrust_max_n, dt_s, on_ground,
+                              float(s.v_ned[2]), roll, pitch)  # fmt: skip
         self.execute(self.commander.check_landing(self.now_us, on_ground))
 
     @property
