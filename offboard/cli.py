@@ -140,6 +140,14 @@ def build_parser() -> argparse.ArgumentParser:
         "loss) forward in the paper's position loop (default on; --no-disturbance-ff: the "
         "paper's law exactly)",
     )
+    p.add_argument(
+        "--thrust-estimate",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="attitude and rate outputs: estimate the thrust scale in flight from the "
+        "accelerometer, seeded by the vehicle's hover thrust parameter (default on; "
+        "--no-thrust-estimate: the parameter's scale throughout)",
+    )
     p.add_argument("--log", metavar="FILE", help="CSV of what was flown (vehicle time)")
     p.add_argument("--tlog", metavar="FILE", help=".tlog of the raw MAVLink traffic")
     p.add_argument(
@@ -248,6 +256,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             output=args.output,
             controller=args.controller,
             disturbance_feedforward=args.disturbance_ff,
+            thrust_estimate=args.thrust_estimate,
         )
         priority = set_nice(args.nice)
     except (ValueError, OSError, TypeError) as exc:

@@ -100,3 +100,18 @@ def ensure_thrust_as_thrust(link: VehicleLink, version, timeout_s: float, say) -
     say(f"set {GUIDED_OPTIONS} {options} -> {wanted}: SET_ATTITUDE_TARGET thrust is thrust, "
         "not a climb rate (it stays set)")  # fmt: skip
     return others
+
+
+ANGLE_BOOST = "ATC_ANGLE_BOOST"
+"""ArduCopter's angle boost switch (AC_AttitudeControl_Multi; default 1): in GUIDED with
+GUID_OPTIONS bit 3 it divides the thrust by the cosine of the tilt (``get_throttle_boosted``)."""
+
+
+def angle_boost_on(link: VehicleLink, version, timeout_s: float) -> tuple[bool, str, list]:
+    """ArduCopter: whether it boosts a thrust given as thrust (ATC_ANGLE_BOOST; unread: on, its
+    default), why we think so, and the messages that came meanwhile."""
+    msg, others = link.read_param(ANGLE_BOOST, timeout_s)
+    if msg is None:
+        return True, f"no answer for {ANGLE_BOOST}: taken as on (ArduCopter's default 1)", others
+    on = int(param_value(msg, version)) != 0
+    return on, f"{ANGLE_BOOST} {int(param_value(msg, version))}", others

@@ -47,7 +47,7 @@ from offboard.outputs import (
     refuses_actuator_targets,
 )
 from offboard.predictor import predict_state
-from offboard.prepare import ensure_thrust_as_thrust, thrust_scale
+from offboard.prepare import angle_boost_on, ensure_thrust_as_thrust, thrust_scale
 from offboard.response import MotorResponseCheck
 from offboard.sequencer import (
     Action,
@@ -62,6 +62,7 @@ from offboard.sequencer import (
     Send,
     StartMission,
 )
+from offboard.thrust_scale import ThrustScaleEstimator, boost_precompensated, cos_tilt_of
 from quadlink.actuators import controls_from_thrust_torque
 from quadlink.mav import mavlink
 from quadlink.quat import yaw_from_q_xyzw
@@ -73,6 +74,10 @@ __all__ = ["PROBE_SETTLE_S", "FlightError", "FlightReport", "OffboardConfig", "O
 
 _BEFORE_ARMING = (Phase.WAIT_VEHICLE, Phase.PRE_ARM_STREAM)
 """Phases before OFFBOARD and arming are asked for: only zero targets have been sent."""
+AIRBORNE_HEIGHT_M = 0.05
+"""The in-flight thrust estimate fuses samples this far above where the controller took over."""
+GROUNDED_HEIGHT_M = 0.03
+"""Within this of where the controller took over, still, the vehicle is taken as on the ground."""
 COMMAND_WITHOUT_SAMPLES_S = 0.1
 """Wall time without samples after which commands (and their retries) are sent from the loop
 rather than with the next sample's actuator target."""
@@ -100,6 +105,7 @@ class OffboardConfig:
     version_timeout_s: float = 3.0
     controller: str = "lyapunov"
     disturbance_feedforward: bool = True
+    thrust_estimate: bool = True
 
     def __post_init__(self) -> None:
         if self.latency_s is not None and not (
@@ -205,6 +211,14 @@ class OffboardRunner:
         """The output flown (``offboard.outputs``): set from the vehicle once it is found."""
         self.thrust_max_n = vehicle.thrust_max_n
         """The attitude and rate outputs' thrust scale (N): set from the vehicle (prepare)."""
+        self.thrust_scale: ThrustScaleEstimator | None = None
+        """Its in-flight estimate (``offboard.thrust_scale``; None: not estimated)."""
+        self.thrust_source = ""
+        self.angle_boost = False
+        """ArduCopter boosts the thrust by 1 / cos tilt: the offboard sends it times cos tilt."""
+        self._thrust_applied = 0.0
+        self._thrust_stamp_s: float | None = None
+        self._z_takeoff_m: float | None = None
         self.autopilot = mavlink.MAV_AUTOPILOT_PX4
         """The vehicle's HEARTBEAT ``autopilot``: its modes (``offboard.commands``)."""
         self.mav_commands = mav_commands(self.autopilot)
@@ -357,14 +371,52 @@ class OffboardRunner:
         if active:
             d = self.controller.diagnostics()
             out = attitude_output(
-                self.output, cmd.thrust_n, self.thrust_max_n, d.q_d, d.omega_d, d.e_q, d.q4e
-            )
+                self.output, cmd.thrust_n, self._thrust_max_now(tel), d.q_d, d.omega_d, d.e_q,
+                d.q4e,
+            )  # fmt: skip
         else:  # motors off: zero thrust, level, still
             level = None if self.output == "rates" else (0.0, 0.0, 0.0, 1.0)
             out = AttitudeOutput(level, (0.0, 0.0, 0.0), 0.0)
+        self._thrust_applied = out.thrust
+        if self.angle_boost:  # ArduCopter will divide it by cos tilt (offboard.thrust_scale)
+            boosted = boost_precompensated(out.thrust, cos_tilt_of(tel.q))
+            out = AttitudeOutput(out.q_xyzw, out.w_body_rad_s, boosted)
         rates_only = out.q_xyzw is None
         q = (0.0, 0.0, 0.0, 1.0) if rates_only else out.q_xyzw
         self.link.send_attitude_target(tel.stamp_us, q, out.w_body_rad_s, out.thrust, rates_only)
+
+    def _thrust_max_now(self, tel: Telemetry) -> float:
+        """The thrust scale for this sample: the in-flight estimate fed with this sample's
+        accelerometer and the thrust applied since the last one (airborne: not landed and 5 cm
+        above where the controller took over; grounded: within 3 cm of it, not moving up or
+        down), or the parameter's."""
+        est = self.thrust_scale
+        if est is None:
+            return self.thrust_max_n
+        z = float(tel.p_ned[2])
+        if self._z_takeoff_m is None:
+            self._z_takeoff_m = z
+        dt_s = 0.0 if self._thrust_stamp_s is None else tel.t_s - self._thrust_stamp_s
+        self._thrust_stamp_s = tel.t_s
+        airborne = not self.sequencer.landed and z < self._z_takeoff_m - AIRBORNE_HEIGHT_M
+        grounded = z > self._z_takeoff_m - GROUNDED_HEIGHT_M and abs(float(tel.v_ned[2])) < 0.1
+        return est.update(dt_s, self._thrust_applied, float(tel.accel_m_s2[2]), airborne,
+                          grounded)  # fmt: skip
+
+    def thrust_scale_report(self) -> str | None:
+        """What the in-flight thrust estimate found, for the end of the flight (None: the
+        actuator output, which needs none)."""
+        if self.output == "actuators":
+            return None
+        est = self.thrust_scale
+        if est is None:
+            return f"thrust scale not estimated in flight: {self.thrust_max_n:.1f} N throughout"
+        if est.fused_s <= 0.0:
+            return f"thrust scale estimated in flight: no airborne sample, {est.seed_n:.1f} N kept"
+        off = abs(est.seed_n - est.thrust_max_n) / est.seed_n * 100.0
+        return (f"thrust scale estimated in flight: {est.thrust_max_n:.1f} N at full thrust "
+                f"({self.thrust_source} said {est.seed_n:.1f} N: {off:.0f} % off; "
+                f"{est.fused_s:.1f} s fused)")  # fmt: skip
 
     def _update_ahead(self, t_m: float, tel: Telemetry, state: State) -> Command:
         """Latency compensation (``OffboardConfig.latency_s``, rounded to whole control periods):
@@ -392,8 +444,16 @@ class OffboardRunner:
                                     self.vehicle.thrust_max_n, timeout_s)  # fmt: skip
         self.thrust_max_n = scale.thrust_max_n
         self._say(f"thrust normalised by {scale.thrust_max_n:.3f} N, from {scale.source}")
+        self.thrust_source = scale.source.removeprefix("the vehicle's ").rsplit(" ", 1)[0]
+        if self.config.thrust_estimate:
+            self.thrust_scale = ThrustScaleEstimator(scale.thrust_max_n, self.vehicle.mass_kg)
+            self._say("thrust scale estimated in flight from the accelerometer (seeded by that)")
         if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
             early += ensure_thrust_as_thrust(self.link, version, timeout_s, self._say)
+            self.angle_boost, why, more = angle_boost_on(self.link, version, timeout_s)
+            early += more
+            self._say(f"{why}: thrust sent times cos(tilt), as the vehicle divides it by that"
+                      if self.angle_boost else f"{why}: no angle boost")  # fmt: skip
         return early
 
     # --- main loop ----------------------------------------------------------------------------
@@ -462,6 +522,8 @@ class OffboardRunner:
             if got_sample:
                 last_sample_wall = now
             self._act(seq.on_wall_clock(now, now - last_sample_wall))
+        if (found := self.thrust_scale_report()) is not None:
+            self._say(found)
         return self.report
 
 
