@@ -307,6 +307,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
                    help="the plant behaves as PX4 (default; UDP) or ArduCopter (plant-sitl "
                    "--autopilot ardupilot; TCP as ArduPilot SITL)")  # fmt: skip
+    p.add_argument("--px4-version", metavar="X.Y", help="plant-sitl --px4-version (e.g. 1.14)")
+    p.add_argument("--motor-curve", type=float, metavar="K",
+                   help="plant-sitl --motor-curve: the true motors' thrust curve")  # fmt: skip
+    p.add_argument("--hover-thrust", type=float, metavar="X",
+                   help="plant-sitl --hover-thrust (MPC_THR_HOVER, MOT_THST_HOVER)")  # fmt: skip
+    p.add_argument("--thrust-estimate", action=argparse.BooleanOptionalAction, default=True,
+                   help="offboard --thrust-estimate: the thrust scale estimated in flight "
+                   "(default on; --no-thrust-estimate: the hover parameter's alone)")  # fmt: skip
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--timeout", type=float, default=600.0, help="wall seconds (default 600)")
     return p
@@ -331,10 +339,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         plant_args += ["--noise", "--bias"]
     plant_args += ["--mass-scale", str(args.mass_scale), "--inertia-scale",
                    str(args.inertia_scale), "--slung-load", str(args.slung_load)]  # fmt: skip
+    for flag, value in (("--px4-version", args.px4_version), ("--motor-curve", args.motor_curve),
+                        ("--hover-thrust", args.hover_thrust)):  # fmt: skip
+        if value is not None:
+            plant_args += [flag, str(value)]
+    offboard_args = [f"--output={args.output}"]
+    if not args.thrust_estimate:
+        offboard_args.append("--no-thrust-estimate")
     timing = "lockstep" if plant_args[0] == "--lockstep" else f"{plant_args[1]}x real time"
     print(f"quad-demo: flying {mission.name} over MAVLink ({timing}, output {args.output}, "
           f"{args.autopilot}); logs in {args.out}")  # fmt: skip
-    run = fly_loopback(args.out, args.mission, params, plant_args, [f"--output={args.output}"],
+    run = fly_loopback(args.out, args.mission, params, plant_args, offboard_args,
                        timeout_s=args.timeout, autopilot=args.autopilot)  # fmt: skip
     if run.offboard_rc != 0:
         print(run.output(), file=sys.stderr)
@@ -350,6 +365,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"quad-demo: cannot score the flight: {exc}", file=sys.stderr)
         return 1
     print(format_table([result]))
+    for line in run.offboard_out.read_text().splitlines():
+        if "thrust normalised by" in line or "thrust scale" in line:
+            print(line)
     print(f"wall {run.wall_s:.1f} s for {mission.t_end_s:.1f} s of flight (landing excluded, "
           "x_realtime counts the start-up of both processes)")  # fmt: skip
     print(link_summary(json.loads(run.stats.read_text())))
