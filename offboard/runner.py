@@ -444,7 +444,9 @@ class OffboardRunner:
                                     self.vehicle.thrust_max_n, timeout_s)  # fmt: skip
         self.thrust_max_n = scale.thrust_max_n
         self._say(f"thrust normalised by {scale.thrust_max_n:.3f} N, from {scale.source}")
-        self.thrust_source = scale.source.removeprefix("the vehicle's ").rsplit(" ", 1)[0]
+        from_param = scale.source.startswith("the vehicle's ")
+        self.thrust_source = (scale.source.removeprefix("the vehicle's ").rsplit(" ", 1)[0]
+                              if from_param else "the nominal vehicle file")  # fmt: skip
         if self.config.thrust_estimate:
             self.thrust_scale = ThrustScaleEstimator(scale.thrust_max_n, self.vehicle.mass_kg)
             self._say("thrust scale estimated in flight from the accelerometer (seeded by that)")

@@ -1,0 +1,120 @@
+"""The attitude output's thrust scale in flight: plant-sitl as PX4 1.14 (OFFBOARD, UDP) and as
+ArduCopter (GUIDED, TCP) with its hover thrust parameter 30 % high and 30 % low, and with
+quadratic motors the firmware does not compensate (``--motor-curve 1``: PX4's THR_MDL_FAC 0,
+ArduCopter's MOT_THST_EXPO 0.65), flown in lockstep by the offboard with its in-flight estimate
+(``offboard.thrust_scale``). A short paper mission (take-off, climb, 6 s of the figure-8); each
+must track within ``BOUND`` times the nominal flight's RMSE, and the offboard must say what it
+found. Then ArduCopter's learned MOT_THST_HOVER, read after such a flight."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from offboard.missions import get_mission
+from plant_sitl.true_vehicle import load_vehicle_model
+from quadlink.mav import mavlink
+from tests.mavclient import recv
+from tools.demo import fly_loopback, read_csv, score_run
+from tools.simulation import get_case
+
+SHORT = {"t_end_s": 16.0}
+"""The paper mission to 6 s into the figure-8 (its first 6 s after the start carry the step)."""
+TRUE_HOVER = 0.5 * 9.81 / 12.0  # AR.Drone 2.0: 0.5 kg against 12 N (0.4087)
+NOMINAL_RMSE_M = {"px4": 12.45e-3, "ardupilot": 10.63e-3}
+"""The short mission's RMSE with the parameter right and the curve linear (measured; it is
+scored from 3 s after the figure-8's start, whose step still shows)."""
+BOUND = 2.5
+"""Without the estimate the same flights stall on the ground (30 % low: the take-off's
+no-response check) or track about 8 times worse (30 % high: 94 mm on the paper mission)."""
+CASES = {
+    "hover thrust 30 % high": ["--hover-thrust", f"{1.3 * TRUE_HOVER:.4f}"],
+    "hover thrust 30 % low": ["--hover-thrust", f"{0.7 * TRUE_HOVER:.4f}"],
+    "quadratic motors": ["--motor-curve", "1"],
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_a_wrong_thrust_scale_is_found_in_flight_and_tracked_through(tmp_path, autopilot, case):
+    plant = ["--lockstep", *CASES[case]]
+    if autopilot == "px4":
+        plant += ["--px4-version", "1.14"]
+    run = fly_loopback(tmp_path, "paper", SHORT, plant_args=plant,
+                       offboard_args=["--output=attitude"], timeout_s=600,
+                       autopilot=autopilot)  # fmt: skip
+    assert run.offboard_rc == 0 and run.plant_rc == 0, run.output()
+    out = run.offboard_out.read_text()
+    found = re.search(r"thrust scale estimated in flight: ([\d.]+) N at full thrust \((\w+) "
+                      r"said ([\d.]+) N: (\d+) % off", out)  # fmt: skip
+    assert found is not None, out
+    param = "MOT_THST_HOVER" if autopilot == "ardupilot" else "MPC_THR_HOVER"
+    assert found[2] == param
+    if "hover thrust" in case:  # the scale is 12 N; the parameter said 12 / 1.3 or 12 / 0.7
+        assert float(found[1]) == pytest.approx(12.0, abs=0.3) and int(found[4]) in (29, 30, 31)
+    case_ = get_case("nominal")
+    loop = score_run(run, get_mission("paper", **SHORT), case_,
+                     load_vehicle_model().motor_thrust_max_n)  # fmt: skip
+    assert loop.metrics.rmse_m <= BOUND * NOMINAL_RMSE_M[autopilot], loop.metrics
+    truth = read_csv(run.truth_log)
+    assert truth["armed"][-1] == 0 and abs(truth["z_m"][-1]) < 0.01  # landed and disarmed
+
+
+def test_arducopter_learns_mot_thst_hover_in_flight_and_a_param_read_gives_it(tmp_path):
+    """update_throttle_hover: from a MOT_THST_HOVER of 0.30 (the truth is 0.41), a GUIDED
+    take-off and a hold, level and still, move it toward the truth with its 10 s time
+    constant; a PARAM read gives the value learned. The thrust-curve and boost parameters are
+    there with ArduCopter's defaults."""
+    import subprocess
+    import time
+
+    from quadlink import arducopter as ac
+    from quadlink.mav import mavutil
+    from tools.demo import wait_for_text
+    from tools.netutil import START_UP_WAIT_S, free_tcp_port, python_module_command, stop_process
+
+    port = free_tcp_port()
+    out_path = tmp_path / "plant.out"
+    with open(out_path, "w") as out:
+        proc = subprocess.Popen(
+            python_module_command("plant_sitl", ["--autopilot", "ardupilot", "--speed", "4",
+                                                 "--hover-thrust", "0.3",
+                                                 "--mavlink", f"tcpin:127.0.0.1:{port}"]),
+            stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+        )  # fmt: skip
+    conn = None
+    try:
+        wait_for_text(out_path, "listening on", START_UP_WAIT_S, proc)
+        conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255)
+        conn.wait_heartbeat(timeout=30)
+
+        def param(name: str) -> float:
+            conn.mav.param_request_read_send(1, 1, name.encode(), -1)
+            return recv(conn, "PARAM_VALUE", 30.0, lambda m: m.param_id == name).param_value
+
+        def command(cmd, *params) -> int:
+            conn.mav.command_long_send(1, 1, cmd, 0, *(list(params) + [0.0] * (7 - len(params))))
+            return recv(conn, "COMMAND_ACK", 30.0, lambda m: m.command == cmd).result
+
+        assert param("MOT_THST_HOVER") == pytest.approx(0.3)
+        assert param("MOT_THST_EXPO") == pytest.approx(0.65)
+        assert param("ATC_ANGLE_BOOST") == 1 and param("MOT_HOVER_LEARN") == 2
+        assert param("SIM_MOTOR_CURVE") == pytest.approx(0.65)  # ArduCopter's default: linear
+        conn.mav.request_data_stream_send(1, 1, mavlink.MAV_DATA_STREAM_POSITION, 10, 1)
+        flag = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        assert command(mavlink.MAV_CMD_DO_SET_MODE, flag, ac.GUIDED) == 0
+        assert command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
+        assert command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0) == 0
+        recv(conn, "LOCAL_POSITION_NED", 60.0, lambda m: m.z < -0.95)
+        t0 = recv(conn, "LOCAL_POSITION_NED").time_boot_ms
+        recv(conn, "LOCAL_POSITION_NED", 60.0, lambda m: m.time_boot_ms > t0 + 6000)
+        learned = param("MOT_THST_HOVER")
+        assert 0.32 < learned < TRUE_HOVER, learned  # on its way: ~0.3 + 0.11 (1 - e^-0.6)
+        time.sleep(0.5)
+        assert param("MOT_THST_HOVER") >= learned  # still learning
+    finally:
+        if conn is not None:
+            conn.close()
+        stop_process(proc, timeout_s=3.0)
