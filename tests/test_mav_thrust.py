@@ -1,10 +1,11 @@
-"""The attitude output's thrust scale in flight: plant-sitl as PX4 1.14 (OFFBOARD, UDP) and as
-ArduCopter (GUIDED, TCP) with its hover thrust parameter 30 % high and 30 % low, and with
-quadratic motors the firmware does not compensate (``--motor-curve 1``: PX4's THR_MDL_FAC 0,
-ArduCopter's MOT_THST_EXPO 0.65), flown in lockstep by the offboard with its in-flight estimate
-(``offboard.thrust_scale``). A short paper mission (take-off, climb, 6 s of the figure-8); each
-must track within ``BOUND`` times the nominal flight's RMSE, and the offboard must say what it
-found. Then ArduCopter's learned MOT_THST_HOVER, read after such a flight."""
+"""The thrust scale in flight of the output ``--output auto`` picks (rates on PX4, attitude on
+ArduCopter): plant-sitl as PX4 1.14 (OFFBOARD, UDP) and as ArduCopter (GUIDED, TCP) with its
+hover thrust parameter 30 % high and 30 % low, and with quadratic motors the firmware does not
+compensate (``--motor-curve 1``: PX4's THR_MDL_FAC 0, ArduCopter's MOT_THST_EXPO 0.65), flown
+in lockstep by the offboard with its in-flight estimate (``offboard.thrust_scale``). A short
+paper mission (take-off, climb, 6 s of the figure-8); each must track within ``BOUND`` times
+the nominal flight's RMSE, and the offboard must say what it found. Then ArduCopter's learned
+MOT_THST_HOVER, read after such a flight."""
 
 from __future__ import annotations
 
@@ -22,9 +23,11 @@ from tools.simulation import get_case
 SHORT = {"t_end_s": 16.0}
 """The paper mission to 6 s into the figure-8 (its first 6 s after the start carry the step)."""
 TRUE_HOVER = 0.5 * 9.81 / 12.0  # AR.Drone 2.0: 0.5 kg against 12 N (0.4087)
-NOMINAL_RMSE_M = {"px4": 12.45e-3, "ardupilot": 10.63e-3}
-"""The short mission's RMSE with the parameter right and the curve linear (measured; it is
-scored from 3 s after the figure-8's start, whose step still shows)."""
+OUTPUT = {"px4": "rates", "ardupilot": "attitude"}  # offboard.outputs.BEST_SETPOINT_OUTPUT
+NOMINAL_RMSE_M = {"px4": 13.18e-3, "ardupilot": 9.60e-3}
+"""The short mission's RMSE with the parameter right and the curve linear (``quad-demo
+--output rates --px4-version 1.14 --param t_end_s=16``, and ``--output attitude --autopilot
+ardupilot``; it is scored from 3 s after the figure-8's start, whose step still shows)."""
 BOUND = 2.5
 """Without the estimate the same flights stall on the ground (30 % low: the take-off's
 no-response check) or track about 8 times worse (30 % high: 94 mm on the paper mission)."""
@@ -43,7 +46,7 @@ def test_a_wrong_thrust_scale_is_found_in_flight_and_tracked_through(tmp_path, a
     if autopilot == "px4":
         plant += ["--px4-version", "1.14"]
     run = fly_loopback(tmp_path, "paper", SHORT, plant_args=plant,
-                       offboard_args=["--output=attitude"], timeout_s=600,
+                       offboard_args=[f"--output={OUTPUT[autopilot]}"], timeout_s=600,
                        autopilot=autopilot)  # fmt: skip
     assert run.offboard_rc == 0 and run.plant_rc == 0, run.output()
     out = run.offboard_out.read_text()
@@ -68,7 +71,6 @@ def test_arducopter_learns_mot_thst_hover_in_flight_and_a_param_read_gives_it(tm
     constant; a PARAM read gives the value learned. The thrust-curve and boost parameters are
     there with ArduCopter's defaults."""
     import subprocess
-    import time
 
     from quadlink import arducopter as ac
     from quadlink.mav import mavutil
@@ -112,8 +114,9 @@ def test_arducopter_learns_mot_thst_hover_in_flight_and_a_param_read_gives_it(tm
         recv(conn, "LOCAL_POSITION_NED", 60.0, lambda m: m.time_boot_ms > t0 + 6000)
         learned = param("MOT_THST_HOVER")
         assert 0.32 < learned < TRUE_HOVER, learned  # on its way: ~0.3 + 0.11 (1 - e^-0.6)
-        time.sleep(0.5)
-        assert param("MOT_THST_HOVER") >= learned  # still learning
+        t1 = recv(conn, "LOCAL_POSITION_NED").time_boot_ms
+        recv(conn, "LOCAL_POSITION_NED", 60.0, lambda m: m.time_boot_ms > t1 + 1000)
+        assert param("MOT_THST_HOVER") > learned  # still learning, a vehicle second later
     finally:
         if conn is not None:
             conn.close()
