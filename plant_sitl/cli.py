@@ -151,15 +151,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--offboard-timeout",
         type=float,
-        default=0.5,
+        default=px4_release.COM_OF_LOSS_T_S,
         metavar="S",
-        help="failsafe after this long (simulated s) without a valid actuator target (0.5)",
+        help="offboard loss after this long (simulated s) without a valid offboard setpoint "
+        f"(PX4's COM_OF_LOSS_T, default {px4_release.COM_OF_LOSS_T_S:g})",
     )
     p.add_argument(
         "--failsafe",
-        choices=("land", "kill"),
-        default="land",
-        help="on offboard loss: controlled descent and disarm (default), or motors off",
+        choices=("firmware", "land", "kill"),
+        default="firmware",
+        help="on offboard loss: what the PX4 release does without RC (default: 1.13 "
+        "COM_OBL_ACT, Land; 1.14 on COM_OBL_RC_ACT, Position, holding; back to OFFBOARD when "
+        "setpoints return; both settable by PARAM_SET), or plant-sitl's overrides: land "
+        "(descend and disarm, no return) or kill (motors off)",
     )
     p.add_argument(
         "--lockstep-wait",
@@ -234,6 +238,19 @@ def sensor_noise(vehicle_noise: SensorNoise, noise: bool, bias: bool) -> SensorN
     return dataclasses.replace(zero, **keep_noise, **keep_bias)
 
 
+def offboard_loss_line(server: VehicleServer) -> str:
+    """What the vehicle does when the offboard stops, for the start-up line."""
+    cmd = server.commander
+    if server.ardupilot:
+        return "no offboard-loss failsafe: GUIDED's GUID_TIMEOUT stops and holds"
+    lost = f"offboard loss after {cmd.offboard_timeout_s:g} s"
+    if cmd.failsafe != "firmware":
+        return f"{lost}: --failsafe {cmd.failsafe} (override)"
+    rel = cmd.release
+    param = f"{rel.offboard_loss_param} {cmd.offboard_loss_code}, as {rel.name}"
+    return f"{lost}: {cmd.offboard_loss_action} ({param}), back to OFFBOARD when setpoints return"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the vehicle until SIGINT/SIGTERM or ``--duration``."""
     args = build_parser().parse_args(argv)
@@ -300,11 +317,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: server.stop())
         mode = "lockstep" if args.lockstep else f"{args.speed:g}x real time"
-        flavour = "ArduCopter" if ardupilot else "PX4"
+        flavour = "ArduCopter" if ardupilot else config.px4.name
         print(
             f"plant-sitl: {vehicle.name} as {flavour}, system {config.system_id}, on "
             f"{', '.join(config.links)} "
-            f"({mode}; {priority}"
+            f"({mode}; {offboard_loss_line(server)}; {priority}"
             f"{'; signed' if signing else ''})",
             file=sys.stderr,
             flush=True,

@@ -10,8 +10,13 @@ commands, refusals into denied COMMAND_ACKs. The rules are PX4's where PX4 has o
   OFFBOARD a recent offboard setpoint; disarming in the air needs ``FORCE_DISARM_MAGIC``;
 * only ``FLOWN_MODES`` are accepted; OFFBOARD needs a recent target; during a failsafe only
   AUTO.LAND is;
-* armed in OFFBOARD without a valid target for ``offboard_timeout_s``, the failsafe lands
-  (AUTO.LAND, no other mode until disarmed) or kills (disarms);
+* armed in OFFBOARD without a valid target for ``offboard_timeout_s`` (PX4's COM_OF_LOSS_T),
+  the failsafe does what the PX4 release emulated does without RC (``failsafe`` "firmware",
+  :meth:`Commander.check_offboard_signal`): the action of its offboard-loss parameter
+  (1.13 COM_OBL_ACT, default Land; 1.14+ COM_OBL_RC_ACT, default Position), flown while the mode
+  asked for stays OFFBOARD, so the vehicle goes back to OFFBOARD by itself when setpoints come
+  back (unless a mode was asked for meanwhile); or, as plant-sitl's own overrides, lands
+  (``failsafe`` "land": AUTO.LAND, no other mode until disarmed) or kills (disarms);
 * armed outside OFFBOARD the built-in modes fly, motors idle on the ground except in AUTO.LAND;
 * in AUTO.LAND, on the ground for ``landed_disarm_s``, it disarms.
 """
@@ -19,11 +24,14 @@ commands, refusals into denied COMMAND_ACKs. The rules are PX4's where PX4 has o
 from __future__ import annotations
 
 import enum
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Protocol
 
 from quadlink import px4
 
 POSCTL = (px4.MAIN_POSCTL, 0)
+OFFBOARD = (px4.MAIN_OFFBOARD, 0)
 AUTO_LAND = (px4.MAIN_AUTO, px4.SUB_AUTO_LAND)
 AUTO_TAKEOFF = (px4.MAIN_AUTO, px4.SUB_AUTO_TAKEOFF)
 
@@ -43,7 +51,21 @@ FLOWN_MODES: frozenset[tuple[int, int]] = frozenset(
 FORCE_DISARM_MAGIC = 21196.0
 """MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in the air (as PX4)."""
 
-FAILSAFES = ("land", "kill")
+COM_OF_LOSS_T_S = 1.0
+"""PX4's default COM_OF_LOSS_T (``quadlink.px4_release.COM_OF_LOSS_T_S``, which this pure module
+may not import; the server passes the configured value)."""
+
+FAILSAFES = ("firmware", "land", "kill")
+"""``Commander.failsafe``: the release's own offboard-loss action, or plant-sitl's overrides."""
+
+_FALLBACK_MODES = {
+    "position": POSCTL,
+    "hold": (px4.MAIN_AUTO, px4.SUB_AUTO_LOITER),
+    "return": (px4.MAIN_AUTO, px4.SUB_AUTO_RTL),
+    "land": AUTO_LAND,
+}
+"""The offboard-loss actions that fly a mode (``quadlink.px4_release``), and the mode; the others
+(terminate, lockdown, disarm) stop the motors."""
 
 
 @dataclass(frozen=True)
@@ -110,6 +132,19 @@ class Decision:
         return self.refusal is None
 
 
+class FirmwareRelease(Protocol):
+    """What the commander needs of a PX4 release (``quadlink.px4_release.Px4Release``)."""
+
+    @property
+    def name(self) -> str: ...  # "PX4 1.14.3"
+
+    @property
+    def offboard_loss_param(self) -> str: ...  # "COM_OBL_ACT" or "COM_OBL_RC_ACT"
+
+    @property
+    def offboard_loss_actions(self) -> Mapping[int, str]: ...  # parameter value -> action
+
+
 class BuiltinCommand(enum.Enum):
     """What the built-in modes do with the motors this tick."""
 
@@ -132,26 +167,42 @@ class Commander:
     ----------
     offboard_timeout_s : float
         Simulated seconds without a valid offboard setpoint after which the offboard signal is
-        lost (> 0).
+        lost (> 0; PX4's COM_OF_LOSS_T, default 1 s).
     failsafe : str
-        On offboard loss while flying OFFBOARD: "land" (AUTO.LAND) or "kill" (disarm).
+        On offboard loss while flying OFFBOARD: "firmware" (what ``release`` does, by its
+        offboard-loss parameter, :attr:`offboard_loss_code`), "land" (AUTO.LAND until disarmed)
+        or "kill" (disarm).
     landed_disarm_s : float
         Simulated seconds on the ground in AUTO.LAND before the automatic disarm.
+    release : FirmwareRelease or None
+        The PX4 release (``quadlink.px4_release.Px4Release``) whose failsafe "firmware" is;
+        needed for it.
     """
 
     LAND = AUTO_LAND
     RTL = (px4.MAIN_AUTO, px4.SUB_AUTO_RTL)
 
     def __init__(
-        self, offboard_timeout_s: float = 0.5, failsafe: str = "land", landed_disarm_s: float = 0.5
+        self,
+        offboard_timeout_s: float = COM_OF_LOSS_T_S,
+        failsafe: str = "land",
+        landed_disarm_s: float = 0.5,
+        release: FirmwareRelease | None = None,
     ) -> None:
         if failsafe not in FAILSAFES:
-            raise ValueError(f"unknown failsafe {failsafe!r}: use 'land' or 'kill'")
+            raise ValueError(f"unknown failsafe {failsafe!r}: use 'firmware', 'land' or 'kill'")
+        if failsafe == "firmware" and release is None:
+            raise ValueError("the firmware failsafe needs the PX4 release it is")
         if not offboard_timeout_s > 0:
             raise ValueError(f"offboard timeout must be > 0 s, got {offboard_timeout_s}")
         self.offboard_timeout_s = offboard_timeout_s
         self.failsafe = failsafe
         self.landed_disarm_s = landed_disarm_s
+        self.release = release
+        self.offboard_loss_code = 0
+        """The value of the release's offboard-loss parameter (both default 0)."""
+        self.offboard_fallback = False
+        """A failsafe flies another mode while the mode asked for is still OFFBOARD."""
         self.armed = False
         self.mode: tuple[int, int] = POSCTL
         self.failsafe_active = False
@@ -179,6 +230,33 @@ class Commander:
         """The mode MAV_CMD_DO_SET_MODE's param2 (main) and param3 (sub) ask for."""
         main, sub = int(param2), int(param3)
         return main, sub if main == px4.MAIN_AUTO else 0
+
+    @property
+    def offboard_loss_action(self) -> str:
+        """What offboard loss does: an override ("land", "kill") or the release's action for
+        :attr:`offboard_loss_code` ("position", "hold", "return", "land", "terminate",
+        "lockdown" or "disarm")."""
+        if self.failsafe != "firmware":
+            return self.failsafe
+        return self.release.offboard_loss_actions[self.offboard_loss_code]
+
+    def set_offboard_loss_code(self, code: int) -> None:
+        """Set the release's offboard-loss parameter (PARAM_SET); it replaces an override."""
+        if self.release is None:
+            raise ValueError("no PX4 release: no offboard-loss parameter")
+        actions = self.release.offboard_loss_actions
+        if code not in actions:
+            known = ", ".join(f"{c} {a}" for c, a in actions.items())
+            raise ValueError(
+                f"{self.release.offboard_loss_param} {code} is not emulated: use {known}"
+            )
+        self.offboard_loss_code = int(code)
+        self.failsafe = "firmware"
+
+    @property
+    def in_failsafe(self) -> bool:
+        """A failsafe flies the vehicle (HEARTBEAT's MAV_STATE_CRITICAL)."""
+        return self.failsafe_active or self.offboard_fallback
 
     @property
     def in_offboard(self) -> bool:
@@ -216,6 +294,7 @@ class Commander:
         self.armed = armed
         if not armed:
             self.failsafe_active = False
+            self.offboard_fallback = False
         self._ground_since_us = None
         return (ArmingChanged(armed, why),)
 
@@ -271,6 +350,7 @@ class Commander:
         refusal = self.mode_refusal(mode, now_us)
         if refusal:
             return Decision(refusal)
+        self.offboard_fallback = False  # the user's intention changed: no return to OFFBOARD
         return Decision(events=self._set_mode(mode, f"by {by}", takeoff_alt_m))
 
     def mode_done(self, next_mode: tuple[int, int]) -> tuple[Event, ...]:
@@ -287,10 +367,36 @@ class Commander:
 
     # --- supervision (once per tick, in this order) ------------------------------------------
     def check_offboard_signal(self, now_us: int) -> tuple[Event, ...]:
-        """The failsafe: armed in OFFBOARD with the signal lost, land or kill."""
+        """The failsafe: armed in OFFBOARD with the signal lost, the offboard-loss action.
+
+        ``failsafe`` "firmware" is PX4's: 1.13 ``Commander::offboard_control_update`` (the
+        signal is lost ``COM_OF_LOSS_T`` after the last setpoint) and ``state_machine_helper.cpp``
+        ``set_nav_state`` (no RC: ``set_offboard_loss_nav_state(COM_OBL_ACT)``, only the
+        navigation state changes); 1.14+ ``OffboardChecks::checkAndReport`` and
+        ``Failsafe::checkModeFallback`` (``COM_OBL_RC_ACT``, no RC check on that path, no
+        ``COM_FAIL_ACT_T`` hold first). The mode asked for stays OFFBOARD, so when setpoints come
+        back the vehicle returns to OFFBOARD (1.13: ``set_nav_state``'s else-branch; 1.14+: the
+        ``WhenConditionClears`` action is removed). Terminate, lockdown and disarm stop the
+        motors: here a disarm (PX4's termination and lockdown keep the armed state, motors off).
+        """
+        if self.offboard_fallback:
+            if not self.offboard_signal_ok(now_us):
+                return ()
+            self.offboard_fallback = False
+            back = Notice("info", "Failsafe cleared: offboard setpoints are back")
+            return (back, *self._set_mode(OFFBOARD, "offboard signal back"))
         if not (self.armed and self.in_offboard) or self.offboard_signal_ok(now_us):
             return ()
         lost = self.offboard_timeout_s
+        if self.failsafe == "firmware":
+            action = self.offboard_loss_action
+            param = f"{self.release.offboard_loss_param} {self.offboard_loss_code}"
+            notice = Notice("critical", f"Failsafe: no offboard target {lost:.2f} s, {action} "
+                                        f"({self.release.name} {param})")  # fmt: skip
+            if action not in _FALLBACK_MODES:
+                return (notice, *self._set_armed(False, f"failsafe {action}"))
+            self.offboard_fallback = True
+            return (notice, *self._set_mode(_FALLBACK_MODES[action], "offboard lost"))
         if self.failsafe == "kill":
             notice = Notice("critical", f"Failsafe: no offboard target {lost:.2f} s, kill")
             return (notice, *self._set_armed(False, "failsafe kill"))

@@ -35,9 +35,11 @@ class ServerConfig:
     lockstep_wait_s : float
         Wall seconds to wait for a silent lockstep partner before running on the wall clock.
     offboard_timeout_s : float
-        Simulated seconds without a valid actuator target after which OFFBOARD fails safe.
+        Simulated seconds without a valid offboard setpoint after which OFFBOARD fails safe
+        (PX4's COM_OF_LOSS_T; default its 1 s, ``px4_release.COM_OF_LOSS_T_S``).
     failsafe : str
-        On offboard loss: "land" (AUTO.LAND, then disarm) or "kill" (disarm at once).
+        On offboard loss: "firmware" (the PX4 release's own action, ``Commander``), or the
+        overrides "land" (AUTO.LAND, then disarm) or "kill" (disarm at once).
     landed_disarm_s : float
         Simulated seconds on the ground in AUTO.LAND before the automatic disarm.
     duration_s : float or None
@@ -63,8 +65,8 @@ class ServerConfig:
     speed: float = 1.0
     lockstep: bool = False
     lockstep_wait_s: float = 1.0
-    offboard_timeout_s: float = 0.5
-    failsafe: str = "land"
+    offboard_timeout_s: float = px4_release.COM_OF_LOSS_T_S
+    failsafe: str = "firmware"
     landed_disarm_s: float = 0.5
     duration_s: float | None = None
     system_id: int = 1
@@ -90,7 +92,9 @@ class ServerConfig:
         if not (math.isfinite(self.speed) and self.speed > 0):
             raise ValueError(f"--speed must be > 0, got {self.speed}")
         if self.failsafe not in FAILSAFES:
-            raise ValueError(f"unknown failsafe {self.failsafe!r}: use 'land' or 'kill'")
+            raise ValueError(
+                f"unknown failsafe {self.failsafe!r}: use 'firmware', 'land' or 'kill'"
+            )
         if not self.offboard_timeout_s > 0:
             raise ValueError(f"offboard timeout must be > 0 s, got {self.offboard_timeout_s}")
         if not self.links:

@@ -28,10 +28,6 @@ INT32 = mavlink.MAV_PARAM_TYPE_INT32
 INT16 = mavlink.MAV_PARAM_TYPE_INT16
 _INTEGERS = (INT16, INT32)
 
-OBL_ACTIONS = {4: "land", 7: "kill"}
-"""COM_OBL_RC_ACT values this vehicle has (PX4: 4 Land, 7 Disarm; its 0 Position, 3 Return,
-5 Hold are refused here)."""
-
 
 @dataclass(frozen=True)
 class Parameter:
@@ -44,6 +40,7 @@ class Parameter:
     low: float = -math.inf
     high: float = math.inf
     doc: str = ""
+    values: dict[int, str] | None = None  # the only values taken, and what each means
 
     def check(self, value: float) -> str | None:
         """Why ``value`` cannot be set (None: it can)."""
@@ -55,6 +52,9 @@ class Parameter:
             return f"{self.name} is an integer, not {value}"
         if not self.low <= value <= self.high:
             return f"{self.name} must be within [{self.low:g}, {self.high:g}], not {value:g}"
+        if self.values is not None and int(value) not in self.values:
+            known = ", ".join(f"{c} {what}" for c, what in self.values.items())
+            return f"{self.name} {value:g} is not emulated: use {known}"
         return None
 
 
@@ -91,17 +91,15 @@ def vehicle_parameters(v: VehicleServer) -> list[Parameter]:
         _replace(nav, "settings", "land_speed_m_s")(value)
         _replace(ap, "gains", "descent_rate_m_s")(value)
 
-    def obl_action(value: float) -> None:
-        cmd.failsafe = OBL_ACTIONS[int(value)]
-
-    obl_codes = {name: code for code, name in OBL_ACTIONS.items()}
+    obl = cmd.release.offboard_loss_actions  # COM_OBL_ACT (1.13) or COM_OBL_RC_ACT (1.14+)
     g, s = (lambda f: lambda: getattr(ap.gains, f)), (lambda f: lambda: getattr(nav.settings, f))
     return [
         Parameter("COM_OF_LOSS_T", REAL32, lambda: cmd.offboard_timeout_s,
                   lambda x: setattr(cmd, "offboard_timeout_s", x), 0.05, 60.0,
                   "offboard loss timeout, s"),
-        Parameter("COM_OBL_RC_ACT", INT32, lambda: obl_codes[cmd.failsafe], obl_action, 4, 7,
-                  "offboard loss action: 4 land, 7 disarm"),
+        Parameter(cmd.release.offboard_loss_param, INT32, lambda: cmd.offboard_loss_code,
+                  lambda x: cmd.set_offboard_loss_code(int(x)), min(obl), max(obl),
+                  "offboard loss action without RC (replaces a --failsafe override)", obl),
         Parameter("COM_DISARM_LAND", REAL32, lambda: cmd.landed_disarm_s,
                   lambda x: setattr(cmd, "landed_disarm_s", x), 0.0, 20.0,
                   "disarm this long after landing, s"),

@@ -147,7 +147,9 @@ class VehicleServer:
         self.commander = (
             ArduCopterCommander()
             if self.ardupilot
-            else Commander(config.offboard_timeout_s, config.failsafe, config.landed_disarm_s)
+            else Commander(
+                config.offboard_timeout_s, config.failsafe, config.landed_disarm_s, config.px4
+            )
         )
         self.commands = Commands(self)
         self._loop_ticks = max(1, round(config.physics_hz / LOOP_HZ))

@@ -106,7 +106,7 @@ def heartbeat(v: VehicleServer, link: Link) -> None:
         base |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
         if cmd.autopilot_flying:
             base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
-    if cmd.failsafe_active:
+    if cmd.in_failsafe:
         status = mavlink.MAV_STATE_CRITICAL
     else:
         status = mavlink.MAV_STATE_ACTIVE if cmd.armed else mavlink.MAV_STATE_STANDBY

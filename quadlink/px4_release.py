@@ -36,6 +36,28 @@ from; ``docs/conformance.md`` lists them with the tests that hold them.
   hold, since that path does not check for RC (fixed after 1.16.0 by PX4 PR 26289). In every
   release the vehicle returns to OFFBOARD by itself when setpoints come back: the mode the user
   asked for is still OFFBOARD (1.13: only ``nav_state`` changed; 1.14+: the user intended mode).
+  The parameter that picks the action is ``offboard_loss_param``: ``COM_OBL_ACT`` in 1.13
+  (:data:`COM_OBL_ACT`), ``COM_OBL_RC_ACT`` from 1.14 on (:data:`COM_OBL_RC_ACT`), both default 0.
+  The fallback acts at once once ``COM_OF_LOSS_T`` has passed: its takeover mode is ``Always``,
+  so ``COM_FAIL_ACT_T``'s hold phase does not apply (``FailsafeBase::checkFailsafe``).
+* Refusals (``src/modules/commander/Commander.cpp``, ``Commander::handle_command``): an arming or
+  disarming request the state machine denies answers ``VEHICLE_CMD_RESULT_TEMPORARILY_REJECTED``
+  (already armed / disarmed: ACCEPTED); the disarm in the air says ``disarm_denied_text``
+  (``Commander::disarm``: 1.15 "Disarming denied: not landed", 1.14 "Disarming denied! Not
+  landed"; 1.13 is taken as 1.14, its tag was not read). A DO_SET_MODE (and the SET_MODE message,
+  which ``MavlinkReceiver::handle_message_set_mode`` turns into that command, answered by the
+  commander with a COMMAND_ACK for 176) that the mode requirements refuse answers
+  TEMPORARILY_REJECTED; ``Commander::printRejectMode`` says "Switching to <mode> is currently not
+  available" only to a sender of component 190 (:data:`REJECT_MODE_TEXT_COMPONENT`). An unknown
+  command answers UNSUPPORTED (the ``default:`` case).
+* NAV_TAKEOFF (``src/modules/navigator/takeoff.cpp``, ``Takeoff::set_takeoff_position``): up to
+  1.14 (``takeoff_raises_to_minimum``) an altitude below the vehicle + ``MIS_TAKEOFF_ALT`` is
+  raised to that, with the critical "Using minimum takeoff altitude: <MIS_TAKEOFF_ALT> m" (no
+  altitude: the same, as info); from 1.15 (PX4 PR 20908) the altitude given is flown as it is,
+  one below the vehicle becomes the vehicle's own with the critical "Already higher than
+  takeoff altitude" (the take-off is then done at once and the vehicle holds; no altitude:
+  "Using default takeoff altitude"). The command is ACCEPTED either way: the altitude plays no
+  part in ``Commander::handle_command``'s answer.
 """
 
 from __future__ import annotations
@@ -82,12 +104,28 @@ class Px4Release:
         AUTOPILOT_VERSION ``capabilities`` as the release sends them.
     offboard_loss_no_rc : str
         What the release does on offboard loss without RC: "land" or "position" (hold).
+    offboard_loss_param : str
+        The parameter choosing that action without RC: "COM_OBL_ACT" (1.13) or
+        "COM_OBL_RC_ACT" (1.14 on).
+    takeoff_raises_to_minimum : bool
+        NAV_TAKEOFF below the vehicle + MIS_TAKEOFF_ALT climbs to that (1.13, 1.14); else an
+        altitude below the vehicle stays there (1.15 on).
+    disarm_denied_text : str
+        The STATUSTEXT of a disarm refused in the air.
     """
 
     version: tuple[int, int, int]
     takes_actuator_targets: bool
     capabilities: int
     offboard_loss_no_rc: str
+    offboard_loss_param: str = "COM_OBL_RC_ACT"
+    takeoff_raises_to_minimum: bool = False
+    disarm_denied_text: str = "Disarming denied: not landed"
+
+    @property
+    def offboard_loss_actions(self) -> dict[int, str]:
+        """The values of ``offboard_loss_param`` emulated, and what each does (module doc)."""
+        return COM_OBL_ACT if self.offboard_loss_param == "COM_OBL_ACT" else COM_OBL_RC_ACT
 
     @property
     def flight_sw_version(self) -> int:
@@ -104,9 +142,36 @@ class Px4Release:
 COM_OF_LOSS_T_S = 1.0
 """PX4's default ``COM_OF_LOSS_T`` (s) in every release here."""
 
+COM_OBL_ACT: dict[int, str] = {0: "land", 1: "hold", 2: "return", 3: "terminate", 4: "lockdown"}
+"""1.13's ``COM_OBL_ACT`` (offboard loss, no RC; ``commander_params.c``, acted on in
+``state_machine_helper.cpp`` ``set_offboard_loss_nav_state``), value -> action; -1 (Disabled)
+is not emulated. Hold is AUTO.LOITER; terminate and lockdown stop the motors."""
+COM_OBL_RC_ACT: dict[int, str] = {
+    0: "position",
+    3: "return",
+    4: "land",
+    5: "hold",
+    6: "terminate",
+    7: "disarm",
+}
+"""1.14+'s ``COM_OBL_RC_ACT`` (``failsafe.cpp``, ``Failsafe::fromOffboardLossActParam``), value ->
+action; 1 (Altitude) and 2 (Manual/Stabilized) are not emulated (plant-sitl has no such modes).
+Position is POSCTL (it holds without sticks), Hold AUTO.LOITER."""
+REJECT_MODE_TEXT_COMPONENT = 190
+"""MAV_COMP_ID_MISSIONPLANNER: only a DO_SET_MODE from this component gets PX4's "Switching to ...
+is currently not available" (``Commander::handle_command``, ``cmd.source_component == 190``)."""
+
+_TEXT_1_14 = "Disarming denied! Not landed"
 RELEASES: dict[tuple[int, int], Px4Release] = {
-    (1, 13): Px4Release((1, 13, 3), True, _CAPS_1_13, "land"),
-    (1, 14): Px4Release((1, 14, 3), False, _CAPS_1_13, "position"),
+    (1, 13): Px4Release((1, 13, 3), True, _CAPS_1_13, "land", "COM_OBL_ACT", True, _TEXT_1_14),
+    (1, 14): Px4Release(
+        (1, 14, 3),
+        False,
+        _CAPS_1_13,
+        "position",
+        takeoff_raises_to_minimum=True,
+        disarm_denied_text=_TEXT_1_14,
+    ),
     (1, 15): Px4Release((1, 15, 4), False, _CAPS_1_15, "position"),
     (1, 16): Px4Release((1, 16, 0), False, _CAPS_1_15, "position"),
 }

@@ -17,18 +17,18 @@ from plant_sitl.commander import (
     ModeChanged,
     Notice,
 )
-from quadlink import px4
+from quadlink import px4, px4_release
 
 OFFBOARD = (px4.MAIN_OFFBOARD, 0)
 LOITER = (px4.MAIN_AUTO, px4.SUB_AUTO_LOITER)
 MANUAL = (px4.MAIN_MANUAL, 0)
-TIMEOUT_US = 500_000  # the default offboard timeout, 0.5 s
+TIMEOUT_US = 1_000_000  # the default offboard timeout, PX4's COM_OF_LOSS_T 1 s
 T0 = 10_000_000  # any start time, µs
 
 
-def armed_in_offboard(failsafe: str = "land", t_us: int = T0) -> Commander:
+def armed_in_offboard(failsafe: str = "land", t_us: int = T0, release=None) -> Commander:
     """Armed on the ground in OFFBOARD with a target at ``t_us``."""
-    cmd = Commander(failsafe=failsafe)
+    cmd = Commander(failsafe=failsafe, release=release)
     assert cmd.target_received(t_us) is False  # disarmed: keeps the signal alive only
     assert cmd.request_mode(OFFBOARD, t_us, "1/191").ok
     assert cmd.request_arm(t_us, True, "1/191").ok
@@ -216,7 +216,7 @@ def test_offboard_loss_lands_with_the_failsafe_active():
     assert cmd.check_offboard_signal(T0 + TIMEOUT_US) == ()  # still within the timeout
     events = cmd.check_offboard_signal(T0 + TIMEOUT_US + 1)
     assert events == (
-        Notice("critical", "Failsafe: no offboard target 0.50 s, land"),
+        Notice("critical", "Failsafe: no offboard target 1.00 s, land"),
         ModeChanged(AUTO_LAND, "offboard lost"),
     )
     assert (cmd.armed, cmd.mode, cmd.failsafe_active) == (True, AUTO_LAND, True)
@@ -227,14 +227,14 @@ def test_offboard_loss_with_kill_disarms():
     cmd = armed_in_offboard(failsafe="kill")
     events = cmd.check_offboard_signal(T0 + TIMEOUT_US + 1)
     assert events == (
-        Notice("critical", "Failsafe: no offboard target 0.50 s, kill"),
+        Notice("critical", "Failsafe: no offboard target 1.00 s, kill"),
         ArmingChanged(False, "failsafe kill"),
     )
     assert (cmd.armed, cmd.mode, cmd.failsafe_active) == (False, OFFBOARD, False)
 
 
 def test_the_timeout_is_the_configured_one():
-    cmd = Commander(offboard_timeout_s=0.3)
+    cmd = Commander(offboard_timeout_s=0.3, failsafe="land")
     cmd.target_received(T0)
     cmd.request_mode(OFFBOARD, T0, "a")
     cmd.request_arm(T0, True, "a")
@@ -254,6 +254,49 @@ def test_no_failsafe_disarmed_or_outside_offboard():
     cmd.request_mode(POSCTL, T0, "a")
     assert cmd.check_offboard_signal(T0 + 10 * TIMEOUT_US) == ()  # the built-in modes fly
     assert not cmd.failsafe_active and cmd.mode == POSCTL
+
+
+def test_firmware_failsafe_is_the_releases_and_returns_to_offboard_with_setpoints():
+    """1.13 (COM_OBL_ACT 0): AUTO.LAND; 1.14+ (COM_OBL_RC_ACT 0): POSCTL; the mode asked for
+    stays OFFBOARD, so the vehicle goes back to it when a setpoint comes again."""
+    lost = T0 + TIMEOUT_US + 1
+    cases = [((1, 13), AUTO_LAND, "land (PX4 1.13.3 COM_OBL_ACT 0)"),
+             ((1, 14), POSCTL, "position (PX4 1.14.3 COM_OBL_RC_ACT 0)")]  # fmt: skip
+    for version, mode, text in cases:
+        cmd = armed_in_offboard("firmware", release=px4_release.release(version))
+        events = cmd.check_offboard_signal(lost)
+        assert events == (Notice("critical", f"Failsafe: no offboard target 1.00 s, {text}"),
+                          ModeChanged(mode, "offboard lost"))  # fmt: skip
+        assert cmd.in_failsafe and not cmd.failsafe_active and cmd.armed
+        assert cmd.check_offboard_signal(lost + 1) == ()
+        cmd.target_received(lost + 2)
+        assert cmd.check_offboard_signal(lost + 2)[-1] == ModeChanged(
+            OFFBOARD, "offboard signal back"
+        )
+        assert cmd.offboard_flying and not cmd.in_failsafe
+
+
+def test_a_mode_asked_for_in_the_fallback_ends_the_return_to_offboard():
+    cmd = armed_in_offboard("firmware", release=px4_release.release((1, 15)))
+    cmd.check_offboard_signal(T0 + TIMEOUT_US + 1)
+    assert cmd.mode == POSCTL and cmd.request_mode(POSCTL, T0 + TIMEOUT_US + 2, "a").ok
+    cmd.target_received(T0 + TIMEOUT_US + 3)
+    assert cmd.check_offboard_signal(T0 + TIMEOUT_US + 3) == () and cmd.mode == POSCTL
+
+
+def test_offboard_loss_parameter_values_map_to_modes_or_motors_off():
+    cmd = armed_in_offboard("land", release=px4_release.release((1, 16)))
+    cmd.set_offboard_loss_code(3)  # Return; a parameter set replaces the override
+    assert cmd.failsafe == "firmware" and cmd.offboard_loss_action == "return"
+    cmd.check_offboard_signal(T0 + TIMEOUT_US + 1)
+    assert cmd.mode == (px4.MAIN_AUTO, px4.SUB_AUTO_RTL)
+    cmd = armed_in_offboard("firmware", release=px4_release.release((1, 13)))
+    cmd.set_offboard_loss_code(4)  # Lockdown
+    assert cmd.check_offboard_signal(T0 + TIMEOUT_US + 1)[-1] == ArmingChanged(
+        False, "failsafe lockdown"
+    )
+    with pytest.raises(ValueError, match="COM_OBL_ACT 7 is not emulated"):
+        cmd.set_offboard_loss_code(7)
 
 
 # --- built-in modes --------------------------------------------------------------------------
