@@ -5,7 +5,11 @@ handlers use either), with ArduCopter's rules where they differ from PX4's, as A
 ``AP_Arming_Copter``, ``mode.cpp``, ``mode_guided.cpp`` and ``land_detector.cpp`` have them:
 
 * modes are ArduCopter's numbers (``quadlink.arducopter``); it boots in STABILIZE; the ones
-  flown here are :data:`FLOWN_MODES` (any other: "Flight mode change failed");
+  flown here are :data:`FLOWN_MODES`; any other is refused with ``Copter::set_mode``'s texts
+  (``ArduCopter/mode.cpp``): a number with no mode "No such mode N"
+  (``AP_Vehicle::notify_no_such_mode``), AUTO "Mode change to AUTO failed: init failed"
+  (``ModeAuto::init`` fails with no mission: this vehicle holds none), a real mode not
+  emulated here "Mode change to X failed: not emulated by plant-sitl" (plant-sitl's own);
 * GUIDED and GUIDED_NOGPS take the offboard's setpoints and may be entered without any (they
   hold where they are until one comes); there is no offboard-loss failsafe: GUIDED's own
   timeouts level the vehicle and hold (``plant_sitl.guided``);
@@ -150,10 +154,14 @@ class ArduCopterCommander(Commander):
         return None
 
     def mode_refusal(self, mode, now_us: int) -> str | None:
-        """Why ``mode`` (an ArduCopter mode number) is refused now (None: it may be entered)."""
-        if mode not in FLOWN_MODES:
-            return f"Flight mode change failed: {ac.mode_name(mode)} not supported"
-        return None
+        """Why ``mode`` (an ArduCopter mode number) is refused now (None: it may be entered),
+        in ``Copter::set_mode``'s words (module docstring)."""
+        if mode in FLOWN_MODES:
+            return None
+        if int(mode) not in ac.MODE_NAMES:
+            return f"No such mode {int(mode)}"
+        reason = "init failed" if mode == ac.AUTO else "not emulated by plant-sitl"
+        return f"Mode change to {ac.mode_name(mode)} failed: {reason}"
 
     def request_takeoff(self, on_ground: bool, alt_m: float) -> Decision:
         """MAV_CMD_NAV_TAKEOFF: in GUIDED, armed and landed, climb ``alt_m`` (metres above the

@@ -48,6 +48,10 @@ FLOWN_MODES: frozenset[tuple[int, int]] = frozenset(
 )
 """The PX4 modes this vehicle flies; a request for any other is refused."""
 
+REJECT_MODE_TEXT = "Switching to {} is currently not available"
+"""PX4's ``Commander::printRejectMode`` text for a mode whose requirements are not met (the
+server sends it only to component 190, as PX4 does)."""
+
 FORCE_DISARM_MAGIC = 21196.0
 """MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in the air (as PX4)."""
 
@@ -337,7 +341,7 @@ class Commander:
         if mode not in FLOWN_MODES:
             return f"Mode ({mode[0]},{mode[1]}) not supported"
         if mode[0] == px4.MAIN_OFFBOARD and not self.offboard_signal_ok(now_us):
-            return "Offboard denied: stream setpoints first"
+            return REJECT_MODE_TEXT.format("Offboard")  # mode_util::nav_state_names
         if self.failsafe_active and mode != AUTO_LAND:
             return "Mode change denied: failsafe active"
         return None

@@ -6,7 +6,8 @@ capabilities; parameters as ``command_params`` reads them, NaN where MAVLink all
 SET_MODE, TIMESYNC, MISSION_REQUEST_LIST and the OFFBOARD setpoints
 (SET_ACTUATOR_CONTROL_TARGET, SET_POSITION_TARGET_LOCAL_NED, SET_ATTITUDE_TARGET). The arming
 and mode rules are the commander's; this module reads the MAVLink fields, asks it, and answers:
-every command gets a COMMAND_ACK with an honest result, every refusal a STATUSTEXT.
+every command gets a COMMAND_ACK with an honest result, a refusal the result code and the
+STATUSTEXT the firmware sends (:meth:`Commands._refused`).
 """
 
 from __future__ import annotations
@@ -25,9 +26,9 @@ from plant_sitl.command_params import (
     from_command_long,
     invalid_reason,
 )
-from plant_sitl.commander import AUTO_TAKEOFF, Decision
+from plant_sitl.commander import AUTO_TAKEOFF, REJECT_MODE_TEXT, Decision
 from plant_sitl.link import Link, interval_us_from_hz
-from plant_sitl.navigator import LOITER
+from plant_sitl.navigator import LOITER, takeoff_altitude
 from plant_sitl.rotation import yaw_from_quat
 from plant_sitl.setpoints import setpoint_from_attitude_target, setpoint_from_position_target
 from plant_sitl.streams import (
@@ -38,6 +39,7 @@ from plant_sitl.streams import (
 )
 from quadlink.actuators import thrust_torque_from_controls
 from quadlink.mav import mavlink
+from quadlink.px4_release import REJECT_MODE_TEXT_COMPONENT
 
 if TYPE_CHECKING:
     from plant_sitl.server import VehicleServer
@@ -46,12 +48,15 @@ TARGET_REFUSAL_REPORT_US = 1_000_000
 """At most one STATUSTEXT about refused setpoints per this much simulated time."""
 
 MIN_TAKEOFF_ALT_M = 0.5
-"""A take-off altitude less than this above the vehicle is refused (a relative altitude sent
-where PX4 wants AMSL, most likely)."""
+"""ArduCopter's take-off and PX4's reposition refuse an altitude less than this above the vehicle
+(or the ground); PX4's take-off takes any (``navigator.takeoff_altitude``)."""
 
 _RELATIVE_ALT_FRAMES = frozenset(
     {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
 )
+
+
+_NAVIGATOR_SEVERITY = {"info": mavlink.MAV_SEVERITY_INFO, "critical": mavlink.MAV_SEVERITY_CRITICAL}
 
 
 def _requester(msg) -> str:
@@ -81,7 +86,11 @@ class Commands:
         elif kind == "SET_MODE":
             if msg.target_system in (0, v.config.system_id):
                 mode = v.commander.mode_from_custom_mode(msg.custom_mode)
-                self._request_mode(link, msg, None, mode)
+                # PX4 turns the message into MAV_CMD_DO_SET_MODE and the commander answers that
+                # (MavlinkReceiver::handle_message_set_mode); ArduCopter 4.5 answers nothing
+                # (GCS_MAVLINK::handle_set_mode, since ArduPilot PR 14452): the HEARTBEAT tells
+                ack_as = None if v.ardupilot else mavlink.MAV_CMD_DO_SET_MODE
+                self._request_mode(link, msg, ack_as, mode)
         elif kind == "REQUEST_DATA_STREAM" and v.ardupilot:
             request_data_stream(link, msg, v.config.system_id)
         elif kind == "TIMESYNC":
@@ -123,14 +132,44 @@ class Commands:
         refused = mavlink.MAV_RESULT_FAILED if self.vehicle.ardupilot else mavlink.MAV_RESULT_DENIED
         self._ack(link, msg, command, refused)
 
-    def _decide(self, link: Link, msg, command: int | None, decision: Decision) -> None:
-        """Carry out the commander's decision on a request; ``command`` None: SET_MODE (no
-        ACK)."""
+    def _refused(self, link: Link, msg, command: int | None, text: str, kind: str) -> None:
+        """A request the commander refused (``kind`` "arm", "disarm" or "mode"), answered as
+        the firmware answers it; ``command`` None: no COMMAND_ACK (ArduCopter's SET_MODE).
+
+        PX4 (``Commander::handle_command``): TEMPORARILY_REJECTED; arming refusals say why
+        (``Commander::arm``), a disarm in the air says the release's "Disarming denied ... not
+        landed" (``Commander::disarm``), a mode whose requirements fail says "Switching to
+        <mode> is currently not available" to component 190 only (``printRejectMode``); texts
+        of plant-sitl's own limits (a mode it does not fly, its failsafe override) always go.
+        ArduCopter: FAILED (``GCS_MAVLINK::handle_command_component_arm_disarm``,
+        ``handle_command_do_set_mode``), with "Arm: ..." (``AP_Arming::check_failed``) or
+        "Mode change to X failed: ..." (``Copter::mode_change_failed``); a disarm refused in the
+        air says nothing (``AP_Arming_Copter::disarm``)."""
+        v = self.vehicle
+        severity = mavlink.MAV_SEVERITY_CRITICAL
+        if v.ardupilot:
+            result = mavlink.MAV_RESULT_FAILED
+            if kind == "mode":
+                severity = mavlink.MAV_SEVERITY_WARNING
+            said: str | None = None if kind == "disarm" else text
+        else:
+            result = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+            said = v.config.px4.disarm_denied_text if kind == "disarm" else text
+            rejected_mode = kind == "mode" and text.startswith(REJECT_MODE_TEXT.split("{")[0])
+            if rejected_mode and msg.get_srcComponent() != REJECT_MODE_TEXT_COMPONENT:
+                said = None
+        if said:
+            v.statustext(severity, said)
+        if command is not None:
+            self._ack(link, msg, command, result)
+
+    def _decide(
+        self, link: Link, msg, command: int | None, decision: Decision, kind: str = "mode"
+    ) -> None:
+        """Carry out the commander's decision on a request (``kind``: see :meth:`_refused`);
+        ``command`` None: no ACK."""
         if not decision.ok:
-            if command is None:
-                self.vehicle.statustext(mavlink.MAV_SEVERITY_WARNING, decision.refusal)
-            else:
-                self._deny(link, msg, command, decision.refusal)
+            self._refused(link, msg, command, decision.refusal, kind)
             return
         self.vehicle.execute(decision.events)
         if command is not None:
@@ -190,34 +229,44 @@ class Commands:
         PX4); param2 the force code (NaN: none)."""
         v, cmd = self.vehicle, command.command
         action = command.param(1, -1.0)
-        if action not in (0.0, 1.0):
-            self._deny(link, msg, cmd, f"Arming denied: param1 {action:g} is not 0 or 1")
+        if action not in (0.0, 1.0):  # PX4 Commander::handle_command, ArduPilot GCS_Common.cpp
+            if not v.ardupilot:
+                v.statustext(mavlink.MAV_SEVERITY_CRITICAL,
+                             f"Unsupported ARM_DISARM param: {action:.3f}")  # fmt: skip
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_UNSUPPORTED)
             return
         if action == 1.0:
             decision = v.commander.request_arm(v.now_us, v.on_ground, _requester(msg))
         else:
             force = command.param(2, 0.0)
             decision = v.commander.request_disarm(v.on_ground, _requester(msg), force)
-        self._decide(link, msg, cmd, decision)
+        self._decide(link, msg, cmd, decision, "arm" if action == 1.0 else "disarm")
 
     def _takeoff(self, link: Link, msg, command: Command) -> None:
         """MAV_CMD_NAV_TAKEOFF: climb to param7 (AMSL; COMMAND_INT in a relative-altitude
         frame: above home) or, NaN, to the take-off altitude setting; straight up from here
-        (param5/6, the position, are not used: PX4 also climbs where it stands)."""
+        (param5/6, the position, are not used: PX4 also climbs where it stands). An altitude
+        too low is what the release makes of it (``navigator.takeoff_altitude``): accepted,
+        with the navigator's STATUSTEXT after the ACK, as PX4's commander answers and its
+        navigator then complains."""
         v, cmd = self.vehicle, command.command
-        alt_m = None
+        origin_amsl = v.config.home[2]
+        here_amsl = origin_amsl - float(v.sensor_sample().p_ned[2])
+        requested = None
         if command.given(7):
-            origin_amsl = v.config.home[2]
-            here_amsl = origin_amsl - float(v.sensor_sample().p_ned[2])
-            target = command.params[6]
+            requested = command.params[6]
             if command.frame in _RELATIVE_ALT_FRAMES:
-                target += origin_amsl - float(v.flight.navigator.home_ned[2])
-            alt_m = target - here_amsl
-            if alt_m < MIN_TAKEOFF_ALT_M:
-                self._deny(link, msg, cmd, f"Takeoff denied: {command.params[6]:g} m is not "
-                           f"above the vehicle ({here_amsl:.1f} m AMSL; NaN: default)")  # fmt: skip
-                return
-        self._request_mode(link, msg, cmd, AUTO_TAKEOFF, alt_m)
+                requested += origin_amsl - float(v.flight.navigator.home_ned[2])
+        target, notices = takeoff_altitude(
+            requested, here_amsl, v.flight.navigator.settings.takeoff_alt_m,
+            v.config.px4.takeoff_raises_to_minimum,
+        )  # fmt: skip
+        alt_m = target - here_amsl
+        decision = v.commander.request_mode(AUTO_TAKEOFF, v.now_us, _requester(msg), alt_m)
+        self._decide(link, msg, cmd, decision)
+        if decision.ok:
+            for level, text in notices:
+                v.statustext(_NAVIGATOR_SEVERITY[level], text)
 
     def _guided_takeoff(self, link: Link, msg, command: Command) -> None:
         """MAV_CMD_NAV_TAKEOFF as ArduCopter takes it: in GUIDED, armed and landed, climb to

@@ -6,7 +6,8 @@ every tick from the vehicle's estimate:
 * POSCTL (no sticks), MANUAL (no sticks: treated as POSCTL) and AUTO.LOITER hold the position
   and heading where the mode was entered;
 * AUTO.TAKEOFF climbs straight up at ``takeoff_speed_m_s`` to the take-off altitude above the
-  ground it left, then hands over to AUTO.LOITER (as PX4);
+  ground it left (:func:`takeoff_altitude`: what each PX4 release makes of NAV_TAKEOFF's), then
+  hands over to AUTO.LOITER (as PX4);
 * AUTO.RTL climbs to ``rtl_return_alt_m`` above home (or stays higher), flies home at the
   horizontal speed limit and then lands: the mode becomes AUTO.LAND (PX4 stays in AUTO.RTL
   while it lands; the landing and the disarm are the same);
@@ -33,6 +34,62 @@ ALTITUDE_ACCEPTANCE_M = 0.1
 """Take-off done, RTL climb done: within this of the target altitude."""
 HOME_ACCEPTANCE_M = 0.3
 """RTL over home: within this horizontally."""
+
+
+def takeoff_altitude(
+    requested_amsl: float | None, here_amsl: float, min_alt_m: float, raises_to_minimum: bool
+) -> tuple[float, list[tuple[str, str]]]:
+    """The altitude (m AMSL) AUTO.TAKEOFF climbs to, and the navigator's messages about it
+    (``(level, text)``, level "info" or "critical"), as PX4's ``Takeoff::set_takeoff_position``
+    (``src/modules/navigator/takeoff.cpp``) picks it.
+
+    Parameters
+    ----------
+    requested_amsl : float or None
+        NAV_TAKEOFF's param7 (None: not given, NaN in MAVLink).
+    here_amsl : float
+        The vehicle's altitude now.
+    min_alt_m : float
+        MIS_TAKEOFF_ALT, metres above the vehicle.
+    raises_to_minimum : bool
+        PX4 1.13/1.14 (``Px4Release.takeoff_raises_to_minimum``): an altitude below
+        ``here_amsl + min_alt_m`` is raised to it (critical "Using minimum takeoff altitude",
+        not said within 0.1 m; none given: the same as info). 1.15 on: the altitude given is
+        flown as it is (none given: ``here + min_alt_m``, info "Using default takeoff
+        altitude").
+
+    Returns
+    -------
+    tuple
+        ``(altitude_amsl, notices)``. Either way an altitude below the vehicle becomes the
+        vehicle's own, critical "Already higher than takeoff altitude": PX4 does not descend
+        (the take-off is then done at once).
+    """
+    if not math.isfinite(here_amsl) or not min_alt_m >= 0.0:
+        raise ValueError(f"take-off from {here_amsl} m AMSL with MIS_TAKEOFF_ALT {min_alt_m} m")
+    notices: list[tuple[str, str]] = []
+    minimum = here_amsl + min_alt_m
+    given = requested_amsl is not None and math.isfinite(requested_amsl)
+    if raises_to_minimum:
+        text = f"Using minimum takeoff altitude: {min_alt_m:.2f} m"
+        if not given:
+            target = minimum
+            notices.append(("info", text))
+        else:
+            target = float(requested_amsl)
+            if target < minimum:
+                if target < minimum - 0.1:
+                    notices.append(("critical", text))
+                target = minimum
+    elif given:
+        target = float(requested_amsl)
+    else:
+        target = minimum
+        notices.append(("info", f"Using default takeoff altitude: {min_alt_m:.1f} m"))
+    if target < here_amsl:
+        target = here_amsl
+        notices.append(("critical", "Already higher than takeoff altitude"))
+    return target, notices
 
 
 @dataclass(frozen=True)

@@ -152,7 +152,7 @@ def test_modes_by_number_and_refusals_as_arducopter(vehicle):
     assert command(conn, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, texts=texts) == (
         mavlink.MAV_RESULT_FAILED
     )
-    assert any("Flight mode change failed" in t for t in texts), texts
+    assert "Mode change to AUTO failed: init failed" in texts, texts
     assert "Arm: Mode not armable" in texts, texts
 
 

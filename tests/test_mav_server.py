@@ -138,10 +138,16 @@ def test_message_interval_and_requests(vehicle):
 def test_offboard_and_arming_refused_without_signal_then_ground_station_arms(vehicle):
     _, api, _ = vehicle
     custom = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-    denied = mavlink.MAV_RESULT_DENIED
+    denied = mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # PX4's Commander::handle_command
     texts = []
     assert command(api, mavlink.MAV_CMD_DO_SET_MODE, custom, 6, 0, texts=texts) == denied
-    assert any("Offboard denied" in t for t in texts)
+    assert not any("Switching to Offboard" in t for t in texts), texts  # only to component 190
+    api.mav.srcComponent = 190  # MAV_COMP_ID_MISSIONPLANNER, as QGroundControl
+    try:
+        assert command(api, mavlink.MAV_CMD_DO_SET_MODE, custom, 6, 0, texts=texts) == denied
+    finally:
+        api.mav.srcComponent = 0
+    assert "Switching to Offboard is currently not available" in texts, texts
     stream_targets(api, 10)
     assert command(api, mavlink.MAV_CMD_DO_SET_MODE, custom, 6, 0) == mavlink.MAV_RESULT_ACCEPTED
     assert recv(api, "HEARTBEAT").custom_mode == OFFBOARD
@@ -197,14 +203,14 @@ def test_bad_home_is_explained():
 def test_command_parameters_follow_their_mavlink_definitions(vehicle):
     """NaN is MAVLink's "unused": accepted where a command's definition lets the parameter be
     left out (MAVSDK fills every unset parameter with it), denied with the reason where it is
-    required; infinity is never valid; an arming action other than 0 or 1 is denied (PX4)."""
+    required; infinity is never valid; an arming action other than 0 or 1 is unsupported (PX4)."""
     _, api, _ = vehicle
     nan, texts = math.nan, []
     arm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
     denied, accepted = mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_ACCEPTED
     assert command(api, arm, nan, *[nan] * 6, texts=texts) == denied
     assert command(api, arm, 1.0, math.inf, texts=texts) == denied
-    assert command(api, arm, 0.5, texts=texts) == denied
+    assert command(api, arm, 0.5, texts=texts) == mavlink.MAV_RESULT_UNSUPPORTED  # as PX4
     assert command(api, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, nan, texts=texts) == denied
     assert not recv(api, "HEARTBEAT").base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
     interval = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
@@ -217,7 +223,7 @@ def test_command_parameters_follow_their_mavlink_definitions(vehicle):
     recv(api, "AUTOPILOT_VERSION") if "AUTOPILOT_VERSION" not in seen else None
     assert command(api, mavlink.MAV_CMD_DO_SET_SERVO, 1, 1500) == mavlink.MAV_RESULT_UNSUPPORTED
     reasons = " | ".join(texts)  # invalid-input reports are rate-limited: the first is said
-    for reason in ("Command 400 denied: param1 is required", "param1 0.5 is not 0 or 1"):
+    for reason in ("Command 400 denied: param1 is required", "Unsupported ARM_DISARM param: 0.500"):
         assert reason in reasons, reasons
 
 

@@ -119,7 +119,7 @@ def test_position_setpoints_follow_px4s_offboard_rules_and_their_loss_fails_safe
         assert api.wait_heartbeat(timeout=WAIT_S) is not None
         api.mav.command_long_send(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, *offboard, 0, 0, 0, 0)
         ack = api.recv_match(type="COMMAND_ACK", blocking=True, timeout=WAIT_S)
-        assert ack.result == mavlink.MAV_RESULT_DENIED  # nothing streams yet
+        assert ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # nothing streams yet
         for _ in range(10):
             _position_target(api, -1.0)
             time.sleep(0.05)

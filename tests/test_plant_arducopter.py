@@ -71,9 +71,10 @@ def test_modes_that_do_not_allow_arming_refuse_it(mode):
 def test_arming_in_the_air_and_unflown_modes_are_refused():
     cmd = ArduCopterCommander()
     assert cmd.request_arm(T0, False, "gcs").refusal == "Arm: not landed"
-    for mode in (ac.AUTO, ac.ACRO, ac.CIRCLE, 99):
-        refusal = cmd.request_mode(mode, T0, "gcs").refusal
-        assert refusal is not None and refusal.startswith("Flight mode change failed")
+    for mode, text in [(ac.AUTO, "Mode change to AUTO failed: init failed"),
+                       (ac.ACRO, "Mode change to ACRO failed: not emulated by plant-sitl"),
+                       (99, "No such mode 99")]:  # fmt: skip
+        assert cmd.request_mode(mode, T0, "gcs").refusal == text  # Copter::set_mode's words
         assert cmd.mode == ac.STABILIZE
 
 

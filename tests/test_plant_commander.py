@@ -161,7 +161,7 @@ def test_only_the_flown_modes_are_accepted():
 
 def test_offboard_needs_a_recent_target():
     cmd = Commander()
-    refused = Decision("Offboard denied: stream setpoints first")
+    refused = Decision("Switching to Offboard is currently not available")
     assert cmd.request_mode(OFFBOARD, T0, "a") == refused  # never had one
     cmd.target_received(T0)
     assert cmd.request_mode(OFFBOARD, T0 + TIMEOUT_US + 1, "a") == refused  # stale
