@@ -8,11 +8,15 @@ small (``GuidedSettings`` holds its parameters):
 * SET_ATTITUDE_TARGET: an attitude with body-rate feed-forward, or body rates alone, with
   the thrust field read as ArduCopter reads it: as thrust (fraction of the maximum) when
   GUID_OPTIONS bit 3 is set, else as a climb rate (0.5 holds the altitude, 1 climbs at
-  WPNAV_SPEED_UP, 0 descends at WPNAV_SPEED_DN). With no new one for GUID_TIMEOUT, the vehicle
-  levels at its heading and holds its altitude;
+  WPNAV_SPEED_UP, 0 descends at WPNAV_SPEED_DN). With no new one for GUID_TIMEOUT
+  (``ModeGuided::angle_control_run``), the vehicle levels at the target's heading, with zero
+  body rates and climb rate 0: it holds its altitude, also after a thrust target;
 * SET_POSITION_TARGET_LOCAL_NED (GUIDED only; GUIDED_NOGPS ignores them): a position target is
-  held for good; velocity and acceleration targets time out after GUID_TIMEOUT and the vehicle
-  stops where it is;
+  held for good; after GUID_TIMEOUT (``ModeGuided::velaccel_control_run``,
+  ``posvelaccel_control_run``, ``pos_control_run``) the velocity and acceleration targets are
+  zeroed and the yaw rate stops: velocity and acceleration targets brake to a stop and hold
+  where the vehicle stopped; a position with velocity keeps flying to the position, without
+  the feed-forward (:meth:`GuidedFlight.timed_out`);
 * on the ground, a setpoint that does not climb (thrust or climb rate not positive) keeps the
   motors at idle, as ArduCopter's ground handling.
 """
@@ -30,6 +34,10 @@ from plant_sitl.flight import FlightModes, OffboardSetpoint
 from plant_sitl.navigator import LOITER, TAKEOFF
 from plant_sitl.rotation import yaw_from_quat
 from quadlink import px4
+
+BRAKE_DONE_M_S = 0.1
+"""Braking after a velocity target timed out: below this speed the vehicle holds where it is
+(ArduCopter's position controller holds the target its zero-velocity shaping stops at)."""
 
 GUIDED_OPTION_THRUST_AS_THRUST = 8
 """GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET's thrust is thrust, not a climb rate."""
@@ -97,6 +105,16 @@ class GuidedFlight(FlightModes):
         self.offboard_setpoint = setpoint
         self.target_us = now_us
 
+    def timed_out(self, sp: Setpoint, p_ned, v_ned) -> Setpoint:
+        """What a position/velocity/acceleration target becomes after GUID_TIMEOUT (module
+        docstring): velocity and acceleration zeroed, no yaw rate; without a position, braking
+        (zero velocity) until slower than BRAKE_DONE_M_S, then a hold where it is."""
+        if _velocity_only(sp) and float(np.linalg.norm(v_ned)) > BRAKE_DONE_M_S:
+            return Setpoint(v_ned=(0.0, 0.0, 0.0), yaw_rad=sp.yaw_rad)
+        p = tuple(float(c) for c in p_ned) if _velocity_only(sp) else sp.p_ned
+        self.offboard_setpoint = Setpoint(p, yaw_rad=sp.yaw_rad)
+        return self.offboard_setpoint
+
     def fly_guided(
         self, p_ned, v_ned, q, w_body, dt_s: float, now_us: int, on_ground: bool
     ) -> tuple[float, np.ndarray, tuple[int, int] | None]:
@@ -106,8 +124,8 @@ class GuidedFlight(FlightModes):
         age_s = math.inf if self.target_us is None else (now_us - self.target_us) * 1e-6
         stale = age_s > self.settings.timeout_s
         if isinstance(sp, AttitudeSetpoint):
-            if stale:  # level at the heading, hold the altitude
-                yaw = yaw_from_quat(q)
+            if stale:  # level at the target's heading, zero rates, climb rate 0
+                yaw = yaw_from_quat(q if sp.q is None else np.asarray(sp.q))
                 level = (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
                 return (*ap.track_climb(level, (0.0, 0.0, 0.0), 0.0, v_ned, q, w_body), None)
             if self.settings.thrust_as_thrust:
@@ -119,9 +137,8 @@ class GuidedFlight(FlightModes):
                 return 0.0, np.zeros(3), None
             return (*ap.track_climb(sp.q, sp.w_body_rad_s, climb, v_ned, q, w_body), None)
         if isinstance(sp, Setpoint):
-            if stale and _velocity_only(sp):  # stop where it is
-                self.offboard_setpoint = Setpoint(tuple(float(c) for c in p_ned))
-                sp = self.offboard_setpoint
+            if stale:
+                sp = self.timed_out(sp, p_ned, v_ned)
             return (*ap.track(sp, p_ned, v_ned, q, w_body, dt_s), None)
         if on_ground and self.navigator.mode != TAKEOFF:
             return 0.0, np.zeros(3), None

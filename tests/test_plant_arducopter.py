@@ -190,10 +190,17 @@ def test_an_attitude_target_times_out_to_level_and_hold_altitude():
 
 
 def test_velocity_targets_time_out_and_stop_where_it_is_position_targets_do_not():
+    """ArduCopter's GUID_TIMEOUT: velocity zeroed (brake, then hold where it stopped), a
+    position with velocity flown on without the velocity, a position alone kept."""
     flight = guided_flight(timeout_s=3.0)
-    flight.offboard_target(Setpoint(v_ned=(1.0, 0.0, 0.0)), T0)
-    fly(flight, T0 + 3_100_000, p_ned=np.array([4.0, 1.0, -2.0]))
-    assert flight.offboard_setpoint == Setpoint((4.0, 1.0, -2.0))
+    flight.offboard_target(Setpoint(v_ned=(1.0, 0.0, 0.0), yaw_rate_rad_s=0.5), T0)
+    fly(flight, T0 + 3_100_000, p_ned=np.array([4.0, 1.0, -2.0]), v_ned=(1.0, 0.0, 0.0))
+    assert flight.offboard_setpoint.v_ned == (1.0, 0.0, 0.0)  # braking: not replaced yet
+    fly(flight, T0 + 3_500_000, p_ned=np.array([4.3, 1.0, -2.0]), v_ned=(0.05, 0.0, 0.0))
+    assert flight.offboard_setpoint == Setpoint((4.3, 1.0, -2.0))  # stopped: holds, no yaw rate
+    flight.offboard_target(Setpoint((5.0, 0.0, -2.0), (1.0, 0.0, 0.0)), T0)
+    fly(flight, T0 + 3_100_000)
+    assert flight.offboard_setpoint == Setpoint((5.0, 0.0, -2.0))  # to the position, no ff
     target = Setpoint((1.0, 2.0, -3.0))
     flight.offboard_target(target, T0)
     fly(flight, T0 + 60_000_000)
