@@ -16,7 +16,7 @@ from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 
 from offboard.sequencer import FlightError, Request
-from quadlink import arducopter, px4
+from quadlink import arducopter, px4, px4_release
 from quadlink.mav import mavlink
 
 STREAM_IDS = (
@@ -85,6 +85,64 @@ def mode_name(autopilot: int, custom_mode: int) -> str:
     if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
         return arducopter.mode_name(custom_mode)
     return px4.mode_name(custom_mode)
+
+
+_PX4_DOES = {
+    "POSCTL": "it holds position",
+    "AUTO.LOITER": "it holds position",
+    "AUTO.LAND": "it lands and disarms",
+    "AUTO.RTL": "it returns home and lands",
+}
+_ARDUCOPTER_DOES = {
+    arducopter.LOITER: "it holds position",
+    arducopter.BRAKE: "it stops and holds",
+    arducopter.POSHOLD: "it holds position",
+    arducopter.ALT_HOLD: "it holds altitude",
+    arducopter.LAND: "it lands and disarms",
+    arducopter.RTL: "it returns home and lands",
+}
+
+
+def px4_version_of(autopilot: int, version) -> tuple[int, int, int] | None:
+    """The PX4 release an AUTOPILOT_VERSION message (or None) gives; None for ArduPilot, for
+    no message, or for a build that reports no version."""
+    if version is None or autopilot != mavlink.MAV_AUTOPILOT_PX4:
+        return None
+    return px4_release.release_of(version.flight_sw_version)
+
+
+def describe_mode(
+    autopilot: int, custom_mode: int, px4_version: tuple[int, ...] | None = None
+) -> str:
+    """A HEARTBEAT's mode and what the vehicle does in it, for the operator: e.g. "POSCTL (PX4
+    1.14's offboard-loss fallback: it holds position)".
+
+    Parameters
+    ----------
+    autopilot : int
+        HEARTBEAT ``autopilot``.
+    custom_mode : int
+        HEARTBEAT ``custom_mode``.
+    px4_version : tuple of int or None
+        The PX4 release AUTOPILOT_VERSION gave (None: unknown); it tells which mode is that
+        release's offboard-loss fallback without RC (``quadlink.px4_release``: 1.13 COM_OBL_ACT
+        default Land, 1.14 on COM_OBL_RC_ACT default Position).
+    """
+    name = mode_name(autopilot, custom_mode)
+    if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        does = _ARDUCOPTER_DOES.get(int(custom_mode))
+        return f"{name} ({does})" if does else name
+    does = _PX4_DOES.get(name)
+    if does is None:
+        return name
+    if px4_version is not None and tuple(px4_version[:2]) in px4_release.RELEASES:
+        rel = px4_release.release(tuple(px4_version[:2]))
+        fallback = {"land": "AUTO.LAND", "position": "POSCTL"}[rel.offboard_loss_no_rc]
+        if name == fallback:
+            param = f"{rel.offboard_loss_param} 0"
+            label = f"PX4 {px4_version[0]}.{px4_version[1]}"
+            return f"{name} ({label}'s offboard-loss fallback, {param}: {does})"
+    return f"{name} ({does})"
 
 
 def stream_rate_commands(rate_hz: float) -> list[tuple[int, tuple[float, ...], str]]:

@@ -25,9 +25,11 @@ import numpy as np
 from estimators.kinematics import v_body_from_ned
 from offboard.commands import (
     CommandClient,
+    describe_mode,
     is_offboard_mode,
     mav_commands,
     mode_name,
+    px4_version_of,
     stream_rate_commands,
 )
 from offboard.control import Command, Reference, State
@@ -208,6 +210,8 @@ class OffboardRunner:
         self.autopilot = mavlink.MAV_AUTOPILOT_PX4
         """The vehicle's HEARTBEAT ``autopilot``: its modes (``offboard.commands``)."""
         self.mav_commands = mav_commands(self.autopilot)
+        self.px4_version: tuple[int, int, int] | None = None
+        """The PX4 release AUTOPILOT_VERSION gave (None: none, or not PX4): names its modes."""
         self.response = MotorResponseCheck(vehicle.mass_kg * GRAVITY_M_S2)
         """The take-off's no-response check (``offboard.response``)."""
 
@@ -271,7 +275,7 @@ class OffboardRunner:
         elif kind == "HEARTBEAT":
             armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
             in_offboard = is_offboard_mode(self.autopilot, msg.custom_mode)
-            mode = mode_name(self.autopilot, msg.custom_mode)
+            mode = describe_mode(self.autopilot, msg.custom_mode, self.px4_version)
             self._act(seq.on_heartbeat(armed, in_offboard, mode))
         elif kind == "EXTENDED_SYS_STATE":
             seq.on_landed_state(msg.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND)
@@ -428,6 +432,7 @@ class OffboardRunner:
             f"({autopilot_name(hb.autopilot)}, mode {mode_name(hb.autopilot, hb.custom_mode)})"
         )
         version, early = self.link.request_autopilot_version(cfg.version_timeout_s)
+        self.px4_version = px4_version_of(hb.autopilot, version)
         try:
             self.output, why = choose_output(cfg.output, hb.autopilot, version)
         except ValueError as exc:

@@ -134,6 +134,28 @@ class SampleStep(NamedTuple):
 
 _FLIGHT = (Phase.FLYING, Phase.LANDING, Phase.MOTORS_OFF)
 
+REFUSAL_HINTS: dict[Request, str] = {
+    Request.STREAM_RATE: "it cannot stream that message at that rate: use a lower control rate "
+    "or a firmware that streams it",
+    Request.OFFBOARD: "it takes OFFBOARD (ArduCopter: GUIDED) only with setpoints arriving "
+    "(PX4: within COM_OF_LOSS_T) and a valid position estimate: check the link, the output "
+    "(--output) and the vehicle's messages",
+    Request.ARM: "it arms only on the ground, in a mode that allows arming, with its pre-arm "
+    "checks passed: read its messages (a ground station lists them)",
+    Request.DISARM: "it disarms only once landed: land it first, or press Ctrl-C twice for a "
+    "forced disarm",
+    Request.FORCED_DISARM: "not even forced: use the ground station's kill switch",
+    Request.HOLD: "switch its mode from a ground station",
+    Request.LAND: "switch its mode from a ground station",
+}
+"""What to do about each refused request (``FlightSequencer.on_command_answer``)."""
+_RESULT_MEANS = {
+    "MAV_RESULT_TEMPORARILY_REJECTED": "not in its present state",
+    "MAV_RESULT_UNSUPPORTED": "it does not support the command",
+    "MAV_RESULT_FAILED": "it tried and failed",
+    "MAV_RESULT_DENIED": "it will not do it",
+}
+
 HAND_BACKS = ("auto", "none", "hold", "land")
 """What may happen at the mission's end (``FlightSequencer`` ``hand_back``)."""
 """Armed in OFFBOARD, no disarm asked for: the vehicle must stay so."""
@@ -252,7 +274,11 @@ class FlightSequencer:
                 why = "failsafe or another client"
                 return self._fail(f"the vehicle disarmed during the flight ({why})")
             if not in_offboard:
-                return self._fail(f"the vehicle left OFFBOARD during the flight (now {mode})")
+                return self._fail(
+                    f"the vehicle left OFFBOARD during the flight for {mode}; the offboard "
+                    "stops commanding, so it stays there (it would return to OFFBOARD only if "
+                    "setpoints came back)"
+                )
         if self.disarm_requested and not armed:
             if self.abandoned is not None:
                 return self._fail(self.abandoned)
@@ -271,10 +297,14 @@ class FlightSequencer:
         self, request: Request, accepted: bool, what: str, result: str
     ) -> list[Action]:
         """The vehicle's final answer to a command (``what``: its description, ``result``: the
-        MAV_RESULT's name). A refusal fails the flight, with the vehicle's last STATUSTEXT."""
+        MAV_RESULT's name). A refusal fails the flight, with the result, what it means, the
+        vehicle's last STATUSTEXT and what to do (:data:`REFUSAL_HINTS`)."""
         if not accepted:
-            why = f" ({self.last_text})" if self.last_text else ""
-            return self._fail(f"the vehicle refused {what}: {result}{why}")
+            means = _RESULT_MEANS.get(result)
+            why = f" ({means})" if means else ""
+            said = f"; the vehicle said: {self.last_text!r}" if self.last_text else ""
+            hint = REFUSAL_HINTS.get(request, "read the vehicle's messages")
+            return self._fail(f"the vehicle refused {what}: {result}{why}{said}; {hint}")
         if request in (Request.HOLD, Request.LAND) and self.phase is Phase.HANDING_BACK:
             self.phase = Phase.DONE
             return [Say(f"handed back: the vehicle flies on in {request.value.split()[0]}")]

@@ -9,6 +9,7 @@ from offboard.commands import (
     MAV_COMMANDS,
     STREAM_IDS,
     CommandClient,
+    describe_mode,
     is_offboard_mode,
     mav_commands,
     mode_name,
@@ -187,3 +188,19 @@ def test_arducopter_modes_stand_in_for_px4s():
     assert not is_offboard_mode(px4_ap, arducopter.GUIDED)
     assert mode_name(ardupilot, 20) == "GUIDED_NOGPS" and mode_name(ardupilot, 99) == "MODE(99)"
     assert mode_name(px4_ap, px4.custom_mode(px4.MAIN_AUTO, px4.SUB_AUTO_LAND)) == "AUTO.LAND"
+
+
+def test_modes_are_described_with_what_the_vehicle_does_and_each_releases_fallback():
+    pos, land = px4.custom_mode(px4.MAIN_POSCTL), px4.custom_mode(px4.MAIN_AUTO, px4.SUB_AUTO_LAND)
+    PX4 = mavlink.MAV_AUTOPILOT_PX4
+    assert describe_mode(PX4, pos, (1, 14, 3)) == (
+        "POSCTL (PX4 1.14's offboard-loss fallback, COM_OBL_RC_ACT 0: it holds position)"
+    )
+    assert describe_mode(PX4, land, (1, 13, 3)) == (
+        "AUTO.LAND (PX4 1.13's offboard-loss fallback, COM_OBL_ACT 0: it lands and disarms)"
+    )
+    assert describe_mode(PX4, pos, (1, 13, 3)) == "POSCTL (it holds position)"
+    assert describe_mode(PX4, pos) == "POSCTL (it holds position)"  # release unknown
+    assert describe_mode(PX4, px4.custom_mode(px4.MAIN_MANUAL)) == "MANUAL"
+    ardu = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+    assert describe_mode(ardu, arducopter.LAND) == "LAND (it lands and disarms)"

@@ -9,6 +9,7 @@ import pytest
 from offboard.missions import get_mission, with_landing
 from offboard.response import MotorResponseCheck
 from offboard.sequencer import (
+    REFUSAL_HINTS,
     ClearCommands,
     ConfigureStreams,
     Fail,
@@ -24,6 +25,10 @@ HOVER = get_mission("hover")  # take-off at 2 s; with its landing the motors sto
 T_OFF_S = with_landing(HOVER).t_motors_off_s
 T0_US = 7_000_000  # the vehicle's clock when the offboard's first sample comes
 PERIOD_US = 10_000
+STAYS = (
+    "the offboard stops commanding, so it stays there (it would return to OFFBOARD only if "
+    "setpoints came back)"
+)
 P_AIR = np.array([0.1, -0.2, -0.9])
 
 
@@ -157,17 +162,23 @@ def test_a_refused_command_fails_the_flight_with_the_vehicles_last_text(request_
     assert seq.on_status_text("Arming denied: throttle") == [
         Say("vehicle: Arming denied: throttle")
     ]
-    actions = seq.on_command_answer(request_, False, "arming", "MAV_RESULT_DENIED")
+    actions = seq.on_command_answer(request_, False, "arming", "MAV_RESULT_TEMPORARILY_REJECTED")
     assert actions == [
-        Fail("the vehicle refused arming: MAV_RESULT_DENIED (Arming denied: throttle)")
-    ]
+        Fail("the vehicle refused arming: MAV_RESULT_TEMPORARILY_REJECTED (not in its present "
+             "state); the vehicle said: 'Arming denied: throttle'; " + REFUSAL_HINTS[request_])
+    ]  # fmt: skip
     assert seq.phase is Phase.FAILED
 
 
 def test_a_refusal_without_any_text_says_only_the_result():
     seq = _streaming()
-    actions = seq.on_command_answer(Request.STREAM_RATE, False, "X at 100 Hz", "UNSUPPORTED")
-    assert actions == [Fail("the vehicle refused X at 100 Hz: UNSUPPORTED")]
+    actions = seq.on_command_answer(
+        Request.STREAM_RATE, False, "X at 100 Hz", "MAV_RESULT_UNSUPPORTED"
+    )
+    assert actions == [
+        Fail("the vehicle refused X at 100 Hz: MAV_RESULT_UNSUPPORTED (it does not support the "
+             "command); " + REFUSAL_HINTS[Request.STREAM_RATE])
+    ]  # fmt: skip
 
 
 # --- flying -----------------------------------------------------------------------------------
@@ -190,8 +201,9 @@ def test_flying_a_disarmed_heartbeat_fails():
 
 def test_flying_leaving_offboard_fails_and_names_the_mode():
     seq, _ = _flying()
-    actions = seq.on_heartbeat(True, False, "POSCTL")
-    assert actions == [Fail("the vehicle left OFFBOARD during the flight (now POSCTL)")]
+    mode = "POSCTL (PX4 1.14's offboard-loss fallback, COM_OBL_RC_ACT 0: it holds position)"
+    actions = seq.on_heartbeat(True, False, mode)
+    assert actions == [Fail(f"the vehicle left OFFBOARD during the flight for {mode}; " + STAYS)]
     assert seq.phase is Phase.FAILED
 
 
@@ -223,7 +235,7 @@ def test_motors_off_still_fails_on_leaving_offboard():
     _sample(seq, _at(t0, T_OFF_S))
     assert seq.phase is Phase.MOTORS_OFF
     assert seq.on_heartbeat(True, False, "LAND") == [
-        Fail("the vehicle left OFFBOARD during the flight (now LAND)")
+        Fail("the vehicle left OFFBOARD during the flight for LAND; " + STAYS)
     ]
 
 
