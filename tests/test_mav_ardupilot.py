@@ -153,6 +153,16 @@ def test_modes_by_number_and_refusals_as_arducopter(vehicle):
         mavlink.MAV_RESULT_FAILED
     )
     assert "Mode change to AUTO failed: init failed" in texts, texts
+    drain(conn)  # SET_MODE: refused with the same text, and no COMMAND_ACK (ArduCopter 4.5)
+    conn.mav.set_mode_send(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ac.AUTO)
+    recv(conn, "STATUSTEXT", cond=lambda m: m.text == "Mode change to AUTO failed: init failed")
+    interval = mavlink.MAV_CMD_GET_MESSAGE_INTERVAL
+    conn.mav.command_long_send(
+        1, 1, interval, 0, mavlink.MAVLINK_MSG_ID_HEARTBEAT, 0, 0, 0, 0, 0, 0
+    )
+    acks = []
+    recv(conn, "COMMAND_ACK", cond=lambda m: acks.append(m.command) or m.command == interval)
+    assert acks == [interval], acks  # nothing for the SET_MODE before the next command's answer
     assert "Arm: Mode not armable" in texts, texts
 
 

@@ -164,6 +164,18 @@ def test_offboard_and_arming_refused_without_signal_then_ground_station_arms(veh
     recv(api, "HEARTBEAT", cond=lambda m: not m.base_mode & armed)
 
 
+def test_set_mode_is_answered_as_the_do_set_mode_px4_turns_it_into(vehicle):
+    """MavlinkReceiver::handle_message_set_mode makes a MAV_CMD_DO_SET_MODE of it, which the
+    commander answers: a COMMAND_ACK for 176."""
+    _, api, _ = vehicle
+    while api.recv_match(blocking=False) is not None:
+        pass
+    flag = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    api.mav.set_mode_send(1, flag, 3 << 16)  # POSCTL
+    ack = recv(api, "COMMAND_ACK", cond=lambda m: m.command == mavlink.MAV_CMD_DO_SET_MODE)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+
+
 def test_ground_stations_see_a_healthy_vehicle_at_its_configured_home(vehicle):
     """What MAVProxy and QGroundControl read to show a flyable vehicle: a 3-D GPS fix and the
     global position at ``--home``, a full battery (BATTERY_STATUS and SYS_STATUS), the landed
