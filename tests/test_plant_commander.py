@@ -17,6 +17,7 @@ from plant_sitl.commander import (
     ModeChanged,
     Notice,
 )
+from plant_sitl.navigator import takeoff_altitude
 from quadlink import px4, px4_release
 
 OFFBOARD = (px4.MAIN_OFFBOARD, 0)
@@ -389,3 +390,29 @@ def test_mode_names_are_px4s():
     assert cmd.mode_name == "OFFBOARD"
     cmd.check_offboard_signal(T0 + TIMEOUT_US + 1)
     assert cmd.mode_name == "AUTO.LAND"
+
+
+# --- NAV_TAKEOFF's altitude (navigator.takeoff_altitude) -------------------------------------
+def test_takeoff_altitude_as_each_release_picks_it():
+    """1.13/1.14 raise a low one to here + MIS_TAKEOFF_ALT; 1.15+ fly it, not below here."""
+    here = 100.0
+    assert takeoff_altitude(90.0, here, 2.5, True) == (
+        102.5,
+        [("critical", "Using minimum takeoff altitude: 2.50 m")],
+    )
+    assert takeoff_altitude(102.45, here, 2.5, True) == (102.5, [])  # within 0.1 m: no word
+    assert takeoff_altitude(None, here, 2.5, True) == (
+        102.5,
+        [("info", "Using minimum takeoff altitude: 2.50 m")],
+    )
+    assert takeoff_altitude(90.0, here, 2.5, False) == (
+        100.0,
+        [("critical", "Already higher than takeoff altitude")],
+    )
+    assert takeoff_altitude(101.0, here, 2.5, False) == (101.0, [])
+    assert takeoff_altitude(None, here, 2.5, False) == (
+        102.5,
+        [("info", "Using default takeoff altitude: 2.5 m")],
+    )
+    with pytest.raises(ValueError, match="MIS_TAKEOFF_ALT"):
+        takeoff_altitude(101.0, here, -1.0, False)
