@@ -17,18 +17,19 @@ from plant_sitl.commander import (
     ModeChanged,
     Notice,
 )
-from quadlink import px4
+from plant_sitl.navigator import takeoff_altitude
+from quadlink import px4, px4_release
 
 OFFBOARD = (px4.MAIN_OFFBOARD, 0)
 LOITER = (px4.MAIN_AUTO, px4.SUB_AUTO_LOITER)
 MANUAL = (px4.MAIN_MANUAL, 0)
-TIMEOUT_US = 500_000  # the default offboard timeout, 0.5 s
+TIMEOUT_US = 1_000_000  # the default offboard timeout, PX4's COM_OF_LOSS_T 1 s
 T0 = 10_000_000  # any start time, µs
 
 
-def armed_in_offboard(failsafe: str = "land", t_us: int = T0) -> Commander:
+def armed_in_offboard(failsafe: str = "land", t_us: int = T0, release=None) -> Commander:
     """Armed on the ground in OFFBOARD with a target at ``t_us``."""
-    cmd = Commander(failsafe=failsafe)
+    cmd = Commander(failsafe=failsafe, release=release)
     assert cmd.target_received(t_us) is False  # disarmed: keeps the signal alive only
     assert cmd.request_mode(OFFBOARD, t_us, "1/191").ok
     assert cmd.request_arm(t_us, True, "1/191").ok
@@ -161,7 +162,7 @@ def test_only_the_flown_modes_are_accepted():
 
 def test_offboard_needs_a_recent_target():
     cmd = Commander()
-    refused = Decision("Offboard denied: stream setpoints first")
+    refused = Decision("Switching to Offboard is currently not available")
     assert cmd.request_mode(OFFBOARD, T0, "a") == refused  # never had one
     cmd.target_received(T0)
     assert cmd.request_mode(OFFBOARD, T0 + TIMEOUT_US + 1, "a") == refused  # stale
@@ -216,7 +217,7 @@ def test_offboard_loss_lands_with_the_failsafe_active():
     assert cmd.check_offboard_signal(T0 + TIMEOUT_US) == ()  # still within the timeout
     events = cmd.check_offboard_signal(T0 + TIMEOUT_US + 1)
     assert events == (
-        Notice("critical", "Failsafe: no offboard target 0.50 s, land"),
+        Notice("critical", "Failsafe: no offboard target 1.00 s, land"),
         ModeChanged(AUTO_LAND, "offboard lost"),
     )
     assert (cmd.armed, cmd.mode, cmd.failsafe_active) == (True, AUTO_LAND, True)
@@ -227,14 +228,14 @@ def test_offboard_loss_with_kill_disarms():
     cmd = armed_in_offboard(failsafe="kill")
     events = cmd.check_offboard_signal(T0 + TIMEOUT_US + 1)
     assert events == (
-        Notice("critical", "Failsafe: no offboard target 0.50 s, kill"),
+        Notice("critical", "Failsafe: no offboard target 1.00 s, kill"),
         ArmingChanged(False, "failsafe kill"),
     )
     assert (cmd.armed, cmd.mode, cmd.failsafe_active) == (False, OFFBOARD, False)
 
 
 def test_the_timeout_is_the_configured_one():
-    cmd = Commander(offboard_timeout_s=0.3)
+    cmd = Commander(offboard_timeout_s=0.3, failsafe="land")
     cmd.target_received(T0)
     cmd.request_mode(OFFBOARD, T0, "a")
     cmd.request_arm(T0, True, "a")
@@ -254,6 +255,49 @@ def test_no_failsafe_disarmed_or_outside_offboard():
     cmd.request_mode(POSCTL, T0, "a")
     assert cmd.check_offboard_signal(T0 + 10 * TIMEOUT_US) == ()  # the built-in modes fly
     assert not cmd.failsafe_active and cmd.mode == POSCTL
+
+
+def test_firmware_failsafe_is_the_releases_and_returns_to_offboard_with_setpoints():
+    """1.13 (COM_OBL_ACT 0): AUTO.LAND; 1.14+ (COM_OBL_RC_ACT 0): POSCTL; the mode asked for
+    stays OFFBOARD, so the vehicle goes back to it when a setpoint comes again."""
+    lost = T0 + TIMEOUT_US + 1
+    cases = [((1, 13), AUTO_LAND, "land (PX4 1.13.3 COM_OBL_ACT 0)"),
+             ((1, 14), POSCTL, "position (PX4 1.14.3 COM_OBL_RC_ACT 0)")]  # fmt: skip
+    for version, mode, text in cases:
+        cmd = armed_in_offboard("firmware", release=px4_release.release(version))
+        events = cmd.check_offboard_signal(lost)
+        assert events == (Notice("critical", f"Failsafe: no offboard target 1.00 s, {text}"),
+                          ModeChanged(mode, "offboard lost"))  # fmt: skip
+        assert cmd.in_failsafe and not cmd.failsafe_active and cmd.armed
+        assert cmd.check_offboard_signal(lost + 1) == ()
+        cmd.target_received(lost + 2)
+        assert cmd.check_offboard_signal(lost + 2)[-1] == ModeChanged(
+            OFFBOARD, "offboard signal back"
+        )
+        assert cmd.offboard_flying and not cmd.in_failsafe
+
+
+def test_a_mode_asked_for_in_the_fallback_ends_the_return_to_offboard():
+    cmd = armed_in_offboard("firmware", release=px4_release.release((1, 15)))
+    cmd.check_offboard_signal(T0 + TIMEOUT_US + 1)
+    assert cmd.mode == POSCTL and cmd.request_mode(POSCTL, T0 + TIMEOUT_US + 2, "a").ok
+    cmd.target_received(T0 + TIMEOUT_US + 3)
+    assert cmd.check_offboard_signal(T0 + TIMEOUT_US + 3) == () and cmd.mode == POSCTL
+
+
+def test_offboard_loss_parameter_values_map_to_modes_or_motors_off():
+    cmd = armed_in_offboard("land", release=px4_release.release((1, 16)))
+    cmd.set_offboard_loss_code(3)  # Return; a parameter set replaces the override
+    assert cmd.failsafe == "firmware" and cmd.offboard_loss_action == "return"
+    cmd.check_offboard_signal(T0 + TIMEOUT_US + 1)
+    assert cmd.mode == (px4.MAIN_AUTO, px4.SUB_AUTO_RTL)
+    cmd = armed_in_offboard("firmware", release=px4_release.release((1, 13)))
+    cmd.set_offboard_loss_code(4)  # Lockdown
+    assert cmd.check_offboard_signal(T0 + TIMEOUT_US + 1)[-1] == ArmingChanged(
+        False, "failsafe lockdown"
+    )
+    with pytest.raises(ValueError, match="COM_OBL_ACT 7 is not emulated"):
+        cmd.set_offboard_loss_code(7)
 
 
 # --- built-in modes --------------------------------------------------------------------------
@@ -346,3 +390,29 @@ def test_mode_names_are_px4s():
     assert cmd.mode_name == "OFFBOARD"
     cmd.check_offboard_signal(T0 + TIMEOUT_US + 1)
     assert cmd.mode_name == "AUTO.LAND"
+
+
+# --- NAV_TAKEOFF's altitude (navigator.takeoff_altitude) -------------------------------------
+def test_takeoff_altitude_as_each_release_picks_it():
+    """1.13/1.14 raise a low one to here + MIS_TAKEOFF_ALT; 1.15+ fly it, not below here."""
+    here = 100.0
+    assert takeoff_altitude(90.0, here, 2.5, True) == (
+        102.5,
+        [("critical", "Using minimum takeoff altitude: 2.50 m")],
+    )
+    assert takeoff_altitude(102.45, here, 2.5, True) == (102.5, [])  # within 0.1 m: no word
+    assert takeoff_altitude(None, here, 2.5, True) == (
+        102.5,
+        [("info", "Using minimum takeoff altitude: 2.50 m")],
+    )
+    assert takeoff_altitude(90.0, here, 2.5, False) == (
+        100.0,
+        [("critical", "Already higher than takeoff altitude")],
+    )
+    assert takeoff_altitude(101.0, here, 2.5, False) == (101.0, [])
+    assert takeoff_altitude(None, here, 2.5, False) == (
+        102.5,
+        [("info", "Using default takeoff altitude: 2.5 m")],
+    )
+    with pytest.raises(ValueError, match="MIS_TAKEOFF_ALT"):
+        takeoff_altitude(101.0, here, -1.0, False)
