@@ -13,13 +13,12 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from plant_sitl.ardupilot_streams import ARDUPILOT_RATES_HZ
 from plant_sitl.config import AUTOPILOTS
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.link import DEFAULT_LINKS, DEFAULT_LISTEN_ADDRESS, ardupilot_links, default_links
 from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.server import ServerConfig, VehicleServer
-from plant_sitl.streams import DEFAULT_RATES_HZ, HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, STREAMS
+from plant_sitl.streams import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, STREAMS
 from plant_sitl.true_vehicle import load_vehicle_model
 from quadlink import px4_release
 from quadlink.durable import DurableLog
@@ -87,8 +86,10 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         metavar="URL",
         help="a link, pymavlink URL syntax (udpin:HOST:PORT, udpout:HOST:PORT, tcpin:...); "
-        "udpin:HOST:PORT@PUSH_HOST:PUSH_PORT binds and pushes to PUSH from the start. Repeatable;"
-        f" replaces the defaults {' and '.join(DEFAULT_LINKS)}",
+        "udpin:HOST:PORT@PUSH_HOST:PUSH_PORT binds and pushes to PUSH from the start; a "
+        "#mode=onboard|normal|gcs suffix gives PX4's link mode, whose default streams it sends "
+        "(default onboard, as PX4 SITL's API link; gcs: NORMAL plus PX4 SITL's 50 Hz "
+        f"overrides). Repeatable; replaces the defaults {' and '.join(DEFAULT_LINKS)}",
     )
     p.add_argument(
         "--listen-address",
@@ -145,8 +146,9 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="NAME=HZ",
-        help="default rate of a stream on every link (0 disables); defaults: "
-        + ", ".join(f"{k}={v:g}" for k, v in DEFAULT_RATES_HZ.items()),
+        help="rate of a stream on every link from the start, over its link mode's default "
+        "(0 disables; PX4 sends HIGHRES_IMU at most at 200 Hz, IMU_INTEG_RATE). Streams: "
+        + ", ".join(STREAMS),
     )
     p.add_argument(
         "--offboard-timeout",
@@ -210,6 +212,13 @@ def build_parser() -> argparse.ArgumentParser:
         "ArduPilot SITL; takes no actuator targets)",
     )
     p.add_argument(
+        "--no-highres-imu",
+        action="store_true",
+        help="with --autopilot ardupilot: a board with 1 MB of flash, whose ArduPilot build "
+        "leaves HIGHRES_IMU out (SET_MESSAGE_INTERVAL for it FAILED); RAW_IMU and SCALED_IMU "
+        "(mG, mrad/s) remain",
+    )
+    p.add_argument(
         "--nice",
         type=int,
         default=DEFAULT_NICE,
@@ -238,8 +247,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the vehicle until SIGINT/SIGTERM or ``--duration``."""
     args = build_parser().parse_args(argv)
     ardupilot = args.autopilot == "ardupilot"
-    rates = dict(ARDUPILOT_RATES_HZ if ardupilot else DEFAULT_RATES_HZ)
-    rates.update(dict(args.rate))
+    rates = dict(args.rate)
     if args.listen_address is not None and args.mavlink:
         print(
             "plant-sitl: --listen-address sets where the default links listen; with --mavlink, "
@@ -273,6 +281,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             home=args.home,
             px4_version=args.px4_version,
             autopilot=args.autopilot,
+            highres_imu=not args.no_highres_imu,
         )
         signing = SigningSession.from_key_file(args.signing_key) if args.signing_key else None
         priority = set_nice(args.nice)

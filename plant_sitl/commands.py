@@ -16,7 +16,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from plant_sitl.ardupilot_streams import request_data_stream
+from plant_sitl import stream_modes
+from plant_sitl.ardupilot_streams import default_interval_us, request_data_stream
 from plant_sitl.clock import target_answered
 from plant_sitl.command_params import (
     REQUIRED,
@@ -31,7 +32,7 @@ from plant_sitl.navigator import LOITER
 from plant_sitl.rotation import yaw_from_quat
 from plant_sitl.setpoints import setpoint_from_attitude_target, setpoint_from_position_target
 from plant_sitl.streams import (
-    STREAMS,
+    NAMES,
     geodetic_from_ned,
     ned_from_geodetic,
     send,
@@ -178,8 +179,12 @@ class Commands:
             link.conn.mav.message_interval_send(msg_id, link.interval_us.get(msg_id, -1))
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            ok = send(v, link, int(command.param(1, 0)))
-            result = mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_UNSUPPORTED
+            msg_id = int(command.param(1, 0))
+            name = NAMES.get(msg_id)
+            ok = (name is None or name in v.streamable) and send(v, link, msg_id)
+            result = mavlink.MAV_RESULT_ACCEPTED
+            if not ok:
+                result = stream_modes.request_message_refusal(v.ardupilot)
             self._ack(link, msg, cmd, result)
         elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             send(v, link, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
@@ -269,18 +274,34 @@ class Commands:
         self._decide(link, msg, cmd, decision)
 
     def _set_message_interval(self, link: Link, msg, msg_id: int, interval: float) -> None:
-        cmd = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
-        if msg_id not in STREAMS.values():
-            self._ack(link, msg, cmd, mavlink.MAV_RESULT_UNSUPPORTED)
+        """MAV_CMD_SET_MESSAGE_INTERVAL as the firmware answers it
+        (``stream_modes.set_interval_refusal``). Interval 0 is the default: PX4's the link
+        mode's (``Mavlink::configure_streams_to_default``; none in the mode: off), ArduCopter's
+        the message's group rate (``ardupilot_streams.default_interval_us``; in no group:
+        FAILED). -1 stops it (PX4: any negative; ArduCopter 4.5 takes other negatives as
+        under 1 ms, ``GCS_MAVLINK::set_message_interval``). Faster than the firmware sends is
+        capped as it caps (``stream_modes.capped_interval_us``). PX4's param3 (the link's data
+        rate) is not emulated."""
+        v, cmd = self.vehicle, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+        name = NAMES.get(msg_id)
+        refusal = stream_modes.set_interval_refusal(v.ardupilot, name, v.streamable)
+        if refusal is not None:
+            self._ack(link, msg, cmd, refusal)
             return
         if interval == 0:
-            name = next(n for n, i in STREAMS.items() if i == msg_id)
-            rate_hz = self.vehicle.config.rates_hz.get(name, 0.0)
-            link.set_interval(msg_id, interval_us_from_hz(rate_hz))
-        elif interval < 0:
-            link.set_interval(msg_id, 0)
-        else:
-            link.set_interval(msg_id, int(interval))
+            if v.ardupilot:
+                interval_us = default_interval_us(link, name)
+                if interval_us is None:
+                    self._ack(link, msg, cmd, mavlink.MAV_RESULT_FAILED)
+                    return
+            else:
+                rate_hz = v.mode_rates_hz(link.url).get(name, 0.0)
+                interval_us = interval_us_from_hz(v.capped_hz(name, rate_hz))
+        elif interval == -1 or (interval < 0 and not v.ardupilot):
+            interval_us = 0
+        else:  # ArduCopter 4.5 takes another negative as "under 1 ms": as fast as it sends
+            interval_us = stream_modes.capped_interval_us(v.ardupilot, name, max(1, int(interval)))
+        link.set_interval(msg_id, interval_us)
         self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
 
     # --- OFFBOARD setpoints -----------------------------------------------------------------

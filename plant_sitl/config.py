@@ -5,9 +5,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+from plant_sitl import stream_modes
 from plant_sitl.commander import FAILSAFES
 from plant_sitl.link import DEFAULT_LINKS
-from plant_sitl.streams import DEFAULT_RATES_HZ, HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, STREAMS
+from plant_sitl.streams import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, STREAMS
 from quadlink import px4_release
 from quadlink.mav import mavlink
 
@@ -27,7 +28,8 @@ class ServerConfig:
     physics_hz : float
         Physics rate in Hz; 1e6 / physics_hz must be a whole number of µs (the tick).
     rates_hz : dict of str to float
-        Default stream rate in Hz of each message of ``STREAMS`` on every link (0 disables).
+        Stream rates in Hz that override, on every link, the defaults of its mode
+        (``plant_sitl.stream_modes``; 0 disables), by message name of ``STREAMS``.
     speed : float
         Simulated seconds per wall second in real-time mode (> 0; 1 is real time).
     lockstep : bool
@@ -55,11 +57,14 @@ class ServerConfig:
     autopilot : str
         "px4" (PX4's modes, arming and OFFBOARD) or "ardupilot" (ArduCopter's modes, arming,
         GUIDED, parameters and streams: ``plant_sitl.arducopter``, ``plant_sitl.guided``).
+    highres_imu : bool
+        False: an ArduPilot build for a board with 1 MB of flash, which leaves HIGHRES_IMU out
+        (``plant_sitl.stream_modes.ARDUPILOT_STREAMABLE``); ArduPilot only.
     """
 
     links: tuple[str, ...] = DEFAULT_LINKS
     physics_hz: float = 1000.0
-    rates_hz: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_RATES_HZ))
+    rates_hz: dict[str, float] = field(default_factory=dict)
     speed: float = 1.0
     lockstep: bool = False
     lockstep_wait_s: float = 1.0
@@ -72,12 +77,18 @@ class ServerConfig:
     home: tuple[float, float, float] = (HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M)
     px4_version: tuple[int, ...] | None = None
     autopilot: str = "px4"
+    highres_imu: bool = True
 
     def __post_init__(self) -> None:
         if self.autopilot not in AUTOPILOTS:
             raise ValueError(f"unknown autopilot {self.autopilot!r}: use px4 or ardupilot")
         if self.autopilot == "ardupilot" and self.px4_version is not None:
             raise ValueError("a PX4 version is for --autopilot px4 only")
+        if not self.highres_imu and self.autopilot != "ardupilot":
+            raise ValueError(
+                "a board without HIGHRES_IMU is an ArduPilot build's: give "
+                "--autopilot ardupilot (PX4 streams it on every board)"
+            )
         if self.px4_version is not None:
             px4_release.release(self.px4_version[:2])
         if not (math.isfinite(self.physics_hz) and self.physics_hz > 0):
@@ -95,6 +106,12 @@ class ServerConfig:
             raise ValueError(f"offboard timeout must be > 0 s, got {self.offboard_timeout_s}")
         if not self.links:
             raise ValueError("the vehicle needs at least one MAVLink link")
+        for url in self.links:
+            if stream_modes.split_mode(url)[1] is not None and self.autopilot == "ardupilot":
+                raise ValueError(
+                    f"link {url!r}: stream modes are PX4's; an ArduPilot link "
+                    "streams nothing but its heartbeat until asked"
+                )
         lat, lon, alt = self.home
         if not (abs(lat) <= 89.0 and abs(lon) <= 180.0 and math.isfinite(alt)):
             raise ValueError(

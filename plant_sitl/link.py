@@ -23,6 +23,7 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from plant_sitl.stream_modes import split_mode
 from plant_sitl.streams import STREAMS
 from quadlink.mav import RxCounts, mavutil, parse_datagram
 from quadlink.signing import SignatureGuard, SigningSession
@@ -97,11 +98,12 @@ def default_links(
     listen_address: str = DEFAULT_LISTEN_ADDRESS, instance: int = 0
 ) -> tuple[str, ...]:
     """PX4 SITL's ports for vehicle ``instance`` (PX4's ``-i``), listening on
-    ``listen_address``: the offboard/API link (binds 14580+i, pushes to 127.0.0.1:14540+i) and
-    the ground-station link (binds 18570+i, pushes to 127.0.0.1:14550)."""
+    ``listen_address``: the offboard/API link (binds 14580+i, pushes to 127.0.0.1:14540+i;
+    PX4's onboard mode) and the ground-station link (binds 18570+i, pushes to
+    127.0.0.1:14550; NORMAL mode and PX4 SITL's overrides: ``plant_sitl.stream_modes``)."""
     return (
-        f"udpin:{listen_address}:{14580 + instance}@127.0.0.1:{14540 + instance}",
-        f"udpin:{listen_address}:{18570 + instance}@127.0.0.1:14550",
+        f"udpin:{listen_address}:{14580 + instance}@127.0.0.1:{14540 + instance}#mode=onboard",
+        f"udpin:{listen_address}:{18570 + instance}@127.0.0.1:14550#mode=gcs",
     )
 
 
@@ -182,7 +184,7 @@ class Link:
         signing: SigningSession | None = None,
         link_id: int = 0,
     ) -> None:
-        base, push = parse_link_url(url)
+        base, push = parse_link_url(split_mode(url)[0])
         try:
             self.conn = mavutil.mavlink_connection(
                 base, source_system=system_id, source_component=component_id, input=True
@@ -215,6 +217,8 @@ class Link:
         self.tick_us = tick_us
         self.interval_us: dict[int, int] = {}
         self.next_due_us: dict[int, int] = {}
+        self.group_rates_hz: dict[int, float] = {}
+        """ArduPilot's stream-group rates (Hz) on this link, as REQUEST_DATA_STREAM set them."""
         for name, hz in rates_hz.items():
             self.set_interval(STREAMS[name], interval_us_from_hz(hz))
         self.stats = LinkStats()

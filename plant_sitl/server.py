@@ -23,7 +23,7 @@ from typing import TextIO
 
 import numpy as np
 
-from plant_sitl import streams
+from plant_sitl import stream_modes, streams
 from plant_sitl.arducopter import ArduCopterCommander
 from plant_sitl.autopilot import BuiltinAutopilot
 from plant_sitl.battery import Battery
@@ -50,6 +50,7 @@ from plant_sitl.link import (
 )
 from plant_sitl.param_protocol import ParamProtocol
 from plant_sitl.streams import (
+    STREAMS,
     euler_from_q,
 )
 from plant_sitl.vehicle_model import GRAVITY_M_S2
@@ -134,8 +135,14 @@ class VehicleServer:
         self.ardupilot = config.autopilot == "ardupilot"
         self.flight = GuidedFlight(loops) if self.ardupilot else FlightModes(loops)
         self.log = log or (lambda text: print(f"plant-sitl: {text}", file=sys.stderr, flush=True))
+        self.streamable = (
+            stream_modes.ardupilot_streamable(config.highres_imu)
+            if self.ardupilot
+            else stream_modes.px4_streamable(config.px4)
+        )
+        """Names of the streams the firmware emulated has (``plant_sitl.stream_modes``)."""
         self.links = [
-            Link(u, config.system_id, config.component_id, config.rates_hz, self.tick_us,
+            Link(u, config.system_id, config.component_id, self.link_rates_hz(u), self.tick_us,
                  signing, link_id=i)
             for i, u in enumerate(config.links)
         ]  # fmt: skip
@@ -303,6 +310,39 @@ class VehicleServer:
         """False for ArduPilot, which never took them, and for PX4 from 1.14 on, which
         dropped them (``quadlink.px4_release``)."""
         return not self.ardupilot and self.config.px4.takes_actuator_targets
+
+    def mode_rates_hz(self, url: str) -> dict[str, float]:
+        """The default stream rates (Hz) of the link on ``url``: its PX4 mode's
+        (``URL#mode=NAME``, else ``stream_modes.DEFAULT_URL_MODE``), or ArduPilot's heartbeat."""
+        if self.ardupilot:
+            return dict(stream_modes.ARDUPILOT_START_HZ)
+        mode = stream_modes.split_mode(url)[1] or stream_modes.DEFAULT_URL_MODE
+        return stream_modes.px4_mode_rates(self.config.px4, mode)
+
+    def link_rates_hz(self, url: str) -> dict[str, float]:
+        """The rates (Hz) the link on ``url`` starts with: its mode's, then the configured
+        overrides (``ServerConfig.rates_hz``), each capped as the firmware caps it.
+
+        Raises
+        ------
+        ValueError
+            An override names a message the firmware emulated does not stream.
+        """
+        missing = sorted(set(self.config.rates_hz) - self.streamable)
+        if missing:
+            flavour = "this ArduCopter" if self.ardupilot else self.config.px4.name
+            has = ", ".join(n for n in STREAMS if n in self.streamable)
+            raise ValueError(f"{flavour} has no {', '.join(missing)} stream; it streams {has}")
+        rates = {**self.mode_rates_hz(url), **self.config.rates_hz}
+        return {name: self.capped_hz(name, hz) for name, hz in rates.items()}
+
+    def capped_hz(self, name: str, rate_hz: float) -> float:
+        """``rate_hz`` of stream ``name`` as the firmware delivers it
+        (``stream_modes.capped_interval_us``; 0 stays 0)."""
+        interval_us = interval_us_from_hz(rate_hz)
+        if interval_us <= 0:
+            return 0.0
+        return 1e6 / stream_modes.capped_interval_us(self.ardupilot, name, interval_us)
 
     @property
     def loops_flying(self) -> bool:

@@ -3,8 +3,9 @@
 ``ENCODERS`` maps a message id to a function ``encoder(vehicle, link)`` that sends one message of
 that type on ``link`` from the vehicle's state at its current tick (the sensor sample for what
 the offboard flies on, the commander's state for HEARTBEAT and EXTENDED_SYS_STATE). ``STREAMS``
-lists the streamed ones in the order they go out within a tick, ``DEFAULT_RATES_HZ`` their
-default rates; ``send`` is what MAV_CMD_REQUEST_MESSAGE and the stream schedule both use.
+lists the streamed ones in the order they go out within a tick (their default rates per link
+mode: ``plant_sitl.stream_modes``); ``send`` is what MAV_CMD_REQUEST_MESSAGE and the stream
+schedule both use.
 """
 
 from __future__ import annotations
@@ -37,32 +38,31 @@ STREAMS: dict[str, int] = {
     "HEARTBEAT": mavlink.MAVLINK_MSG_ID_HEARTBEAT,
     "SYS_STATUS": mavlink.MAVLINK_MSG_ID_SYS_STATUS,
     "EXTENDED_SYS_STATE": mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+    "SYSTEM_TIME": mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,
+    "HOME_POSITION": mavlink.MAVLINK_MSG_ID_HOME_POSITION,
     "ATTITUDE": mavlink.MAVLINK_MSG_ID_ATTITUDE,
     "ATTITUDE_QUATERNION": mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
     "LOCAL_POSITION_NED": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    "ODOMETRY": mavlink.MAVLINK_MSG_ID_ODOMETRY,
     "GLOBAL_POSITION_INT": mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    "ALTITUDE": mavlink.MAVLINK_MSG_ID_ALTITUDE,
+    "VFR_HUD": mavlink.MAVLINK_MSG_ID_VFR_HUD,
     "GPS_RAW_INT": mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
     "BATTERY_STATUS": mavlink.MAVLINK_MSG_ID_BATTERY_STATUS,
     "ACTUATOR_CONTROL_TARGET": mavlink.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
+    "RAW_IMU": mavlink.MAVLINK_MSG_ID_RAW_IMU,
+    "SCALED_IMU": mavlink.MAVLINK_MSG_ID_SCALED_IMU,
     "HIGHRES_IMU": mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
 }
 """Streamed messages by name, in the order they are sent within a tick: HIGHRES_IMU last, since
-it is the offboard's control trigger and the lockstep's sample."""
+it is the offboard's control trigger and the lockstep's sample. Which of them a link streams,
+at what rate, and which the firmware emulated has at all: ``plant_sitl.stream_modes``."""
 
-DEFAULT_RATES_HZ: dict[str, float] = {
-    "HEARTBEAT": 1.0,
-    "SYS_STATUS": 1.0,
-    "EXTENDED_SYS_STATE": 1.0,
-    "ATTITUDE": 10.0,
-    "ATTITUDE_QUATERNION": 100.0,
-    "LOCAL_POSITION_NED": 100.0,
-    "GLOBAL_POSITION_INT": 5.0,
-    "GPS_RAW_INT": 5.0,
-    "BATTERY_STATUS": 1.0,
-    "ACTUATOR_CONTROL_TARGET": 10.0,
-    "HIGHRES_IMU": 100.0,
-}
-"""Default stream rates of every link (the control rate for the three the offboard flies on)."""
+NAMES: dict[int, str] = {i: n for n, i in STREAMS.items()}
+"""The streamed messages' names by id."""
+
+GRAVITY_MSS = 9.80665
+"""ArduPilot's ``GRAVITY_MSS`` (``libraries/AP_Math/definitions.h``): the g of RAW_IMU's mG."""
 
 _LANDED_STATES = {
     LandedState.ON_GROUND: mavlink.MAV_LANDED_STATE_ON_GROUND,
@@ -233,6 +233,78 @@ def _actuator_control_target(v: VehicleServer, link: Link) -> None:
     link.conn.mav.actuator_control_target_send(v.now_us, 0, controls)
 
 
+def _int16(x: float) -> int:
+    return max(-32768, min(32767, round(x)))
+
+
+def _imu_milli(v: VehicleServer) -> tuple[list[int], list[int]]:
+    """The sample's specific force in mG and body rates in mrad/s, int16 (ArduPilot's
+    ``GCS_MAVLINK::send_raw_imu``: ``accel * 1000 / GRAVITY_MSS``, ``gyro * 1000``)."""
+    s = v.sensor_sample()
+    acc = [_int16(a * 1000.0 / GRAVITY_MSS) for a in s.accel_m_s2]
+    gyro = [_int16(g * 1000.0) for g in s.gyro_rad_s]
+    return acc, gyro
+
+
+def _raw_imu(v: VehicleServer, link: Link) -> None:
+    """RAW_IMU as ArduPilot fills it (``GCS_Common.cpp``, ``GCS_MAVLINK::send_raw_imu``): IMU 0,
+    mG and mrad/s, stamped when sent (here: the sample's tick); no magnetometer (0)."""
+    acc, gyro = _imu_milli(v)
+    link.conn.mav.raw_imu_send(v.now_us, *acc, *gyro, 0, 0, 0, 0, 0)
+
+
+def _scaled_imu(v: VehicleServer, link: Link) -> None:
+    """SCALED_IMU (instance 0; ArduPilot's ``send_scaled_imu(0, ...)``, PX4's
+    ``streams/SCALED_IMU.hpp``): mG and mrad/s, ``time_boot_ms``; no magnetometer (0)."""
+    acc, gyro = _imu_milli(v)
+    link.conn.mav.scaled_imu_send(v.now_us // 1000, *acc, *gyro, 0, 0, 0)
+
+
+def _altitude(v: VehicleServer, link: Link) -> None:
+    """ALTITUDE as PX4's ``streams/ALTITUDE.hpp`` from the local position: AMSL (monotonic
+    the same: the plant's estimate never resets), local (up from the NED origin), relative
+    (up from home); no terrain estimate nor distance sensor (NaN)."""
+    z = float(v.sensor_sample().p_ned[2])
+    amsl = v.config.home[2] - z
+    relative = float(v.flight.navigator.home_ned[2]) - z
+    link.conn.mav.altitude_send(v.now_us, amsl, amsl, -z, relative, math.nan, math.nan)
+
+
+def _vfr_hud(v: VehicleServer, link: Link) -> None:
+    """VFR_HUD (PX4 ``streams/VFR_HUD.hpp``, ArduPilot ``send_vfr_hud``): ground speed, heading
+    (deg), throttle (% of the thrust maximum while armed), AMSL altitude, climb rate. No
+    airspeed sensor and no wind: the airspeed is the ground speed."""
+    s = v.sensor_sample()
+    vel = s.v_ned
+    ground = math.hypot(float(vel[0]), float(vel[1]))
+    heading = round(math.degrees(euler_from_q(s.q)[2])) % 360
+    thrust = v.thrust_n if v.commander.armed else 0.0
+    throttle = max(0, min(100, round(100.0 * thrust / v.thrust_max_n)))
+    alt = v.config.home[2] - float(s.p_ned[2])
+    link.conn.mav.vfr_hud_send(ground, ground, heading, throttle, alt, -float(vel[2]))
+
+
+def _odometry(v: VehicleServer, link: Link) -> None:
+    """ODOMETRY as PX4's ``streams/ODOMETRY.hpp``: pose in LOCAL_NED, velocity and rates in
+    BODY_FRD (the child frame), covariances unknown (NaN first element)."""
+    s = v.sensor_sample()
+    R = rotation_matrix(s.q)
+    v_body = R.T @ np.asarray(s.v_ned, dtype=float)
+    g = s.gyro_rad_s
+    unknown = [math.nan] + [0.0] * 20
+    link.conn.mav.odometry_send(
+        v.now_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD,
+        *(float(c) for c in s.p_ned), list(q_mavlink_from_xyzw(s.q)), *(float(c) for c in v_body),
+        float(g[0]), float(g[1]), float(g[2]), unknown, unknown, 0,
+        mavlink.MAV_ESTIMATOR_TYPE_AUTOPILOT,
+    )  # fmt: skip
+
+
+def _system_time(v: VehicleServer, link: Link) -> None:
+    """SYSTEM_TIME: the host's UTC (as PX4 SITL's clock) and the vehicle's time since boot."""
+    link.conn.mav.system_time_send(time.time_ns() // 1000, v.now_us // 1000)
+
+
 ARDUCOPTER_VERSION = (4, 5, 7)
 """The ArduCopter release ``--autopilot ardupilot`` says it is in AUTOPILOT_VERSION."""
 
@@ -296,6 +368,12 @@ ENCODERS: dict[int, Callable[[VehicleServer, Link], None]] = {
     mavlink.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET: _actuator_control_target,
     mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: _autopilot_version,
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: _home_position,
+    mavlink.MAVLINK_MSG_ID_RAW_IMU: _raw_imu,
+    mavlink.MAVLINK_MSG_ID_SCALED_IMU: _scaled_imu,
+    mavlink.MAVLINK_MSG_ID_ALTITUDE: _altitude,
+    mavlink.MAVLINK_MSG_ID_VFR_HUD: _vfr_hud,
+    mavlink.MAVLINK_MSG_ID_ODOMETRY: _odometry,
+    mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: _system_time,
 }
 """Every message the vehicle can send (streamed or on request), by id."""
 

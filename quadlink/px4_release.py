@@ -36,6 +36,11 @@ from; ``docs/conformance.md`` lists them with the tests that hold them.
   hold, since that path does not check for RC (fixed after 1.16.0 by PX4 PR 26289). In every
   release the vehicle returns to OFFBOARD by itself when setpoints come back: the mode the user
   asked for is still OFFBOARD (1.13: only ``nav_state`` changed; 1.14+: the user intended mode).
+* Default streams: ``src/modules/mavlink/mavlink_main.cpp``,
+  ``Mavlink::configure_streams_to_default``, the ``MAVLINK_MODE_NORMAL`` and
+  ``MAVLINK_MODE_ONBOARD`` cases (``default_stream_rates``, for the messages plant-sitl sends).
+  The rates are the same from 1.13 to 1.16 but for NORMAL's GPS_RAW_INT (1 Hz in 1.13 and
+  1.14, 5 Hz from 1.15) and ONBOARD's ACTUATOR_CONTROL_TARGET0 (10 Hz, 1.13 only).
 """
 
 from __future__ import annotations
@@ -134,3 +139,39 @@ def release_of(flight_sw_version: int) -> tuple[int, int, int] | None:
     if v == 0:
         return None
     return (v >> 24) & 0xFF, (v >> 16) & 0xFF, (v >> 8) & 0xFF
+
+
+_ONBOARD_HZ: dict[str, float] = {
+    "HIGHRES_IMU": 50.0, "LOCAL_POSITION_NED": 30.0, "ATTITUDE": 100.0, "ALTITUDE": 10.0,
+    "ODOMETRY": 30.0, "ATTITUDE_QUATERNION": 50.0, "BATTERY_STATUS": 0.5,
+    "EXTENDED_SYS_STATE": 5.0, "GLOBAL_POSITION_INT": 50.0, "GPS_RAW_INT": -1.0,
+    "HOME_POSITION": 0.5, "SYS_STATUS": 5.0, "SYSTEM_TIME": 1.0, "VFR_HUD": 10.0,
+}  # fmt: skip
+_NORMAL_HZ: dict[str, float] = {
+    "ALTITUDE": 1.0, "ATTITUDE": 15.0, "ATTITUDE_QUATERNION": 10.0, "BATTERY_STATUS": 0.5,
+    "EXTENDED_SYS_STATE": 1.0, "GLOBAL_POSITION_INT": 5.0, "GPS_RAW_INT": 5.0,
+    "HOME_POSITION": 0.5, "LOCAL_POSITION_NED": 1.0, "SYS_STATUS": 1.0, "VFR_HUD": 4.0,
+}  # fmt: skip
+STREAM_MODES = ("normal", "onboard")
+"""The MAVLink modes whose defaults ``default_stream_rates`` gives."""
+
+
+def default_stream_rates(rel: Px4Release, mode: str) -> dict[str, float]:
+    """Rates (Hz; -1 unlimited: on every new sample) ``rel`` streams by default on a link in
+    MAVLINK_MODE_NORMAL or MAVLINK_MODE_ONBOARD (``mode`` "normal" or "onboard"), for the
+    messages plant-sitl sends (module docstring). HEARTBEAT is in no mode's table: PX4 adds it
+    at 1 Hz to every link (``Mavlink::task_main``).
+
+    Raises
+    ------
+    ValueError
+        ``mode`` is not one of ``STREAM_MODES``.
+    """
+    if mode not in STREAM_MODES:
+        raise ValueError(f"no default streams for mode {mode!r}: use {', '.join(STREAM_MODES)}")
+    rates = dict(_ONBOARD_HZ if mode == "onboard" else _NORMAL_HZ)
+    if mode == "normal" and rel.version[:2] < (1, 15):
+        rates["GPS_RAW_INT"] = 1.0
+    if mode == "onboard" and rel.version[:2] < FIRST_WITHOUT_ACTUATOR_TARGETS:  # 1.13
+        rates["ACTUATOR_CONTROL_TARGET"] = 10.0
+    return rates
