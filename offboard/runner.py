@@ -62,6 +62,13 @@ from offboard.sequencer import (
     Send,
     StartMission,
 )
+from offboard.streamcheck import (
+    CHECKED,
+    IMU_ALTERNATIVES,
+    StreamMeter,
+    StreamReport,
+    vehicle_stamp_s,
+)
 from quadlink.actuators import controls_from_thrust_torque
 from quadlink.mav import mavlink
 from quadlink.quat import yaw_from_q_xyzw
@@ -186,6 +193,7 @@ class OffboardRunner:
             telemetry_timeout_s=config.telemetry_timeout_s,
             disarm_timeout_s=config.disarm_timeout_s,
             hand_back=config.hand_back,
+            stream_check_hz=config.rate_hz,
         )
         give_up_s = config.prearm_stream_s + config.latency_probe_s
         self.latency = LatencyCompensation(config.rate_hz, config.latency_s, give_up_s)
@@ -210,6 +218,9 @@ class OffboardRunner:
         self.mav_commands = mav_commands(self.autopilot)
         self.response = MotorResponseCheck(vehicle.mass_kg * GRAVITY_M_S2)
         """The take-off's no-response check (``offboard.response``)."""
+        self.stream_meter = StreamMeter()
+        """The rates the streams come at (``offboard.streamcheck``), from the last rate set."""
+        self._stream_answers: dict[str, str] = {}
 
     @property
     def latency_compensated_s(self) -> float:
@@ -267,6 +278,8 @@ class OffboardRunner:
             answer = self.commands.on_ack(msg)
             if answer is not None:
                 p = answer.request
+                if p.tag is Request.STREAM_RATE:
+                    self._stream_rate_answered(p, answer)
                 self._act(seq.on_command_answer(p.tag, answer.accepted, p.what, answer.result_name))
         elif kind == "HEARTBEAT":
             armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -286,8 +299,42 @@ class OffboardRunner:
         elif kind == "TIMESYNC":
             self.latency.on_timesync(msg.tc1, msg.ts1)
         else:
+            if kind in CHECKED or kind in IMU_ALTERNATIVES:
+                stamp_s = vehicle_stamp_s(msg)
+                if stamp_s is not None:
+                    self.stream_meter.add(kind, stamp_s)
             return self.assembler.add(msg)
         return None
+
+    # --- the streams' rates -------------------------------------------------------------------
+    def _stream_rate_answered(self, request, answer) -> None:
+        """A rate asked was answered: kept for the report; the count starts again (the rate
+        changes from now on)."""
+        msg_id = int(request.params[0])
+        entry = mavlink.mavlink_map.get(msg_id)
+        self._stream_answers[entry.msgname if entry else str(msg_id)] = answer.result_name
+        if answer.accepted:
+            self.stream_meter.restart()
+
+    def stream_report(self) -> StreamReport:
+        """What was asked of the streams, what the vehicle answered, what came."""
+        meter = self.stream_meter
+        return StreamReport(
+            self.config.rate_hz,
+            {k: meter.rate_hz(k) for k in CHECKED},
+            dict(self._stream_answers),
+            meter.span_s(),
+            meter.seen(IMU_ALTERNATIVES),
+        )
+
+    def _check_streams(self) -> None:
+        """Once every rate asked is answered and the streams ran ``prearm_stream_s`` (vehicle
+        time) since: the sequencer judges their rates (before OFFBOARD is asked for)."""
+        seq = self.sequencer
+        if seq.streams_ok or seq.phase is not Phase.PRE_ARM_STREAM or not self.commands.idle:
+            return
+        if self.stream_meter.span_s() >= self.config.prearm_stream_s:
+            self._act(seq.on_stream_report(self.stream_report()))
 
     # --- one sample, one target ---------------------------------------------------------------
     def _on_sample(self, tel: Telemetry) -> None:
@@ -331,6 +378,7 @@ class OffboardRunner:
             q_d = self.controller.diagnostics().q_d if active else None
             ref = ref or mission.reference(t_m)
             self.flight_log.write(tel, t_m, active, ref, state, q_d, cmd)
+        self._check_streams()
         idle = self.commands.idle
         self._act(self.sequencer.after_target(tel.stamp_us, idle, self._latency_known))
 
@@ -461,7 +509,7 @@ class OffboardRunner:
             now = time.monotonic()
             if got_sample:
                 last_sample_wall = now
-            self._act(seq.on_wall_clock(now, now - last_sample_wall))
+            self._act(seq.on_wall_clock(now, now - last_sample_wall, self.stream_report()))
         return self.report
 
 

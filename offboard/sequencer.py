@@ -10,8 +10,9 @@ The phases (:class:`Phase`) and what moves the flight from one to the next:
 
 - WAIT_VEHICLE: until a vehicle heartbeat; then the streams are set to the control rate.
 - PRE_ARM_STREAM: zero actuator targets answer every sample, until the stream has run
-  ``prearm_stream_s`` (vehicle time), every command is answered and the latency is known; then
-  OFFBOARD and arming are asked for, in that order.
+  ``prearm_stream_s`` (vehicle time), every command is answered, the streams came at the rate
+  asked (``stream_check_hz``: :meth:`FlightSequencer.on_stream_report`) and the latency is
+  known; then OFFBOARD and arming are asked for, in that order.
 - REQUEST_OFFBOARD, ARMING: waiting for the vehicle to accept each (a refusal fails the flight).
 - FLYING: armed; the mission's clock runs from the sample before the arming ACK. The vehicle
   disarming or leaving OFFBOARD fails the flight.
@@ -47,6 +48,7 @@ from typing import NamedTuple
 import numpy as np
 
 from offboard.missions import Mission, from_hover, with_landing
+from offboard.streamcheck import StreamReport
 
 
 class FlightError(RuntimeError):
@@ -158,6 +160,9 @@ class FlightSequencer:
         The mission's end: "none" (the offboard lands and disarms), "hold" or "land" (the
         vehicle is switched to AUTO.LOITER or AUTO.LAND and flies on by itself), "auto"
         ("none" from the ground, "hold" for a vehicle taken over in flight).
+    stream_check_hz : float or None
+        The rate (Hz) the streams were asked at: OFFBOARD waits for a
+        :meth:`on_stream_report` saying they come at about it. None: not checked.
     """
 
     def __init__(
@@ -169,6 +174,7 @@ class FlightSequencer:
         telemetry_timeout_s: float = 1.0,
         disarm_timeout_s: float = 5.0,
         hand_back: str = "auto",
+        stream_check_hz: float | None = None,
     ) -> None:
         if hand_back not in HAND_BACKS:
             raise ValueError(f"hand_back must be one of {', '.join(HAND_BACKS)}, not {hand_back!r}")
@@ -182,6 +188,9 @@ class FlightSequencer:
         self.telemetry_timeout_s = telemetry_timeout_s
         self.disarm_timeout_s = disarm_timeout_s
         self.phase = Phase.WAIT_VEHICLE
+        self.stream_check_hz = stream_check_hz
+        self.streams_ok = stream_check_hz is None
+        """True once the streams came at the rate asked (or when they are not checked)."""
         self.stream_since_us: int | None = None
         """Stamp (µs) of the first sample answered."""
         self.t0_us: int | None = None
@@ -274,6 +283,8 @@ class FlightSequencer:
         MAV_RESULT's name). A refusal fails the flight, with the vehicle's last STATUSTEXT."""
         if not accepted:
             why = f" ({self.last_text})" if self.last_text else ""
+            if request is Request.STREAM_RATE:
+                return self._fail(_stream_refused(what, result, why))
             return self._fail(f"the vehicle refused {what}: {result}{why}")
         if request in (Request.HOLD, Request.LAND) and self.phase is Phase.HANDING_BACK:
             self.phase = Phase.DONE
@@ -352,6 +363,7 @@ class FlightSequencer:
             and not self.aborts
             and commands_idle
             and (stamp_us - self.stream_since_us) * 1e-6 >= self.prearm_stream_s
+            and self.streams_ok
             and latency_known(stamp_us)
         ):
             self.phase = Phase.REQUEST_OFFBOARD
@@ -376,8 +388,32 @@ class FlightSequencer:
                 actions += self._request_disarm()
         return actions
 
-    def on_wall_clock(self, now_s: float, since_sample_s: float) -> list[Action]:
-        """After each receive: the wall time (s) and how long since the last sample (s)."""
+    def on_stream_report(self, report: StreamReport) -> list[Action]:
+        """The streams measured after every rate asked was answered (before OFFBOARD): go on
+        when each checked one comes at about the rate asked, else fail (nothing is armed)."""
+        if self.streams_ok or self.phase is not Phase.PRE_ARM_STREAM:
+            return []
+        slow = report.too_slow()
+        over = f"over {report.window_s:.2f} s of vehicle time"
+        if not slow:
+            self.streams_ok = True
+            return [Say(f"streams {over}: {report.describe()} (asked {report.asked_hz:g} Hz)")]
+        answers = ", ".join(f"{k} {report.answer(k)}" for k in slow)
+        return self._fail(
+            f"the vehicle sends {', '.join(slow)} below the {report.asked_hz:g} Hz asked "
+            f"(measured {over}: {report.describe()}; its answers: {answers}): nothing was "
+            "armed. Ask for a rate the vehicle gives (--rate-hz; PX4 sends HIGHRES_IMU at most "
+            "at IMU_INTEG_RATE, 200 Hz by default; ArduCopter at most 0.8 x SCHED_LOOP_RATE), "
+            "or free the link's bandwidth"
+        )
+
+    def on_wall_clock(
+        self, now_s: float, since_sample_s: float, streams: StreamReport | None = None
+    ) -> list[Action]:
+        """After each receive: the wall time (s), how long since the last sample (s), and, to
+        explain a vehicle that never sent one, the ``streams`` measured so far."""
+        if since_sample_s > self.telemetry_timeout_s and self._last_sample is None and streams:
+            return self._fail(_no_imu(streams, since_sample_s))
         if since_sample_s > self.telemetry_timeout_s:
             return self._fail(
                 f"no telemetry from the vehicle for {self.telemetry_timeout_s:g} s: stopped "
@@ -389,3 +425,29 @@ class FlightSequencer:
         if since is not None and now_s - since > self.disarm_timeout_s:
             return self._fail("the vehicle did not report disarmed after the landing")
         return []
+
+
+_NO_HIGHRES_IMU = (
+    "HIGHRES_IMU is the offboard's control sample; an ArduPilot build for a board with 1 MB of "
+    "flash (HAL_PROGRAM_SIZE_LIMIT_KB <= 1024) leaves it out, and its RAW_IMU/SCALED_IMU "
+    "(int16 mG and mrad/s, stamped when sent, not when sampled) are not flown on "
+    "(offboard.streamcheck says why): use a board with more flash, or PX4"
+)
+
+
+def _stream_refused(what: str, result: str, why: str) -> str:
+    """A refused stream rate, said with what to do (HIGHRES_IMU: ``_NO_HIGHRES_IMU``)."""
+    text = f"the vehicle refused {what}: {result}{why}; nothing was armed"
+    if what.startswith("HIGHRES_IMU"):
+        return f"{text}. {_NO_HIGHRES_IMU}"
+    return f"{text}. The offboard flies on that stream: ask the vehicle's maker why"
+
+
+def _no_imu(streams: StreamReport, waited_s: float) -> str:
+    """A vehicle that answered the rates but sent no HIGHRES_IMU (no sample ever came)."""
+    others = f"; it sends {', '.join(streams.alternatives)} instead" if streams.alternatives else ""
+    return (
+        f"no HIGHRES_IMU came in {waited_s:.1f} s (asked at {streams.asked_hz:g} Hz, the "
+        f"vehicle answered {streams.answer('HIGHRES_IMU')}; measured: {streams.describe()}"
+        f"{others}): nothing was armed. {_NO_HIGHRES_IMU}"
+    )

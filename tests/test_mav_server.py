@@ -123,7 +123,8 @@ def test_message_interval_and_requests(vehicle):
     assert seen["MESSAGE_INTERVAL"].interval_us == 20000
     assert command(api, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, imu, 10000) == 0
     unsupported = mavlink.MAV_RESULT_UNSUPPORTED
-    assert command(api, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 10000) == unsupported
+    failed = mavlink.MAV_RESULT_FAILED  # PX4: no stream class for the id (test_mav_streams)
+    assert command(api, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 10000) == failed
     avid = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
     ok = mavlink.MAV_RESULT_ACCEPTED
     assert command(api, mavlink.MAV_CMD_REQUEST_MESSAGE, avid, seen=seen) == ok

@@ -19,6 +19,7 @@ from offboard.sequencer import (
     Send,
     StartMission,
 )
+from offboard.streamcheck import StreamReport
 
 HOVER = get_mission("hover")  # take-off at 2 s; with its landing the motors stop at 22.25 s
 T_OFF_S = with_landing(HOVER).t_motors_off_s
@@ -158,16 +159,16 @@ def test_a_refused_command_fails_the_flight_with_the_vehicles_last_text(request_
         Say("vehicle: Arming denied: throttle")
     ]
     actions = seq.on_command_answer(request_, False, "arming", "MAV_RESULT_DENIED")
-    assert actions == [
-        Fail("the vehicle refused arming: MAV_RESULT_DENIED (Arming denied: throttle)")
-    ]
+    assert len(actions) == 1 and isinstance(actions[0], Fail)
+    said = "the vehicle refused arming: MAV_RESULT_DENIED (Arming denied: throttle)"
+    assert actions[0].reason.startswith(said)  # a stream's refusal says what to do after it
     assert seq.phase is Phase.FAILED
 
 
 def test_a_refusal_without_any_text_says_only_the_result():
     seq = _streaming()
     actions = seq.on_command_answer(Request.STREAM_RATE, False, "X at 100 Hz", "UNSUPPORTED")
-    assert actions == [Fail("the vehicle refused X at 100 Hz: UNSUPPORTED")]
+    assert actions[0].reason.startswith("the vehicle refused X at 100 Hz: UNSUPPORTED; nothing")
 
 
 # --- flying -----------------------------------------------------------------------------------
@@ -378,3 +379,47 @@ def test_no_response_disarms_on_the_ground_and_then_fails():
     ]
     assert seq.phase is Phase.FAILED
     assert _streaming().on_no_response("x") == []  # not flying: nothing
+
+
+def _report(imu_hz, answers=None, alternatives=()):
+    measured = {"ATTITUDE_QUATERNION": 100.0, "LOCAL_POSITION_NED": 99.0, "HIGHRES_IMU": imu_hz}
+    return StreamReport(100.0, measured, answers or {}, 0.5, alternatives)
+
+
+def test_offboard_waits_for_the_streams_at_the_rate_asked_and_says_what_came():
+    seq = _streaming(stream_check_hz=100.0)
+    stamp = T0_US
+    for _ in range(100):  # 1 s of samples: no OFFBOARD without a stream report
+        seq.on_sample(stamp, stamp * 1e-6, np.zeros(3))
+        assert seq.after_target(stamp, True, lambda _s: True) == []
+        stamp += 10_000
+    assert seq.on_stream_report(_report(100.0)) == [
+        Say("streams over 0.50 s of vehicle time: ATTITUDE_QUATERNION 100.0 Hz, "
+            "LOCAL_POSITION_NED 99.0 Hz, HIGHRES_IMU 100.0 Hz (asked 100 Hz)")
+    ]  # fmt: skip
+    assert Send(Request.OFFBOARD) in seq.after_target(stamp, True, lambda _s: True)
+
+
+def test_a_stream_below_the_rate_asked_fails_before_arming_naming_it():
+    seq = _streaming(stream_check_hz=100.0)
+    (fail,) = seq.on_stream_report(_report(50.0, {"HIGHRES_IMU": "MAV_RESULT_ACCEPTED"}))
+    assert isinstance(fail, Fail) and seq.phase is Phase.FAILED
+    assert "HIGHRES_IMU below the 100 Hz asked" in fail.reason
+    assert "HIGHRES_IMU 50.0 Hz" in fail.reason and "HIGHRES_IMU MAV_RESULT_ACCEPTED" in fail.reason
+    assert "nothing was armed" in fail.reason
+
+
+def test_no_highres_imu_is_refused_with_what_the_vehicle_said_and_sends():
+    seq = _streaming(stream_check_hz=100.0)
+    (fail,) = seq.on_command_answer(
+        Request.STREAM_RATE, False, "HIGHRES_IMU at 100 Hz", "MAV_RESULT_FAILED"
+    )
+    assert "refused HIGHRES_IMU at 100 Hz: MAV_RESULT_FAILED" in fail.reason
+    assert "1 MB of flash" in fail.reason and "RAW_IMU" in fail.reason
+    seq = _streaming(stream_check_hz=100.0)
+    report = _report(None, {"HIGHRES_IMU": "MAV_RESULT_ACCEPTED"}, ("RAW_IMU",))
+    assert seq.on_wall_clock(0.0, 0.5, report) == []
+    (fail,) = seq.on_wall_clock(0.0, 1.5, report)
+    assert fail.reason.startswith("no HIGHRES_IMU came in 1.5 s (asked at 100 Hz, the vehicle "
+                                  "answered MAV_RESULT_ACCEPTED")  # fmt: skip
+    assert "HIGHRES_IMU none" in fail.reason and "it sends RAW_IMU instead" in fail.reason
