@@ -147,8 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         metavar="NAME=HZ",
         help="rate of a stream on every link from the start, over its link mode's default "
-        "(0 disables; PX4 sends HIGHRES_IMU at most at 200 Hz, IMU_INTEG_RATE). Streams: "
-        + ", ".join(STREAMS),
+        "(0 disables; PX4 sends HIGHRES_IMU at most at --imu-rate). Streams: " + ", ".join(STREAMS),
     )
     p.add_argument(
         "--offboard-timeout",
@@ -210,6 +209,14 @@ def build_parser() -> argparse.ArgumentParser:
         "ardupilot (ArduCopter's modes, arming, GUIDED with its timeouts and thrust options, "
         "parameters, stream requests; default links TCP 5760 and UDP out to 14550 as "
         "ArduPilot SITL; takes no actuator targets)",
+    )
+    p.add_argument(
+        "--imu-rate",
+        type=float,
+        default=200.0,
+        metavar="HZ",
+        help="PX4's IMU_INTEG_RATE: HIGHRES_IMU comes at most this often, whatever is asked "
+        "(default 200, PX4's)",
     )
     p.add_argument(
         "--no-highres-imu",
@@ -282,6 +289,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             px4_version=args.px4_version,
             autopilot=args.autopilot,
             highres_imu=not args.no_highres_imu,
+            imu_integ_rate_hz=args.imu_rate,
         )
         signing = SigningSession.from_key_file(args.signing_key) if args.signing_key else None
         priority = set_nice(args.nice)

@@ -295,12 +295,14 @@ class Commands:
                     self._ack(link, msg, cmd, mavlink.MAV_RESULT_FAILED)
                     return
             else:
-                rate_hz = v.mode_rates_hz(link.url).get(name, 0.0)
+                rate_hz = v.mode_rates_hz(link.url, table_only=True).get(name, 0.0)
                 interval_us = interval_us_from_hz(v.capped_hz(name, rate_hz))
         elif interval == -1 or (interval < 0 and not v.ardupilot):
             interval_us = 0
         else:  # ArduCopter 4.5 takes another negative as "under 1 ms": as fast as it sends
-            interval_us = stream_modes.capped_interval_us(v.ardupilot, name, max(1, int(interval)))
+            interval_us = stream_modes.capped_interval_us(
+                v.ardupilot, name, max(1, int(interval)), v.config.imu_integ_rate_hz
+            )
         link.set_interval(msg_id, interval_us)
         self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
 

@@ -57,6 +57,9 @@ class ServerConfig:
     autopilot : str
         "px4" (PX4's modes, arming and OFFBOARD) or "ardupilot" (ArduCopter's modes, arming,
         GUIDED, parameters and streams: ``plant_sitl.arducopter``, ``plant_sitl.guided``).
+    imu_integ_rate_hz : float
+        PX4's ``IMU_INTEG_RATE`` (Hz, default 200): HIGHRES_IMU goes out at most this often
+        (``plant_sitl.stream_modes``).
     highres_imu : bool
         False: an ArduPilot build for a board with 1 MB of flash, which leaves HIGHRES_IMU out
         (``plant_sitl.stream_modes.ARDUPILOT_STREAMABLE``); ArduPilot only.
@@ -77,6 +80,7 @@ class ServerConfig:
     home: tuple[float, float, float] = (HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M)
     px4_version: tuple[int, ...] | None = None
     autopilot: str = "px4"
+    imu_integ_rate_hz: float = 200.0
     highres_imu: bool = True
 
     def __post_init__(self) -> None:
@@ -89,6 +93,8 @@ class ServerConfig:
                 "a board without HIGHRES_IMU is an ArduPilot build's: give "
                 "--autopilot ardupilot (PX4 streams it on every board)"
             )
+        if not (math.isfinite(self.imu_integ_rate_hz) and self.imu_integ_rate_hz > 0):
+            raise ValueError(f"IMU_INTEG_RATE must be > 0 Hz, got {self.imu_integ_rate_hz}")
         if self.px4_version is not None:
             px4_release.release(self.px4_version[:2])
         if not (math.isfinite(self.physics_hz) and self.physics_hz > 0):

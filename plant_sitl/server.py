@@ -311,12 +311,16 @@ class VehicleServer:
         dropped them (``quadlink.px4_release``)."""
         return not self.ardupilot and self.config.px4.takes_actuator_targets
 
-    def mode_rates_hz(self, url: str) -> dict[str, float]:
+    def mode_rates_hz(self, url: str, table_only: bool = False) -> dict[str, float]:
         """The default stream rates (Hz) of the link on ``url``: its PX4 mode's
-        (``URL#mode=NAME``, else ``stream_modes.DEFAULT_URL_MODE``), or ArduPilot's heartbeat."""
+        (``URL#mode=NAME``, else ``stream_modes.DEFAULT_URL_MODE``), or ArduPilot's heartbeat.
+        ``table_only``: the firmware's mode table alone, without PX4 SITL's ``mavlink stream``
+        overrides of the gcs mode (what SET_MESSAGE_INTERVAL's 0 restores)."""
         if self.ardupilot:
             return dict(stream_modes.ARDUPILOT_START_HZ)
         mode = stream_modes.split_mode(url)[1] or stream_modes.DEFAULT_URL_MODE
+        if table_only and mode == "gcs":
+            mode = "normal"
         return stream_modes.px4_mode_rates(self.config.px4, mode)
 
     def link_rates_hz(self, url: str) -> dict[str, float]:
@@ -342,7 +346,8 @@ class VehicleServer:
         interval_us = interval_us_from_hz(rate_hz)
         if interval_us <= 0:
             return 0.0
-        return 1e6 / stream_modes.capped_interval_us(self.ardupilot, name, interval_us)
+        imu_hz = self.config.imu_integ_rate_hz
+        return 1e6 / stream_modes.capped_interval_us(self.ardupilot, name, interval_us, imu_hz)
 
     @property
     def loops_flying(self) -> bool:

@@ -23,7 +23,8 @@ HIGHRES_IMU goes out only on a new IMU sample in PX4 (``streams/HIGHRES_IMU.hpp`
 ``MavlinkStreamHighresIMU::send``: it sends when a ``vehicle_imu`` update came), and
 ``vehicle_imu`` publishes at ``IMU_INTEG_RATE`` (default 200 Hz,
 ``src/modules/sensors/vehicle_imu/imu_parameters.c``). A faster request is ACCEPTED and
-delivers 200 Hz: plant-sitl as PX4 does the same (``PX4_IMU_INTEG_RATE_HZ``). ArduCopter
+delivers 200 Hz: plant-sitl as PX4 does the same (``--imu-rate``, default
+``PX4_IMU_INTEG_RATE_HZ``). ArduCopter
 caps every interval at 0.8 x SCHED_LOOP_RATE (400 Hz: 3 ms, about 333 Hz;
 ``GCS_MAVLINK::cap_message_interval``); in 4.5 silently, from 4.6 with DENIED (below).
 """
@@ -140,16 +141,18 @@ ARDUPILOT_START_HZ = {"HEARTBEAT": 1.0}
 """What a new ArduCopter link streams (module docstring)."""
 
 
-def capped_interval_us(ardupilot: bool, name: str, interval_us: int) -> int:
+def capped_interval_us(
+    ardupilot: bool, name: str, interval_us: int, imu_rate_hz: float = PX4_IMU_INTEG_RATE_HZ
+) -> int:
     """The interval (µs) a stream of ``name`` asked at ``interval_us`` (> 0) really gets:
-    PX4's HIGHRES_IMU at most ``PX4_IMU_INTEG_RATE_HZ``; ArduCopter 4.5's whole milliseconds
-    (``interval_us / 1000``, at least 1 ms, at most 60 s; ``GCS_MAVLINK::set_message_interval``)
-    and at least ``cap_message_interval``'s 3 ms."""
+    PX4's HIGHRES_IMU at most ``imu_rate_hz`` (its IMU_INTEG_RATE); ArduCopter 4.5's whole
+    milliseconds (``interval_us / 1000``, at least 1 ms, at most 60 s;
+    ``GCS_MAVLINK::set_message_interval``) and at least ``cap_message_interval``'s 3 ms."""
     if ardupilot:
         ms = 1 if interval_us < 1000 else min(interval_us // 1000, 60_000)
         return max(ms, ARDUCOPTER_LOOP_PERIOD_US // 800) * 1000
     if name == "HIGHRES_IMU":
-        return max(interval_us, round(1e6 / PX4_IMU_INTEG_RATE_HZ))
+        return max(interval_us, round(1e6 / imu_rate_hz))
     return interval_us
 
 

@@ -48,7 +48,8 @@ def bench_lockstep_speed() -> Figures:
 
 def _realtime(rate_hz: float) -> Figures:
     with tempfile.TemporaryDirectory() as tmp:
-        run = fly_loopback(tmp, "hover", REALTIME_HOVER, plant_args=["--speed", "1"],
+        plant = ["--speed", "1", "--imu-rate", str(max(200.0, rate_hz))]  # PX4's IMU_INTEG_RATE
+        run = fly_loopback(tmp, "hover", REALTIME_HOVER, plant_args=plant,
                            offboard_args=["--rate-hz", str(rate_hz)], timeout_s=120)  # fmt: skip
         st = _stats(run)
         off_cpu, off_wall = offboard_cpu(run)
