@@ -305,9 +305,14 @@ class Link:
             self.next_due_us.pop(msg_id, None)
             return 0
         ticks = max(1, round(interval_us / self.tick_us))
-        self.interval_us[msg_id] = ticks * self.tick_us
-        self.next_due_us.setdefault(msg_id, 0)
-        return ticks * self.tick_us
+        interval = ticks * self.tick_us
+        self.interval_us[msg_id] = interval
+        # a changed rate keeps the stream on its new interval's grid from t = 0: streams asked
+        # at one rate go out together (the IMU sample with the position it is joined with),
+        # whenever the request came (lockstep flights repeat exactly)
+        due = self.next_due_us.get(msg_id, 0)
+        self.next_due_us[msg_id] = -(-due // interval) * interval
+        return interval
 
     def due(self, msg_id: int, now_us: int) -> bool:
         """True (and reschedule) when ``msg_id`` is due at ``now_us``."""
