@@ -5,10 +5,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+from plant_sitl import stream_modes
 from plant_sitl.commander import FAILSAFES
 from plant_sitl.link import DEFAULT_LINKS
 from plant_sitl.motors import HOVER_LIMITS, PX4_HOVER_RANGE, check_curve
-from plant_sitl.streams import DEFAULT_RATES_HZ, HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, STREAMS
+from plant_sitl.streams import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, STREAMS
 from quadlink import px4_release
 from quadlink.mav import mavlink
 
@@ -28,7 +29,8 @@ class ServerConfig:
     physics_hz : float
         Physics rate in Hz; 1e6 / physics_hz must be a whole number of µs (the tick).
     rates_hz : dict of str to float
-        Default stream rate in Hz of each message of ``STREAMS`` on every link (0 disables).
+        Stream rates in Hz that override, on every link, the defaults of its mode
+        (``plant_sitl.stream_modes``; 0 disables), by message name of ``STREAMS``.
     speed : float
         Simulated seconds per wall second in real-time mode (> 0; 1 is real time).
     lockstep : bool
@@ -66,11 +68,17 @@ class ServerConfig:
         MPC_THR_HOVER (PX4: a setting, within [0.1, 0.8]) or MOT_THST_HOVER's initial value
         (ArduCopter: then learned in flight; within [0.125, 0.6875]). None: the true hover
         thrust, weight over maximum thrust.
+    imu_integ_rate_hz : float
+        PX4's ``IMU_INTEG_RATE`` (Hz, default 200): HIGHRES_IMU goes out at most this often
+        (``plant_sitl.stream_modes``).
+    highres_imu : bool
+        False: an ArduPilot build for a board with 1 MB of flash, which leaves HIGHRES_IMU out
+        (``plant_sitl.stream_modes.ARDUPILOT_STREAMABLE``); ArduPilot only.
     """
 
     links: tuple[str, ...] = DEFAULT_LINKS
     physics_hz: float = 1000.0
-    rates_hz: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_RATES_HZ))
+    rates_hz: dict[str, float] = field(default_factory=dict)
     speed: float = 1.0
     lockstep: bool = False
     lockstep_wait_s: float = 1.0
@@ -85,12 +93,21 @@ class ServerConfig:
     autopilot: str = "px4"
     motor_curve: float | None = None
     hover_thrust: float | None = None
+    imu_integ_rate_hz: float = 200.0
+    highres_imu: bool = True
 
     def __post_init__(self) -> None:
         if self.autopilot not in AUTOPILOTS:
             raise ValueError(f"unknown autopilot {self.autopilot!r}: use px4 or ardupilot")
         if self.autopilot == "ardupilot" and self.px4_version is not None:
             raise ValueError("a PX4 version is for --autopilot px4 only")
+        if not self.highres_imu and self.autopilot != "ardupilot":
+            raise ValueError(
+                "a board without HIGHRES_IMU is an ArduPilot build's: give "
+                "--autopilot ardupilot (PX4 streams it on every board)"
+            )
+        if not (math.isfinite(self.imu_integ_rate_hz) and self.imu_integ_rate_hz > 0):
+            raise ValueError(f"IMU_INTEG_RATE must be > 0 Hz, got {self.imu_integ_rate_hz}")
         if self.px4_version is not None:
             px4_release.release(self.px4_version[:2])
         if self.motor_curve is not None:
@@ -117,6 +134,12 @@ class ServerConfig:
             raise ValueError(f"offboard timeout must be > 0 s, got {self.offboard_timeout_s}")
         if not self.links:
             raise ValueError("the vehicle needs at least one MAVLink link")
+        for url in self.links:
+            if stream_modes.split_mode(url)[1] is not None and self.autopilot == "ardupilot":
+                raise ValueError(
+                    f"link {url!r}: stream modes are PX4's; an ArduPilot link "
+                    "streams nothing but its heartbeat until asked"
+                )
         lat, lon, alt = self.home
         if not (abs(lat) <= 89.0 and abs(lon) <= 180.0 and math.isfinite(alt)):
             raise ValueError(
