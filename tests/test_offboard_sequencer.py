@@ -164,9 +164,11 @@ def test_a_refused_command_fails_the_flight_with_the_vehicles_last_text(request_
         Say("vehicle: Arming denied: throttle")
     ]
     actions = seq.on_command_answer(request_, False, "arming", "MAV_RESULT_TEMPORARILY_REJECTED")
+    before = "nothing was armed. " if request_ is Request.STREAM_RATE else ""  # before OFFBOARD
     assert actions == [
         Fail("the vehicle refused arming: MAV_RESULT_TEMPORARILY_REJECTED (not in its present "
-             "state); the vehicle said: 'Arming denied: throttle'; " + REFUSAL_HINTS[request_])
+             "state); the vehicle said: 'Arming denied: throttle'; " + before
+             + REFUSAL_HINTS[request_])
     ]  # fmt: skip
     assert seq.phase is Phase.FAILED
 
