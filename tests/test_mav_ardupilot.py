@@ -5,7 +5,6 @@ arming, GUIDED take-off and LAND."""
 
 from __future__ import annotations
 
-import subprocess
 import time
 
 import mavclient
@@ -13,8 +12,6 @@ import pytest
 
 from quadlink import arducopter as ac
 from quadlink.mav import mavutil
-from tools.demo import wait_for_text
-from tools.netutil import START_UP_WAIT_S, free_tcp_port, python_module_command, stop_process
 
 mavlink = mavutil.mavlink
 WAIT_S = 30.0  # wall-clock bound of anything simulated (a machine 5x slower, both cores busy)
@@ -23,30 +20,9 @@ WAIT_S = 30.0  # wall-clock bound of anything simulated (a machine 5x slower, bo
 @pytest.fixture(scope="module")
 def vehicle(tmp_path_factory):
     """One ArduCopter-flavoured plant on a TCP server port, and a pymavlink client on it."""
-    port = free_tcp_port()
     out_path = tmp_path_factory.mktemp("ardupilot") / "plant.out"
-    out = open(out_path, "w")  # noqa: SIM115
-    proc = subprocess.Popen(
-        python_module_command("plant_sitl", ["--autopilot", "ardupilot", "--speed", "2",
-                                             "--mavlink", f"tcpin:127.0.0.1:{port}"]),
-        stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-    )  # fmt: skip
-    conn = None
-    try:
-        wait_for_text(out_path, "listening on", START_UP_WAIT_S, proc)
-        conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255)
-        conn.wait_heartbeat(timeout=10)
+    with mavclient.ardupilot_plant(out_path, ["--speed", "2"], WAIT_S) as conn:
         yield conn, out_path
-    finally:
-        if conn is not None:
-            conn.close()
-        stop_process(proc, timeout_s=3.0)
-        out.close()
-
-
-def drain(conn) -> None:
-    while conn.recv_match(blocking=False) is not None:
-        pass
 
 
 def recv(conn, kind, timeout_s=WAIT_S, cond=lambda m: True):
@@ -55,18 +31,7 @@ def recv(conn, kind, timeout_s=WAIT_S, cond=lambda m: True):
 
 def command(conn, cmd, *params, texts=None):
     """COMMAND_LONG to 1/1; the ACK's result (STATUSTEXTs on the way appended to ``texts``)."""
-    drain(conn)
-    conn.mav.command_long_send(1, 1, cmd, 0, *(list(params) + [0.0] * (7 - len(params))))
-    deadline = time.monotonic() + WAIT_S
-    while time.monotonic() < deadline:
-        msg = conn.recv_match(blocking=True, timeout=0.1)
-        if msg is None:
-            continue
-        if msg.get_type() == "STATUSTEXT" and texts is not None:
-            texts.append(msg.text)
-        elif msg.get_type() == "COMMAND_ACK" and msg.command == cmd:
-            return msg.result
-    pytest.fail(f"no COMMAND_ACK for {cmd}")
+    return mavclient.command(conn, cmd, *params, timeout_s=WAIT_S, texts=texts)
 
 
 def set_mode(conn, mode: int, texts=None) -> int:
@@ -75,7 +40,7 @@ def set_mode(conn, mode: int, texts=None) -> int:
 
 
 def types_within(conn, seconds: float) -> set[str]:
-    drain(conn)
+    mavclient.drain(conn)
     seen, end = set(), time.monotonic() + seconds
     while time.monotonic() < end:
         msg = conn.recv_match(blocking=True, timeout=0.1)
@@ -85,7 +50,7 @@ def types_within(conn, seconds: float) -> set[str]:
 
 
 def read_param(conn, name: str):
-    drain(conn)
+    mavclient.drain(conn)
     conn.mav.param_request_read_send(1, 1, name.encode(), -1)
     return recv(conn, "PARAM_VALUE", cond=lambda m: m.param_id == name)
 
@@ -153,7 +118,9 @@ def test_modes_by_number_and_refusals_as_arducopter(vehicle):
         mavlink.MAV_RESULT_FAILED
     )
     assert "Mode change to AUTO failed: init failed" in texts, texts
-    drain(conn)  # SET_MODE: refused with the same text, and no COMMAND_ACK (ArduCopter 4.5)
+    mavclient.drain(
+        conn
+    )  # SET_MODE: refused with the same text, and no COMMAND_ACK (ArduCopter 4.5)
     conn.mav.set_mode_send(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ac.AUTO)
     recv(conn, "STATUSTEXT", cond=lambda m: m.text == "Mode change to AUTO failed: init failed")
     interval = mavlink.MAV_CMD_GET_MESSAGE_INTERVAL

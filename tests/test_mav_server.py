@@ -6,6 +6,7 @@ import math
 import socket
 import time
 
+import mavclient
 import pytest
 from mavclient import recv
 
@@ -50,25 +51,8 @@ def vehicle(tmp_path_factory):
 
 
 def command(conn, cmd, *params, timeout_s=3.0, texts=None, seen=None):
-    """Send a COMMAND_LONG to vehicle 1/1 and return the ACK's result; STATUSTEXTs seen on the
-    way are appended to ``texts``, other messages by type to ``seen``."""
-    p = list(params) + [0.0] * (7 - len(params))
-    while conn.recv_match(blocking=False) is not None:  # what queued up while nobody read
-        pass
-    conn.mav.command_long_send(1, 1, cmd, 0, *p)
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        msg = conn.recv_match(blocking=True, timeout=0.1)
-        if msg is None:
-            continue
-        kind = msg.get_type()
-        if kind == "STATUSTEXT" and texts is not None:
-            texts.append(msg.text)
-        elif kind == "COMMAND_ACK" and msg.command == cmd:
-            return msg.result
-        elif seen is not None:
-            seen[kind] = msg
-    pytest.fail(f"no COMMAND_ACK for {cmd} within {timeout_s} s")
+    """Send a COMMAND_LONG to vehicle 1/1 and return the ACK's result (``mavclient.command``)."""
+    return mavclient.command(conn, cmd, *params, timeout_s=timeout_s, texts=texts, seen=seen)
 
 
 def stream_targets(conn, n, thrust=0.0, group=0):

@@ -13,10 +13,9 @@ import mavclient
 import pytest
 
 from quadlink.mav import mavutil
-from tools.demo import fly_loopback, read_csv, wait_for_text
+from tools.demo import fly_loopback, read_csv
 from tools.netutil import (
     START_UP_WAIT_S,
-    free_tcp_port,
     free_udp_ports,
     python_module_command,
     stop_process,
@@ -63,25 +62,9 @@ def rates_hz(conns: dict, window_s: float) -> dict[str, dict[str, float]]:
     pytest.fail(f"no {window_s} s of vehicle time within {WAIT_S} s")
 
 
-def drain(conn) -> None:
-    while conn.recv_match(blocking=False) is not None:
-        pass
-
-
 def command(conn, cmd, *params, seen=None):
     """COMMAND_LONG to 1/1; the ACK's result (other messages by type into ``seen``)."""
-    drain(conn)
-    conn.mav.command_long_send(1, 1, cmd, 0, *(list(params) + [0.0] * (7 - len(params))))
-    deadline = time.monotonic() + WAIT_S
-    while time.monotonic() < deadline:
-        msg = conn.recv_match(blocking=True, timeout=0.1)
-        if msg is None:
-            continue
-        if msg.get_type() == "COMMAND_ACK" and msg.command == cmd:
-            return msg.result
-        if seen is not None:
-            seen[msg.get_type()] = msg
-    pytest.fail(f"no COMMAND_ACK for {cmd}")
+    return mavclient.command(conn, cmd, *params, timeout_s=WAIT_S, seen=seen)
 
 
 @pytest.fixture(scope="module")
@@ -147,7 +130,7 @@ def test_px4_answers_stream_requests_as_px4(px4):
     assert command(api, request, mavlink.MAVLINK_MSG_ID_RAW_IMU) == denied
     imu = mavlink.MAVLINK_MSG_ID_HIGHRES_IMU
     assert command(api, interval, imu, 1000) == mavlink.MAV_RESULT_ACCEPTED  # 1 kHz asked
-    drain(api)
+    mavclient.drain(api)
     assert rates_hz({"api": api}, 1.0)["api"]["HIGHRES_IMU"] == pytest.approx(200, rel=0.05)
     assert command(api, interval, imu, 0) == mavlink.MAV_RESULT_ACCEPTED  # the default again
     seen = {}
@@ -162,19 +145,7 @@ def test_ardupilot_board_without_highres_imu(tmp_path):
     as ALTITUDE (ArduPilot has none); RAW_IMU in RAW_SENSORS and SCALED_IMU by interval, in mG
     and mrad/s; interval 0: the group's rate, FAILED for a message in no group; intervals
     below 3 ms capped at 0.8 x SCHED_LOOP_RATE."""
-    port = free_tcp_port()
-    out_path = tmp_path / "plant.out"
-    with open(out_path, "w") as out:
-        proc = subprocess.Popen(
-            python_module_command("plant_sitl", ["--autopilot", "ardupilot", "--no-highres-imu",
-                                                 "--mavlink", f"tcpin:127.0.0.1:{port}"]),
-            stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-        )  # fmt: skip
-    conn = None
-    try:
-        wait_for_text(out_path, "listening on", START_UP_WAIT_S, proc)
-        conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255)
-        conn.wait_heartbeat(timeout=WAIT_S)
+    with mavclient.ardupilot_plant(tmp_path / "plant.out", ["--no-highres-imu"], WAIT_S) as conn:
         interval, request = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_CMD_REQUEST_MESSAGE
         failed, ok = mavlink.MAV_RESULT_FAILED, mavlink.MAV_RESULT_ACCEPTED
         seen: dict = {}
@@ -193,15 +164,11 @@ def test_ardupilot_board_without_highres_imu(tmp_path):
         assert command(conn, interval, scaled, 0) == failed  # in no group: no default
         quaternion = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
         assert command(conn, interval, quaternion, 1000) == ok  # 1 kHz: 4.5 accepts, caps
-        drain(conn)
+        mavclient.drain(conn)
         rate = rates_hz({"c": conn}, 1.0)["c"]
         assert rate["ATTITUDE_QUATERNION"] == pytest.approx(1000 / 3, rel=0.05), rate
         assert rate["RAW_IMU"] == pytest.approx(20, rel=0.1)
         assert rate["SCALED_IMU"] == pytest.approx(50, rel=0.1)  # the FAILED 0 changed nothing
-    finally:
-        if conn is not None:
-            conn.close()
-        stop_process(proc, timeout_s=3.0)
 
 
 SHORT_HOVER = {"altitude_m": 0.5, "hold_s": 1.0, "t_takeoff_s": 0.3, "climb_s": 1.0}

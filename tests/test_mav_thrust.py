@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import re
 
+import mavclient
 import pytest
+from mavclient import recv
 
 from offboard.missions import get_mission
 from plant_sitl.true_vehicle import load_vehicle_model
 from quadlink.mav import mavlink
-from tests.mavclient import recv
 from tools.demo import fly_loopback, read_csv, score_run
 from tools.simulation import get_case
 
@@ -70,35 +71,17 @@ def test_arducopter_learns_mot_thst_hover_in_flight_and_a_param_read_gives_it(tm
     take-off and a hold, level and still, move it toward the truth with its 10 s time
     constant; a PARAM read gives the value learned. The thrust-curve and boost parameters are
     there with ArduCopter's defaults."""
-    import subprocess
-
     from quadlink import arducopter as ac
-    from quadlink.mav import mavutil
-    from tools.demo import wait_for_text
-    from tools.netutil import START_UP_WAIT_S, free_tcp_port, python_module_command, stop_process
 
-    port = free_tcp_port()
-    out_path = tmp_path / "plant.out"
-    with open(out_path, "w") as out:
-        proc = subprocess.Popen(
-            python_module_command("plant_sitl", ["--autopilot", "ardupilot", "--speed", "4",
-                                                 "--hover-thrust", "0.3",
-                                                 "--mavlink", f"tcpin:127.0.0.1:{port}"]),
-            stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-        )  # fmt: skip
-    conn = None
-    try:
-        wait_for_text(out_path, "listening on", START_UP_WAIT_S, proc)
-        conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255)
-        conn.wait_heartbeat(timeout=30)
+    with mavclient.ardupilot_plant(tmp_path / "plant.out", ["--speed", "4", "--hover-thrust",
+                                                          "0.3"]) as conn:  # fmt: skip
 
         def param(name: str) -> float:
             conn.mav.param_request_read_send(1, 1, name.encode(), -1)
             return recv(conn, "PARAM_VALUE", 30.0, lambda m: m.param_id == name).param_value
 
         def command(cmd, *params) -> int:
-            conn.mav.command_long_send(1, 1, cmd, 0, *(list(params) + [0.0] * (7 - len(params))))
-            return recv(conn, "COMMAND_ACK", 30.0, lambda m: m.command == cmd).result
+            return mavclient.command(conn, cmd, *params)
 
         assert param("MOT_THST_HOVER") == pytest.approx(0.3)
         assert param("MOT_THST_EXPO") == pytest.approx(0.65)
@@ -117,7 +100,3 @@ def test_arducopter_learns_mot_thst_hover_in_flight_and_a_param_read_gives_it(tm
         t1 = recv(conn, "LOCAL_POSITION_NED").time_boot_ms
         recv(conn, "LOCAL_POSITION_NED", 60.0, lambda m: m.time_boot_ms > t1 + 1000)
         assert param("MOT_THST_HOVER") > learned  # still learning, a vehicle second later
-    finally:
-        if conn is not None:
-            conn.close()
-        stop_process(proc, timeout_s=3.0)
