@@ -74,7 +74,7 @@ from offboard.streamcheck import (
     StreamReport,
     vehicle_stamp_s,
 )
-from offboard.thrust_scale import ThrustScaleEstimator, boost_precompensated, cos_tilt_of
+from offboard.thrust_scale import ThrustFeed, ThrustScaleEstimator
 from quadlink.actuators import controls_from_thrust_torque
 from quadlink.mav import mavlink
 from quadlink.quat import yaw_from_q_xyzw
@@ -86,10 +86,6 @@ __all__ = ["PROBE_SETTLE_S", "FlightError", "FlightReport", "OffboardConfig", "O
 
 _BEFORE_ARMING = (Phase.WAIT_VEHICLE, Phase.PRE_ARM_STREAM)
 """Phases before OFFBOARD and arming are asked for: only zero targets have been sent."""
-AIRBORNE_HEIGHT_M = 0.05
-"""The in-flight thrust estimate fuses samples this far above where the controller took over."""
-GROUNDED_HEIGHT_M = 0.03
-"""Within this of where the controller took over, still, the vehicle is taken as on the ground."""
 COMMAND_WITHOUT_SAMPLES_S = 0.1
 """Wall time without samples after which commands (and their retries) are sent from the loop
 rather than with the next sample's actuator target."""
@@ -222,16 +218,9 @@ class OffboardRunner:
         self._heartbeat_wall_s = -math.inf
         self.output = config.output if config.output != "auto" else "actuators"
         """The output flown (``offboard.outputs``): set from the vehicle once it is found."""
-        self.thrust_max_n = vehicle.thrust_max_n
-        """The attitude and rate outputs' thrust scale (N): set from the vehicle (prepare)."""
-        self.thrust_scale: ThrustScaleEstimator | None = None
-        """Its in-flight estimate (``offboard.thrust_scale``; None: not estimated)."""
-        self.thrust_source = ""
-        self.angle_boost = False
-        """ArduCopter boosts the thrust by 1 / cos tilt: the offboard sends it times cos tilt."""
-        self._thrust_applied = 0.0
-        self._thrust_stamp_s: float | None = None
-        self._z_takeoff_m: float | None = None
+        self.thrust: ThrustFeed | None = None
+        """The attitude and rate outputs' thrust scale and boost (``offboard.thrust_scale``;
+        set from the vehicle before take-off; None with actuator targets)."""
         self.autopilot = mavlink.MAV_AUTOPILOT_PX4
         """The vehicle's HEARTBEAT ``autopilot``: its modes (``offboard.commands``)."""
         self.mav_commands = mav_commands(self.autopilot)
@@ -425,51 +414,19 @@ class OffboardRunner:
             return
         if active:
             d = self.controller.diagnostics()
-            out = attitude_output(self.output, cmd.thrust_n, self._thrust_max_now(tel), d.q_d,
-                                  d.omega_d, d.e_q, d.q4e, reader_of(self.autopilot))  # fmt: skip
+            feed = self.thrust
+            scale_n = feed.scale_n(tel.t_s, float(tel.p_ned[2]), float(tel.v_ned[2]),
+                                   float(tel.accel_m_s2[2]), self.sequencer.landed)  # fmt: skip
+            out = attitude_output(self.output, cmd.thrust_n, scale_n, d.q_d, d.omega_d, d.e_q,
+                                  d.q4e, reader_of(self.autopilot))  # fmt: skip
         else:  # motors off: zero thrust, level, still
             level = None if self.output == "rates" else (0.0, 0.0, 0.0, 1.0)
             out = AttitudeOutput(
                 level, (0.0, 0.0, 0.0), 0.0, ATTITUDE_IGNORE if level is None else 0
             )
-        self._thrust_applied = out.thrust
-        if self.angle_boost:  # ArduCopter will divide it by cos tilt (offboard.thrust_scale)
-            out = replace(out, thrust=boost_precompensated(out.thrust, cos_tilt_of(tel.q)))
+        out = replace(out, thrust=self.thrust.sent(out.thrust, tel.q))
         self.link.send_attitude_target(tel.stamp_us, out.q_xyzw, out.w_body_rad_s, out.thrust,
                                        out.type_mask)  # fmt: skip
-
-    def _thrust_max_now(self, tel: Telemetry) -> float:
-        """The thrust scale for this sample: the in-flight estimate fed with this sample's
-        accelerometer and the thrust applied since the last one (airborne: not landed and 5 cm
-        above where the controller took over; grounded: within 3 cm of it, not moving up or
-        down), or the parameter's."""
-        est = self.thrust_scale
-        if est is None:
-            return self.thrust_max_n
-        z = float(tel.p_ned[2])
-        if self._z_takeoff_m is None:
-            self._z_takeoff_m = z
-        dt_s = 0.0 if self._thrust_stamp_s is None else tel.t_s - self._thrust_stamp_s
-        self._thrust_stamp_s = tel.t_s
-        airborne = not self.sequencer.landed and z < self._z_takeoff_m - AIRBORNE_HEIGHT_M
-        grounded = z > self._z_takeoff_m - GROUNDED_HEIGHT_M and abs(float(tel.v_ned[2])) < 0.1
-        return est.update(dt_s, self._thrust_applied, float(tel.accel_m_s2[2]), airborne,
-                          grounded)  # fmt: skip
-
-    def thrust_scale_report(self) -> str | None:
-        """What the in-flight thrust estimate found, for the end of the flight (None: the
-        actuator output, which needs none)."""
-        if self.output == "actuators":
-            return None
-        est = self.thrust_scale
-        if est is None:
-            return f"thrust scale not estimated in flight: {self.thrust_max_n:.1f} N throughout"
-        if est.fused_s <= 0.0:
-            return f"thrust scale estimated in flight: no airborne sample, {est.seed_n:.1f} N kept"
-        off = abs(est.seed_n - est.thrust_max_n) / est.seed_n * 100.0
-        return (f"thrust scale estimated in flight: {est.thrust_max_n:.1f} N at full thrust "
-                f"({self.thrust_source} said {est.seed_n:.1f} N: {off:.0f} % off; "
-                f"{est.fused_s:.1f} s fused)")  # fmt: skip
 
     def _update_ahead(self, t_m: float, tel: Telemetry, state: State) -> Command:
         """Latency compensation (``OffboardConfig.latency_s``, rounded to whole control periods):
@@ -495,20 +452,22 @@ class OffboardRunner:
         timeout_s = self.config.version_timeout_s
         scale, early = thrust_scale(self.link, autopilot, version, self.vehicle.mass_kg,
                                     self.vehicle.thrust_max_n, timeout_s)  # fmt: skip
-        self.thrust_max_n = scale.thrust_max_n
         self._say(f"thrust normalised by {scale.thrust_max_n:.3f} N, from {scale.source}")
         from_param = scale.source.startswith("the vehicle's ")
-        self.thrust_source = (scale.source.removeprefix("the vehicle's ").rsplit(" ", 1)[0]
-                              if from_param else "the nominal vehicle file")  # fmt: skip
+        source = (scale.source.removeprefix("the vehicle's ").rsplit(" ", 1)[0]
+                  if from_param else "the nominal vehicle file")  # fmt: skip
+        estimator = None
         if self.config.thrust_estimate:
-            self.thrust_scale = ThrustScaleEstimator(scale.thrust_max_n, self.vehicle.mass_kg)
+            estimator = ThrustScaleEstimator(scale.thrust_max_n, self.vehicle.mass_kg)
             self._say("thrust scale estimated in flight from the accelerometer (seeded by that)")
+        boost = False
         if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
             early += ensure_thrust_as_thrust(self.link, version, timeout_s, self._say)
-            self.angle_boost, why, more = angle_boost_on(self.link, version, timeout_s)
+            boost, why, more = angle_boost_on(self.link, version, timeout_s)
             early += more
             self._say(f"{why}: thrust sent times cos(tilt), as the vehicle divides it by that"
-                      if self.angle_boost else f"{why}: no angle boost")  # fmt: skip
+                      if boost else f"{why}: no angle boost")  # fmt: skip
+        self.thrust = ThrustFeed(scale.thrust_max_n, source, estimator, boost)
         return early
 
     # --- main loop ----------------------------------------------------------------------------
@@ -579,8 +538,8 @@ class OffboardRunner:
             if got_sample:
                 last_sample_wall = now
             self._act(seq.on_wall_clock(now, now - last_sample_wall, self.stream_report()))
-        if (found := self.thrust_scale_report()) is not None:
-            self._say(found)
+        if self.thrust is not None:
+            self._say(self.thrust.report())
         return self.report
 
 

@@ -29,13 +29,18 @@ the one that makes the controller's accelerations come true even when the true m
 of the tilt (``AC_AttitudeControl_Multi::get_throttle_boosted``, unless ATC_ANGLE_BOOST is 0);
 the paper's thrust is already the thrust along the body axis, so the offboard sends it times
 that cosine and the vehicle applies what the controller asked.
+
+:class:`ThrustFeed` joins them for the offboard's flight, one sample at a time.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
-GRAVITY_M_S2 = 9.81
+from offboard.control.position import GRAVITY_M_S2
+from offboard.control.vec import rotation_from_quat
+
 TIME_CONSTANT_S = 0.3
 """The estimate's memory (s): long against the motors' lag and the link's delay (10 ms here),
 short against a take-off (whatever thrust error is left then, the controller's disturbance
@@ -135,5 +140,73 @@ def boost_precompensated(thrust: float, cos_tilt: float) -> float:
 
 def cos_tilt_of(q_xyzw) -> float:
     """The cosine of the tilt of a scalar-last attitude (body FRD to NED): R[2, 2]."""
-    x, y = float(q_xyzw[0]), float(q_xyzw[1])
-    return 1.0 - 2.0 * (x * x + y * y)
+    return rotation_from_quat(tuple(float(c) for c in q_xyzw))[8]
+
+
+AIRBORNE_HEIGHT_M = 0.05
+"""The in-flight estimate fuses samples this far above where the controller took over."""
+GROUNDED_HEIGHT_M = 0.03
+"""Within this of where the controller took over, still, the vehicle is taken as on the ground."""
+
+
+@dataclass
+class ThrustFeed:
+    """The attitude and rate outputs' thrust, sample by sample: the scale that normalises it
+    (the vehicle's parameter, then the in-flight :class:`ThrustScaleEstimator` when there is
+    one), ArduCopter's angle boost pre-compensated, and what was found, for the end of the
+    flight.
+
+    Parameters
+    ----------
+    thrust_max_n : float
+        The scale read before take-off (N at full thrust).
+    source : str
+        Where it came from, for the report ("MPC_THR_HOVER", "the nominal vehicle file").
+    estimator : ThrustScaleEstimator or None
+        The in-flight estimate (None: the scale stays ``thrust_max_n``).
+    angle_boost : bool
+        The vehicle divides the thrust by cos tilt (ArduCopter, ATC_ANGLE_BOOST).
+    """
+
+    thrust_max_n: float
+    source: str
+    estimator: ThrustScaleEstimator | None = None
+    angle_boost: bool = False
+    _applied: float = field(default=0.0, init=False)
+    _stamp_s: float | None = field(default=None, init=False)
+    _z_takeoff_m: float | None = field(default=None, init=False)
+
+    def scale_n(self, t_s: float, z_ned_m: float, vz_ned_m_s: float, accel_z_m_s2: float,
+                landed: bool) -> float:  # fmt: skip
+        """The scale (N) for the sample at ``t_s``: the estimate fed with its body-z specific
+        force and the thrust applied since the last one (airborne: not ``landed`` and
+        ``AIRBORNE_HEIGHT_M`` above where the controller took over; grounded: within
+        ``GROUNDED_HEIGHT_M`` of it, not moving up or down), or the parameter's."""
+        est = self.estimator
+        if est is None:
+            return self.thrust_max_n
+        if self._z_takeoff_m is None:
+            self._z_takeoff_m = z_ned_m
+        dt_s = 0.0 if self._stamp_s is None else t_s - self._stamp_s
+        self._stamp_s = t_s
+        airborne = not landed and z_ned_m < self._z_takeoff_m - AIRBORNE_HEIGHT_M
+        grounded = z_ned_m > self._z_takeoff_m - GROUNDED_HEIGHT_M and abs(vz_ned_m_s) < 0.1
+        return est.update(dt_s, self._applied, accel_z_m_s2, airborne, grounded)
+
+    def sent(self, thrust: float, q_xyzw) -> float:
+        """What to send for the normalised ``thrust`` the controller asked at attitude
+        ``q_xyzw`` (times cos tilt where the vehicle boosts it); remembered as applied."""
+        self._applied = thrust
+        return boost_precompensated(thrust, cos_tilt_of(q_xyzw)) if self.angle_boost else thrust
+
+    def report(self) -> str:
+        """What the in-flight estimate found, for the end of the flight."""
+        est = self.estimator
+        if est is None:
+            return f"thrust scale not estimated in flight: {self.thrust_max_n:.1f} N throughout"
+        if est.fused_s <= 0.0:
+            return f"thrust scale estimated in flight: no airborne sample, {est.seed_n:.1f} N kept"
+        off = abs(est.seed_n - est.thrust_max_n) / est.seed_n * 100.0
+        return (f"thrust scale estimated in flight: {est.thrust_max_n:.1f} N at full thrust "
+                f"({self.source} said {est.seed_n:.1f} N: {off:.0f} % off; "
+                f"{est.fused_s:.1f} s fused)")  # fmt: skip
