@@ -31,8 +31,11 @@ def test_the_value_asked_for_is_set_and_said():
 
 @pytest.mark.skipif(not hasattr(os, "setuid") or os.geteuid() != 0, reason="needs root to drop")
 def test_a_refused_priority_is_said_and_the_process_runs_on():
+    """Root drops to nobody, then asks for nice -10. The module is imported first: a checkout
+    in a folder only root can read (a ``mktemp -d``, ``/root``) is not importable as nobody,
+    and what is tested is the refusal, not the import."""
     line = _in_child(
-        "import os; os.setuid(65534); from quadlink.sched import set_nice; "
+        "import os; from quadlink.sched import set_nice; os.setuid(65534); "
         "said = set_nice(-10); print(os.getpriority(os.PRIO_PROCESS, 0), '|', said)"
     )
     value, said = line.split(" | ")
