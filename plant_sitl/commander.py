@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from quadlink import px4
+from quadlink.px4_release import COM_OF_LOSS_T_S
 
 POSCTL = (px4.MAIN_POSCTL, 0)
 OFFBOARD = (px4.MAIN_OFFBOARD, 0)
@@ -54,10 +55,6 @@ server sends it only to component 190, as PX4 does)."""
 
 FORCE_DISARM_MAGIC = 21196.0
 """MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in the air (as PX4)."""
-
-COM_OF_LOSS_T_S = 1.0
-"""PX4's default COM_OF_LOSS_T (``quadlink.px4_release.COM_OF_LOSS_T_S``, which this pure module
-may not import; the server passes the configured value)."""
 
 FAILSAFES = ("firmware", "land", "kill")
 """``Commander.failsafe``: the release's own offboard-loss action, or plant-sitl's overrides."""

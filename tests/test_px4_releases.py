@@ -140,3 +140,15 @@ def test_the_firmware_found_is_said_with_its_release_and_build_type():
     assert firmware_name(ARDUPILOT, _Version(0, 0x040507FF)) == "ArduPilot 4.5.7 release"
     assert firmware_name(PX4, _Version(0, 0)) == "PX4, release not given"
     assert firmware_name(PX4, None) == "PX4, no AUTOPILOT_VERSION"
+
+
+def test_the_release_tables_capability_bits_are_mavlinks():
+    """``quadlink.px4_release`` writes the bits by value (it stays pure): they are pymavlink's."""
+    from quadlink.px4_release import RELEASES
+
+    names = ("MISSION_FLOAT", "PARAM_FLOAT", "MISSION_INT", "COMMAND_INT", "PARAM_ENCODE_BYTEWISE",
+             "FTP", "SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED", "FLIGHT_TERMINATION",
+             "MAVLINK2", "MISSION_FENCE", "MISSION_RALLY")  # fmt: skip
+    bits = sum(getattr(mavlink, f"MAV_PROTOCOL_CAPABILITY_{n}") for n in names)
+    assert RELEASES[(1, 13)].capabilities == bits | ACTUATOR_BIT
+    assert RELEASES[(1, 15)].capabilities == bits
