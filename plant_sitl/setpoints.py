@@ -168,9 +168,7 @@ def ardupilot_attitude_target(msg) -> AttitudeSetpoint:
     mask = int(msg.type_mask)
     if mask & THRUST_IGNORE:
         raise ValueError("thrust ignored (type_mask): GUIDED stops")
-    if not math.isfinite(msg.thrust):
-        raise ValueError(f"thrust {msg.thrust} is not finite")
-    thrust = min(max(float(msg.thrust), 0.0), 1.0)
+    thrust = _thrust(msg.thrust)
     q = None
     if not mask & ATTITUDE_IGNORE:
         q_wxyz = tuple(float(c) for c in msg.q)
