@@ -48,6 +48,7 @@ from plant_sitl.link import (
     parse_link_url,
     receive,
 )
+from plant_sitl.mission_store import MissionStore
 from plant_sitl.motors import HoverThrustLearner, MotorModel
 from plant_sitl.param_protocol import ParamProtocol
 from plant_sitl.streams import (
@@ -169,6 +170,8 @@ class VehicleServer:
             )
         )
         self.commands = Commands(self)
+        self.missions = MissionStore()
+        """The mission, fence and rally lists the mission protocol wrote."""
         self._loop_ticks = max(1, round(config.physics_hz / LOOP_HZ))
         self._loop_countdown = 0
         self.battery = Battery()
