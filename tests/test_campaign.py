@@ -303,3 +303,26 @@ def test_a_remembered_trajectory_gives_the_same_references_and_keeps_them_read_o
             got.p[0] = 1.0
     assert remembered(12.34) is remembered(12.34)  # kept: computed once
     assert remembered(30.0) is not remembered(30.0)  # beyond max_kept: computed each time
+
+
+def test_resume_is_for_the_same_campaign_only(tmp_path):
+    """A directory keeps the campaign it was made for: resuming another campaign's directory is
+    refused with what to do, and nothing of the first is touched (the store's rule, without a
+    flight)."""
+    from tools.campaign_run import CampaignStore
+
+    store = CampaignStore(tmp_path / "out")
+    store.prepare("flights = 10\n", resume=False)
+    (store.parts / "flight-0000001.parquet").write_bytes(b"kept")
+    store.prepare("flights = 10\n", resume=True)  # the same file: resumable
+    with pytest.raises(ValueError, match=r"holds another campaign .*the same file only"):
+        store.prepare("flights = 11\n", resume=True)
+    assert (store.dir / "campaign.toml").read_text() == "flights = 10\n"
+    assert (store.parts / "flight-0000001.parquet").read_bytes() == b"kept"
+    with pytest.raises(ValueError, match="already holds a campaign: --resume"):
+        store.prepare("flights = 10\n", resume=False)
+    fresh = CampaignStore(tmp_path / "half")
+    fresh.parts.mkdir(parents=True)
+    (fresh.parts / "flight-0000001.parquet").write_bytes(b"orphan")
+    with pytest.raises(ValueError, match=r"no campaign\.toml: not resumable"):
+        fresh.prepare("flights = 10\n", resume=True)

@@ -260,3 +260,19 @@ def test_the_estimate_is_settled_only_once_an_accelerometer_sample_has_pinned_it
     for _ in range(3):
         dob.update(0.01, np.zeros(3), hover, np.eye(3), M * G)
     assert dob.settled and np.linalg.norm(dob.d_ned()) < 0.5
+
+
+@pytest.mark.parametrize("axis", [3, 4, 5])
+def test_one_unsure_axis_of_d_keeps_the_estimate_unsettled(axis):
+    """Settled needs every axis of d below the limit: one axis still unsure (its variance just
+    above the limit, the others far below) is not settled; all just below is."""
+    tuning = DisturbanceTuning(0.05, 0.04)
+    dob = DisturbanceObserver(M, tuning, GATE)
+    dob.update(0.01, np.zeros(3), None, np.eye(3), M * G)
+    limit = tuning.settled_sd_m_s2**2
+    dob.P = np.diag([1e-6] * 3 + [0.01 * limit] * 3 + [1e-6] * 3)
+    assert dob.settled
+    dob.P[axis, axis] = 1.01 * limit
+    assert not dob.settled
+    dob.P[axis, axis] = 0.99 * limit
+    assert dob.settled

@@ -45,6 +45,25 @@ def test_nan_is_unused_where_allowed_and_refused_where_required():
     assert invalid_reason(from_command_long(_long(interval, 30))) == "param2 is required"
 
 
+@pytest.mark.parametrize(
+    ("command", "required"),
+    [
+        (mavlink.MAV_CMD_REQUEST_MESSAGE, 1),  # the message id: nothing to send without it
+        (mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, 1),
+        (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 1),
+        (mavlink.MAV_CMD_DO_SET_MODE, 1),
+    ],
+)
+def test_a_command_without_its_subject_is_refused(command, required):
+    """NaN where the command names what it acts on is refused, never read as message id 0 or
+    mode 0."""
+    given = [7.0] * 7
+    assert invalid_reason(from_command_long(_long(command, *given))) is None
+    given[required - 1] = NAN
+    reason = invalid_reason(from_command_long(_long(command, *given)))
+    assert reason == f"param{required} is required"
+
+
 def test_command_int_scales_x_y_by_frame_and_int32_max_is_unused():
     msg = mavlink.MAVLink_command_int_message(
         1, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0,
