@@ -120,7 +120,10 @@ async def _fly_with(sdk, port: int) -> dict[str, float]:
     finally:
         for task in tasks:
             task.cancel()
-        await asyncio.gather(*tasks, return_exceptions=True)
+        ended = await asyncio.gather(*tasks, return_exceptions=True)
+    died = [e for e in ended if isinstance(e, Exception)]  # not the cancellations asked for
+    if died:
+        raise AssertionError(f"a telemetry subscription died: {died!r}") from died[0]
     return figures
 
 

@@ -292,8 +292,8 @@ def test_vehicle_survives_crc_valid_frames_with_any_values(vehicle_server, messa
             msg.target_system = 1
         for decoded in _decode_all(_frame(msg)):
             if decoded.get_type() != "BAD_DATA":
-                # what poll() turns into a STATUSTEXT is a refusal, not a crash
-                with contextlib.suppress(ValueError, TypeError, OverflowError):
+                # a refusal (ValueError, OverflowError) is what poll() reports; a TypeError is a bug
+                with contextlib.suppress(ValueError, OverflowError):
                     server.handle(link, decoded)
         server.tick()
     assert math.isfinite(server.thrust_n) and 0.0 <= server.thrust_n <= vehicle.thrust_max_n
