@@ -13,7 +13,7 @@ from mavclient import recv
 from plant_sitl.link import SO_TIMESTAMPNS, Link
 from quadlink.mav import mavutil
 from quadlink.signing import SigningSession
-from tools.netutil import free_udp_ports, python_module_command, stop_process
+from tools.netutil import START_UP_WAIT_S, free_udp_ports, python_module_command, stop_process
 
 mavlink = mavutil.mavlink
 POSCTL = 3 << 16
@@ -41,7 +41,8 @@ def vehicle(tmp_path_factory):
     api = mavutil.mavlink_connection(f"udpin:127.0.0.1:{api_port}", source_system=255)
     gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{gcs_port}", source_system=255)
     try:
-        api.wait_heartbeat(timeout=10)  # a udpin socket learns where to send from what it gets
+        # a udpin socket learns where to send from what it gets; a cold start takes seconds
+        assert api.wait_heartbeat(timeout=START_UP_WAIT_S) is not None, "no HEARTBEAT"
         yield proc, api, gcs
     finally:
         api.close()
@@ -351,7 +352,7 @@ def test_a_stalled_vehicle_slips_its_schedule_instead_of_bursting(tmp_path):
     )  # fmt: skip
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
     try:
-        assert conn.wait_heartbeat(timeout=10) is not None
+        assert conn.wait_heartbeat(timeout=START_UP_WAIT_S) is not None, "no HEARTBEAT"
         # well into the run loop (its wall-clock schedule set)
         before_us = recv(conn, "HIGHRES_IMU", 20, lambda m: m.time_usec >= 300_000).time_usec
         proc.send_signal(signal.SIGSTOP)

@@ -87,7 +87,7 @@ def px4(tmp_path_factory):
     }
     try:
         for conn in conns.values():
-            conn.wait_heartbeat(timeout=START_UP_WAIT_S)
+            assert conn.wait_heartbeat(timeout=START_UP_WAIT_S) is not None, "no HEARTBEAT"
         yield conns
     finally:
         for conn in conns.values():

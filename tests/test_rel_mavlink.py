@@ -20,6 +20,7 @@ from tools.faultrun import Flight, fly_with_faults
 from tools.hostile import FrameFactory, flood
 from tools.keygen import write_key
 from tools.linkproxy import LinkFaults
+from tools.netutil import START_UP_WAIT_S
 from tools.simulation import get_case
 
 HOVER = {"altitude_m": 0.6, "hold_s": 3.0, "t_takeoff_s": 0.5, "climb_s": 2.0}
@@ -138,7 +139,7 @@ def test_plant_keeps_physics_and_telemetry_on_time_under_a_junk_flood(tmp_path, 
         "--rate", "HIGHRES_IMU=100"], "plant")  # fmt: skip
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports[3]}", source_system=255)
     try:
-        assert gcs.wait_heartbeat(timeout=10) is not None
+        assert gcs.wait_heartbeat(timeout=START_UP_WAIT_S) is not None, "no HEARTBEAT"
         stamps: list[int] = []
         sent = {}
         junk = threading.Thread(target=lambda: sent.update(
