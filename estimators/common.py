@@ -2,7 +2,8 @@
 
 All estimators take one IMU sample at a time (with the attitude, body velocity and last command
 that go with it) and return an :class:`Estimate`. Time comes from the sensor stamps only
-(DESIGN.md, Time): the clock below turns them into steps and counts what is wrong with them.
+(docs/conventions.md, time): the clock below turns them into steps and counts what is wrong
+with them.
 """
 
 from __future__ import annotations

@@ -28,7 +28,7 @@ def _rotation_floats(x: float, y: float, z: float, w: float) -> tuple[float, ...
 
 
 def v_body_from_ned(q: np.ndarray, v_ned: np.ndarray) -> np.ndarray:
-    """Body-frame velocity ``v_body = R(q)^T v_ned`` (DESIGN.md, conventions)."""
+    """Body-frame velocity ``v_body = R(q)^T v_ned`` (docs/conventions.md)."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation_floats(
         *np.asarray(q, dtype=float).tolist()
     )

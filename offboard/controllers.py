@@ -35,7 +35,7 @@ CONTROLLERS = ("lyapunov", *BASELINES)
 @dataclass(frozen=True)
 class BaselineDiagnostics:
     """A baseline's last desired attitude (scalar last) and rates, with the paper's attitude
-    error of the state against it (``e_q``, ``q4e``: DESIGN.md items 1-2), which the offboard's
+    error of the state against it (``e_q``, ``q4e``: conventions notes 1-2), which the offboard's
     body-rate output needs."""
 
     q_d: np.ndarray

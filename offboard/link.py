@@ -2,7 +2,7 @@
 I/O wrapper around a pymavlink connection.
 
 Everything MAVLink-shaped stops here: the rest of the offboard sees SI values in the frames of
-``shared/DESIGN.md`` (NED, FRD body, scalar-last quaternions).
+``docs/conventions.md`` (NED, FRD body, scalar-last quaternions).
 """
 
 from __future__ import annotations

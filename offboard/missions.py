@@ -74,7 +74,7 @@ class Mission:
 
 def _takeoff_to(t_takeoff_s: float, t_arrive_s: float, p_ned: np.ndarray, yaw: float) -> Piecewise:
     """Rest on the ground below/at the origin, then a smooth climb to ``p_ned`` with yaw ramped
-    from the ground heading to ``yaw`` (DESIGN.md item 10: a yaw step saturates the motors)."""
+    from the ground heading to ``yaw`` (conventions note 10: a yaw step saturates the motors)."""
     ground = np.zeros(3)
     return Piecewise(
         [
@@ -132,7 +132,7 @@ def paper_mission(
     """The paper's simulation (Sec. 5.1): take-off at 2 s, figure-8 (Eq. 65) from 10 s.
 
     The paper gives no reference between 2 s and 10 s: a smooth C4 climb to the figure-8's
-    start point (0, 0, −0.797) m with yaw ramped to +π/2 (DESIGN.md item 10). Default end: one
+    start point (0, 0, −0.797) m with yaw ramped to +π/2 (conventions note 10). Default end: one
     lap (64/3 s) plus 4 s, t = 35.33 s. ``altitude_offset_m`` raises the curve (0.3 m for the
     slung-load runs, as in the paper's experiment). ``airborne_start``: hover at the start point
     from t = 0 instead of taking off (see ``figure8_mission``).

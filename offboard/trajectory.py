@@ -2,7 +2,7 @@
 
 Every trajectory returns position, velocity, acceleration, jerk and snap in NED (m, s) and yaw
 with its analytic rate and acceleration; nothing here is differentiated numerically
-(DESIGN.md item 10). Yaw is returned wrapped to (-π, π]; its rates are those of the unwrapped
+(conventions note 10). Yaw is returned wrapped to (-π, π]; its rates are those of the unwrapped
 angle.
 """
 

@@ -95,7 +95,7 @@ class TruthState:
 class Quadrotor:
     """The simulated quadrotor: set a command, advance time, read the truth.
 
-    Frames and units are DESIGN.md's: position and velocity in local NED (m, m/s, z down,
+    Frames and units are docs/conventions.md's: position and velocity in local NED (m, m/s, z down,
     the ground at z = 0), attitude as a scalar-last quaternion ``[x, y, z, w]`` rotating body
     FRD to NED, body rates in rad/s, thrust in N along -z body, torques in N·m about body FRD.
 

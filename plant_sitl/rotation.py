@@ -1,5 +1,5 @@
 """Quaternion helpers for the plant: Hamilton product, scalar last ``[qx, qy, qz, qw]``, body FRD
-to NED (DESIGN.md, conventions; Eq. 3 of the paper). Plain floats inside, arrays at the edges."""
+to NED (docs/conventions.md; Eq. 3 of the paper). Plain floats inside, arrays at the edges."""
 
 from __future__ import annotations
 

@@ -4,8 +4,8 @@ The server owns the clock: physics advances in integer microsecond ticks and eve
 sends carries that simulated time. Three timing modes: real time (deadlines on the wall clock,
 never ``sleep(dt)``, so no drift), faster than real time (the same deadlines scaled by a speed
 factor) and lockstep (the physics waits for the actuator target answering the last HIGHRES_IMU
-sample). The MAVLink mapping is DESIGN.md's: SET_ACTUATOR_CONTROL_TARGET group 0 drives the
-motors while armed in OFFBOARD.
+sample). The actuator interface is docs/conventions.md's: SET_ACTUATOR_CONTROL_TARGET group 0
+drives the motors while armed in OFFBOARD.
 
 ``VehicleServer`` composes the parts, one job each: ``link`` (endpoints, receiving),
 ``streams`` (one encoder per message), ``commands`` (what comes in), ``commander`` (arming,

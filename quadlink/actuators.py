@@ -1,4 +1,4 @@
-"""SET_ACTUATOR_CONTROL_TARGET group 0 and a thrust and body torque, both ways (DESIGN.md,
+"""SET_ACTUATOR_CONTROL_TARGET group 0 and a thrust and body torque, both ways (docs/conventions.md,
 MAVLink mapping): ``controls[0..2]`` = torque / torque_max in [-1, 1], ``controls[3]`` =
 thrust / thrust_max in [0, 1], ``controls[4..7]`` = 0.
 

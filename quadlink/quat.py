@@ -1,5 +1,5 @@
-"""The quaternion order at the MAVLink boundary (DESIGN.md): MAVLink's ``q1..q4`` are scalar
-first, ``[w, x, y, z]``; the project is scalar last, ``[x, y, z, w]`` (as scipy)."""
+"""The quaternion order at the MAVLink boundary (docs/conventions.md): MAVLink's ``q1..q4`` are
+scalar first, ``[w, x, y, z]``; the project is scalar last, ``[x, y, z, w]`` (as scipy)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
 """The controller's math against independent computations: Riccati solutions, the quaternion
-identities of DESIGN.md item 1, Eqs. 28/30/34 for R_d, and Lemma 2's omega_d by differentiation."""
+identities of conventions note 1, Eqs. 28/30/34 for R_d, and Lemma 2's omega_d by
+differentiation."""
 
 from __future__ import annotations
 
@@ -56,7 +57,7 @@ def test_closed_loops_are_stable_and_integral_mode_is_slow():
     A, B = position_system()
     poles = np.linalg.eigvals(A - B @ np.hstack([g.K_p, g.K_v, g.K_eta]))
     assert poles.real.max() < 0
-    assert -0.2 < poles.real.max() < -0.1  # DESIGN.md item 4: slowest about -0.13 rad/s
+    assert -0.2 < poles.real.max() < -0.1  # conventions note 4: slowest about -0.13 rad/s
     A, B = attitude_system()
     assert np.linalg.eigvals(A - B @ np.hstack([g.K_xq, g.K_xw, g.K_eqi])).real.max() < 0
 

@@ -58,7 +58,7 @@ def hamilton(a, b):
 
 
 def attitude_reference(K_xq, K_xw, K_eqi, J, q, q_d, w, w_d, w_d_dot, e_qi, q4e_min):
-    """Eq. 47 with Eq. 63 and DESIGN.md items 1-2, in numpy from the quaternion algebra."""
+    """Eq. 47 with Eq. 63 and conventions notes 1-2, in numpy from the quaternion algebra."""
     qe = hamilton(np.r_[-np.asarray(q_d[:3]), q_d[3]], q)  # q_d* ⊗ q
     e_q, q4e = qe[:3], qe[3]
     R, R_d = Rotation.from_quat(q).as_matrix(), Rotation.from_quat(q_d).as_matrix()
@@ -368,7 +368,7 @@ def test_saturated_is_false_when_nothing_is_clipped():
 
 
 def test_measured_quaternion_sign_flip_mid_flight_changes_nothing():
-    """The integral term is the one part of the law that is odd in q's sign (DESIGN.md item 9):
+    """The integral term is the one part of the law that is odd in q's sign (conventions note 9):
     lifting the measurement keeps the command the same when q is reported as -q."""
     q = Rotation.from_rotvec([0.01, -0.02, 0.03]).as_quat()
     a, b = LyapunovController(), LyapunovController()
@@ -383,7 +383,7 @@ def test_measured_quaternion_sign_flip_mid_flight_changes_nothing():
 
 
 def test_lift_picks_the_sign_continuous_with_the_previous_quaternion():
-    """Path lifting (DESIGN.md item 9) on its own: q or -q, whichever has q . prev >= 0, for
+    """Path lifting (conventions note 9) on its own: q or -q, whichever has q . prev >= 0, for
     quaternions with every component large in turn."""
     rng = np.random.default_rng(9)
     for _ in range(200):

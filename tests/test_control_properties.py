@@ -67,7 +67,7 @@ def test_update_is_finite_and_within_limits(
 @given(axis=vec(1.0).filter(lambda a: np.linalg.norm(a) > 1e-3), angle=st.floats(-0.2, 0.2))
 def test_near_orthogonal_q_d_and_upside_down(axis, angle):
     """The vehicle is rotated by about pi from the hover attitude the reference asks for, so
-    q_d^T q is near 0 (det Sigma = q4e near 0, DESIGN.md item 1)."""
+    q_d^T q is near 0 (det Sigma = q4e near 0, conventions note 1)."""
     q = Rotation.from_rotvec(axis / np.linalg.norm(axis) * (math.pi + angle)).as_quat()
     ctrl = CTRL
     ctrl.reset()

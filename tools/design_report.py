@@ -50,7 +50,7 @@ def design_report(truth: VehicleModel | None = None, nominal: NominalVehicle | N
     g = lqr_gains()
     pos = _slowest_poles(*position_system(), np.hstack([g.K_p, g.K_v, g.K_eta]))
     att = _slowest_poles(*attitude_system(), np.hstack([g.K_xq, g.K_xw, g.K_eqi]))
-    lines = ["controller design (Table 1 gains, DESIGN.md item 4)"]
+    lines = ["controller design (Table 1 gains, conventions note 4)"]
     for name, poles in (("position", pos), ("attitude", att)):
         text = ", ".join(
             f"{a} {p:.3f} rad/s ({-1.0 / p:.1f} s)" for a, p in zip("xyz", poles, strict=True)

@@ -1,8 +1,8 @@
 """Quaternion attitude tracking law: Eqs. 37-47 with the quaternion integral of Eqs. 61-63.
 
-Pure float-tuple math; see ``vec``. DESIGN.md items 1-2 are used throughout: e_q is the vector part
-of q_d* ⊗ q and q4e = q_d^T q its scalar part, Sigma(e_q) = q4e I + [e_q x] with det = q4e, and
-Sigma^-1 Sigma^T = R_tilde = R^T R_d, so Eq. 38 is e_w = w - R_tilde w_d.
+Pure float-tuple math; see ``vec``. Conventions notes 1-2 are used throughout: e_q is the
+vector part of q_d* ⊗ q and q4e = q_d^T q its scalar part, Sigma(e_q) = q4e I + [e_q x] with
+det = q4e, and Sigma^-1 Sigma^T = R_tilde = R^T R_d, so Eq. 38 is e_w = w - R_tilde w_d.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def attitude_control(
 
     tau = J Sigma^-1 (tau_li - Sigma' e_w) + w x J w + J d/dt(R_tilde w_d), where
     tau_li = -K_xq e_q - K_xw Sigma e_w - K_eqi e_qi, d/dt(R_tilde w_d) = -w x R_tilde w_d +
-    R_tilde w_d' (DESIGN.md item 2), and Sigma' is the exact derivative q4e' I + [e_q' x] with
+    R_tilde w_d' (conventions note 2), and Sigma' is the exact derivative q4e' I + [e_q' x] with
     e_q' = Sigma e_w / 2 (Eq. 39) and q4e' = -e_q . e_w / 2: the paper's Xi(q_d)^T Xi(q') omits
     the Xi(q_d')^T Xi(q) part. The law is singular at q4e = 0 (det Sigma = q4e); |q4e| is kept
     at least ``q4e_min`` in Sigma^-1, with its sign, so the output stays finite there.

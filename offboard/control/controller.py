@@ -24,7 +24,7 @@ def _mat(K: np.ndarray) -> Mat3:
 
 @dataclass(frozen=True)
 class Limits:
-    """Saturations the paper leaves open (Remark 4, DESIGN.md item 8).
+    """Saturations the paper leaves open (Remark 4, conventions note 8).
 
     ``tilt_max_rad`` bounds the angle between u_t and body e3 (the R_1 correction);
     ``theta3_min`` keeps g - p_d''_z positive (Lemma 1); ``q4e_min`` keeps Sigma^-1 finite;
@@ -36,7 +36,7 @@ class Limits:
     below this gate (conditional integration). The integrator is there for constant offsets
     (Remark 5), which leave e_v near zero; its mode is slow (about 8 s with Table 1), so charging
     it during a fast transient, such as the reference velocity step of 0.59 m/s when the
-    figure-8 starts (DESIGN.md item 10), leaves an error that takes tens of seconds to unwind.
+    figure-8 starts (conventions note 10), leaves an error that takes tens of seconds to unwind.
     With Table 1 the nominal RMSE from 3 s after the figure-8's start is about 7 mm without the
     gate and about 4.5 mm with a 0.2 m/s gate. ``math.inf`` gives the paper's law as written.
 
@@ -110,7 +110,7 @@ def _clip(x: float, lim: float) -> float:
 
 
 def _lift(q: Quat, prev: Quat | None) -> Quat:
-    """Path lifting (DESIGN.md item 9): the sign of q that is continuous with ``prev``."""
+    """Path lifting (conventions note 9): the sign of q that is continuous with ``prev``."""
     if prev is not None and q[0] * prev[0] + q[1] * prev[1] + q[2] * prev[2] + q[3] * prev[3] < 0:
         return (-q[0], -q[1], -q[2], -q[3])
     return q
@@ -152,7 +152,7 @@ class LyapunovController:
 
     Notes
     -----
-    Algebraic loop (DESIGN.md item 6): the second derivative of u_t needs the vehicle's angular
+    Algebraic loop (conventions note 6): the second derivative of u_t needs the vehicle's angular
     acceleration, which depends on the torque being computed. It is broken by using
     ``state.w_dot_body`` when given (an estimate), else the model J^-1 (tau_prev - w x J w) with the
     previous step's torque. Likewise the vehicle's jerk uses the previous thrust with its rate

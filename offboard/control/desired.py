@@ -85,7 +85,7 @@ def desired_attitude(
 
     R_1 e_3 = u_t/|u_t| with b_d = e_1 (Eqs. 28-29); R_2 e_3 = theta/|theta| with
     d_psi = (cos psi_d, sin psi_d, 0) (Eqs. 30-31). Returns (R_d, omega_d, omega_d_dot, R_1).
-    DESIGN.md item 5: Eq. 36's R_1 is right, Appendix B's R_1^T is not.
+    conventions note 5: Eq. 36's R_1 is right, Appendix B's R_1^T is not.
     """
     n1, n1_d, n1_dd = normalize_with_rates(u_t, u_t_d, u_t_dd)
     R1, w1, w1_dot = frame_with_rates(n1, n1_d, n1_dd, E1, ZERO, ZERO)

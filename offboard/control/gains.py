@@ -13,7 +13,7 @@ Diag3 = tuple[float, float, float]
 
 @dataclass(frozen=True)
 class Gains:
-    """LQR weights. Defaults are the paper's Table 1, read as DESIGN.md item 4 says:
+    """LQR weights. Defaults are the paper's Table 1, read as conventions note 4 says:
     R_p = 110 I, R_q = 92 I and Q_eta = diag(8, 8, 8) x 10 = 80 I."""
 
     Q_p: Diag3 = (5e3, 5e3, 2.5e3)
@@ -71,7 +71,7 @@ class LqrGains:
 
 
 def lqr_gains(gains: Gains = PAPER_GAINS) -> LqrGains:
-    """Solve the two algebraic Riccati equations with python-control (DESIGN.md item 3: Eq. 50
+    """Solve the two algebraic Riccati equations with python-control (conventions note 3: Eq. 50
     is the ARE, not a Lyapunov equation)."""
     A, B = position_system()
     Q = np.diag([*gains.Q_p, *gains.Q_v, *gains.Q_eta])

@@ -69,7 +69,7 @@ def position_control(
     acceleration and jerk (measured or modelled): d/dt u* = -w x u* + R^T a_fb' and
     d²/dt² u* = -w' x u* - w x u*' - w x (R^T a_fb') + R^T a_fb''.
 
-    Saturation (Remark 4, DESIGN.md item 8): the horizontal part (u1, u2) is scaled so that it
+    Saturation (Remark 4, conventions note 8): the horizontal part (u1, u2) is scaled so that it
     stays within sin(tilt_max) |theta|; then the + root of Eq. 33, s = sqrt(|theta|² - u1² - u2²),
     is real and at least cos(tilt_max) |theta| > 0 (Lemma 1), and T = m (s - u3) is clipped to
     [0, T_max]. u_t = (u1, u2, s) does not depend on u3, so the thrust clip leaves R_d alone.

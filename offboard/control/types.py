@@ -1,6 +1,6 @@
 """Values that travel between the controller and the code around it.
 
-Frames and conventions are those of ``shared/DESIGN.md``: NED inertial frame, FRD body frame,
+Frames and conventions are those of ``docs/conventions.md``: NED inertial frame, FRD body frame,
 quaternions scalar-last ``[qx, qy, qz, qw]`` rotating body to NED.
 """
 
