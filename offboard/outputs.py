@@ -38,12 +38,13 @@ it commands (plant-sitl's: 2 zeta omega = 19 1/s), so that the two loops stay ap
 
 ATTITUDE_READERS = ("px4", "ardupilot")
 """How a vehicle reads an attitude with body rates in SET_ATTITUDE_TARGET (:func:`reader_of`)."""
-BEST_SETPOINT_OUTPUT = {"px4": "rates", "ardupilot": "attitude"}
+BEST_SETPOINT_OUTPUT = {"px4": "attitude", "ardupilot": "attitude"}
 """What ``--output auto`` flies where actuator targets are not taken, by reader: the output with
 the lower lockstep RMSE on the paper's scenario (``quad-demo --output X [--px4-version 1.14 |
---autopilot ardupilot]``, docs/conformance.md): on PX4 the attitude output has no roll and
-pitch feed-forward (PX4 takes only a yaw rate with an attitude), so the rate output, which
-closes the attitude loop here with omega_d as feed-forward, tracks better."""
+--autopilot ardupilot]``, docs/conformance.md). On both the attitude output tracks better than
+the rate output, which closes the attitude loop here at the offboard's rate (PX4 3.33 against
+6.36 mm, ArduCopter 5.64 against 6.44), PX4's without the roll and pitch feed-forward it does
+not take."""
 ROLL_PITCH_RATE_IGNORE = 0b011
 ATTITUDE_IGNORE = 0b1000_0000
 
@@ -180,7 +181,7 @@ def choose_output(requested: str, autopilot: int, version) -> tuple[str, str]:
     """``(output, why)`` for ``--output requested`` on this vehicle (see
     :func:`takes_actuator_targets`): ``auto`` is the paper's full controller where actuator
     targets are known to be taken, else the output that tracks best on that firmware
-    (:data:`BEST_SETPOINT_OUTPUT`). ValueError, naming ``--output rates``, when actuator
+    (:data:`BEST_SETPOINT_OUTPUT`). ValueError, naming ``--output attitude``, when actuator
     targets are asked for and would not be taken; asked for where it cannot be told, they are
     tried (the vehicle's refusal or a take-off without motor response stops the flight).
 
@@ -214,7 +215,7 @@ def choose_output(requested: str, autopilot: int, version) -> tuple[str, str]:
     if requested == "actuators" and takes is False:
         raise ValueError(
             f"{why}: the vehicle would not take the paper's actuator targets. Fly it with "
-            "--output rates (or --output attitude); nothing was armed"
+            "--output attitude (or --output rates); nothing was armed"
         )
     return requested, why
 

@@ -304,7 +304,7 @@ class OffboardRunner:
                     and refuses_actuator_targets(msg.text)):  # fmt: skip
                 raise FlightError(
                     f"the vehicle refuses the actuator targets ({msg.text!r}): fly it with "
-                    "--output rates (or --output attitude); nothing was armed"
+                    "--output attitude (or --output rates); nothing was armed"
                 )
         elif kind == "TIMESYNC":
             self.latency.on_timesync(msg.tc1, msg.ts1)
@@ -399,7 +399,7 @@ class OffboardRunner:
         if self.output == "actuators":
             return (
                 f"{why}: does it take the arming but not the actuator targets (then fly it with "
-                "--output rates), or is it far heavier than the nominal vehicle?"
+                "--output attitude), or is it far heavier than the nominal vehicle?"
             )
         return f"{why} (output {self.output}): is it far heavier than the nominal vehicle?"
 

@@ -444,7 +444,7 @@ class Commands:
         v.flight.offboard_target(None)
         if v.commander.target_received(v.now_us):
             v.thrust_n, v.torque_nm = thrust_n, torque_nm
-            v.apply_motors()
+            v.apply_motors(allocated=False)
             link.stats.targets_applied += 1
         else:
             link.stats.targets_ignored += 1

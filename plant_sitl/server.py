@@ -49,6 +49,7 @@ from plant_sitl.link import (
     receive,
 )
 from plant_sitl.mission_store import MissionStore
+from plant_sitl.mixer import allocate_px4
 from plant_sitl.motors import HoverThrustLearner, MotorModel
 from plant_sitl.param_protocol import ParamProtocol
 from plant_sitl.streams import (
@@ -257,9 +258,23 @@ class VehicleServer:
             for link in self.links:
                 streams.heartbeat(self, link)
 
-    def apply_motors(self) -> None:
-        """Command the rigid body: the thrust and torque while armed, nothing disarmed."""
-        if self.commander.armed:
+    def apply_motors(self, allocated: bool = True) -> None:
+        """Command the rigid body while armed (nothing disarmed).
+
+        Parameters
+        ----------
+        allocated : bool
+            True (the vehicle's own loops): the thrust and torque as the firmware's mixer
+            allocates them to the motors, roll and pitch before yaw
+            (``plant_sitl.mixer.allocate_px4``; ArduCopter's own rule is not emulated).
+            False (the offboard's actuator targets): each motor clipped on its own, as the
+            in-process simulation flies them (docs/conformance.md, **Differs**).
+        """
+        if self.commander.armed and allocated:
+            v = self.vehicle
+            self.quad.set_command(*allocate_px4(self.thrust_n, self.torque_nm, v.arm_length_m,
+                                                v.c_d_m, v.motor_thrust_max_n))  # fmt: skip
+        elif self.commander.armed:
             self.quad.set_command(self.thrust_n, self.torque_nm)
         else:
             self.quad.set_command(0.0, np.zeros(3))

@@ -18,12 +18,12 @@ from tools.simulation import get_case
 
 ACTUATORS_RMSE_M = 4.56e-3  # test_mav_loop: the paper scenario with --output actuators
 TODAY_M = {
-    ("px4", "attitude"): 18.17e-3,  # PX4 feeds forward only the yaw rate with an attitude
-    ("px4", "rates"): 7.15e-3,
-    ("ardupilot", "attitude"): 6.63e-3,
-    ("ardupilot", "rates"): 7.01e-3,
+    ("px4", "attitude"): 3.33e-3,  # PX4 feeds forward only the yaw rate with an attitude
+    ("px4", "rates"): 6.36e-3,
+    ("ardupilot", "attitude"): 5.64e-3,
+    ("ardupilot", "rates"): 6.44e-3,
 }
-AUTO = {"px4": "rates", "ardupilot": "attitude"}  # offboard.outputs.BEST_SETPOINT_OUTPUT
+AUTO = {"px4": "attitude", "ardupilot": "attitude"}  # offboard.outputs.BEST_SETPOINT_OUTPUT
 
 
 @pytest.mark.slow
@@ -71,12 +71,12 @@ def test_a_vehicle_that_takes_no_actuator_targets_is_refused_before_anything_spi
     """Against plant-sitl as PX4 1.14 (no actuator targets in OFFBOARD; its AUTOPILOT_VERSION
     says the release and lacks the capability) and as ArduCopter (which never took them and
     ignores them without a word), the default output stops before take-off with a message
-    naming --output rates; the vehicle never armed."""
+    naming --output attitude; the vehicle never armed."""
     run = fly_loopback(tmp_path, "hover", SHORT_HOVER, ["--lockstep", *plant_args],
                        timeout_s=300, autopilot=autopilot)  # fmt: skip
     out = run.offboard_out.read_text()
     assert run.offboard_rc == 1, run.output()
-    assert why in out and "--output rates" in out, out
+    assert why in out and "--output attitude" in out, out
     assert "nothing was armed" in out
     assert "Armed: " not in run.plant_out.read_text()
 
@@ -84,7 +84,7 @@ def test_a_vehicle_that_takes_no_actuator_targets_is_refused_before_anything_spi
 @pytest.mark.parametrize(
     ("autopilot", "plant_args", "chosen", "why", "firmware"),
     [
-        ("px4", ["--px4-version", "1.14"], "rates", "PX4 1.14.3: PX4 removed actuator targets",
+        ("px4", ["--px4-version", "1.14"], "attitude", "PX4 1.14.3: PX4 removed actuator targets",
          "PX4 1.14.3 release"),
         ("px4", [], "actuators", "PX4 1.13.3 takes actuator targets in OFFBOARD",
          "PX4 1.13.3 release"),
@@ -111,12 +111,12 @@ def test_a_take_off_that_never_leaves_the_ground_is_given_up_and_disarmed(tmp_pa
     """The last refusal signal a vehicle can give is none at all: the motors do not answer. A
     vehicle ten times the nominal mass cannot lift off with what the controller asks; after
     1.5 s of more than 1.1 times the nominal weight asked for on the ground, the offboard
-    disarms it and exits 1, naming --output rates for the vehicle that ignores the targets."""
+    disarms it and exits 1, naming --output attitude for the vehicle that ignores the targets."""
     run = fly_loopback(tmp_path, "hover", SHORT_HOVER, ["--lockstep", "--mass-scale", "10"],
                        timeout_s=300)  # fmt: skip
     out = run.offboard_out.read_text()
     assert run.offboard_rc == 1, run.output()
-    assert "no motor response: 1.5 s" in out and "--output rates" in out, out
+    assert "no motor response: 1.5 s" in out and "--output attitude" in out, out
     assert "(disarmed on the ground)" in out
     truth = read_csv(run.truth_log)
     assert max(-truth["z_m"]) < 0.05 and truth["armed"][-1] == 0

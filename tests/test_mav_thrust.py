@@ -1,11 +1,11 @@
-"""The thrust scale in flight of the output ``--output auto`` picks (rates on PX4, attitude on
-ArduCopter): plant-sitl as PX4 1.14 (OFFBOARD, UDP) and as ArduCopter (GUIDED, TCP) with its
-hover thrust parameter 30 % high and 30 % low, and with quadratic motors the firmware does not
-compensate (``--motor-curve 1``: PX4's THR_MDL_FAC 0, ArduCopter's MOT_THST_EXPO 0.65), flown
-in lockstep by the offboard with its in-flight estimate (``offboard.thrust_scale``). A short
-paper mission (take-off, climb, 6 s of the figure-8); each must track within ``BOUND`` times
-the nominal flight's RMSE, and the offboard must say what it found. Then ArduCopter's learned
-MOT_THST_HOVER, read after such a flight."""
+"""The thrust scale in flight of the output ``--output auto`` picks (attitude on both): plant-sitl
+as PX4 1.14 (OFFBOARD, UDP) and as ArduCopter (GUIDED, TCP) with its hover thrust parameter 30 %
+high and 30 % low, and with quadratic motors the firmware does not compensate (``--motor-curve
+1``: PX4's THR_MDL_FAC 0, ArduCopter's MOT_THST_EXPO 0.65), flown in lockstep by the offboard
+with its in-flight estimate (``offboard.thrust_scale``). A short paper mission (take-off, climb,
+6 s of the figure-8); each must track within ``BOUND_M``, and the offboard must say what it
+found. Then ArduCopter's learned MOT_THST_HOVER, read after such a
+flight."""
 
 from __future__ import annotations
 
@@ -24,14 +24,13 @@ from tools.simulation import get_case
 SHORT = {"t_end_s": 16.0}
 """The paper mission to 6 s into the figure-8 (its first 6 s after the start carry the step)."""
 TRUE_HOVER = 0.5 * 9.81 / 12.0  # AR.Drone 2.0: 0.5 kg against 12 N (0.4087)
-OUTPUT = {"px4": "rates", "ardupilot": "attitude"}  # offboard.outputs.BEST_SETPOINT_OUTPUT
-NOMINAL_RMSE_M = {"px4": 13.18e-3, "ardupilot": 9.60e-3}
-"""The short mission's RMSE with the parameter right and the curve linear (``quad-demo
---output rates --px4-version 1.14 --param t_end_s=16``, and ``--output attitude --autopilot
-ardupilot``; it is scored from 3 s after the figure-8's start, whose step still shows)."""
-BOUND = 2.5
-"""Without the estimate the same flights stall on the ground (30 % low: the take-off's
-no-response check) or track about 8 times worse (30 % high: 94 mm on the paper mission)."""
+OUTPUT = {"px4": "attitude", "ardupilot": "attitude"}  # offboard.outputs.BEST_SETPOINT_OUTPUT
+BOUND_M = 30e-3
+"""Each must track within this: without the estimate the same flights stall on the ground (30 %
+low: the take-off's no-response check) or leave 94 mm (30 % high, the paper mission). A bound
+on the error, not a multiple of the nominal: the nominal attitude output on PX4 (2.2 mm) leaves
+so little that the z error the scale's first seconds leave dominates (about 10 mm with the
+hover parameter 30 % off, 23 mm with quadratic motors)."""
 CASES = {
     "hover thrust 30 % high": ["--hover-thrust", f"{1.3 * TRUE_HOVER:.4f}"],
     "hover thrust 30 % low": ["--hover-thrust", f"{0.7 * TRUE_HOVER:.4f}"],
@@ -61,7 +60,7 @@ def test_a_wrong_thrust_scale_is_found_in_flight_and_tracked_through(tmp_path, a
     case_ = get_case("nominal")
     loop = score_run(run, get_mission("paper", **SHORT), case_,
                      load_vehicle_model().motor_thrust_max_n)  # fmt: skip
-    assert loop.metrics.rmse_m <= BOUND * NOMINAL_RMSE_M[autopilot], loop.metrics
+    assert loop.metrics.rmse_m <= BOUND_M, loop.metrics
     truth = read_csv(run.truth_log)
     assert truth["armed"][-1] == 0 and abs(truth["z_m"][-1]) < 0.01  # landed and disarmed
 

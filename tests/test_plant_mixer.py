@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from plant_sitl import load_vehicle_model, mix, mixer_matrix, unmix
+from plant_sitl.mixer import allocate_px4
 
 VEH = load_vehicle_model()
 L, CD = VEH.arm_length_m, VEH.c_d_m
@@ -62,3 +63,44 @@ def test_normalisation_is_reached_by_extreme_motor_sets() -> None:
 def test_bad_input_is_refused(call, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         call()
+
+
+TMAX = VEH.motor_thrust_max_n
+HOVER_N = VEH.hover_thrust_n
+
+
+def test_a_demand_the_motors_can_give_is_allocated_unchanged() -> None:
+    torque = [0.01, -0.02, 0.003]
+    thrust_n, torque_nm = allocate_px4(HOVER_N, torque, L, CD, TMAX)
+    assert thrust_n == HOVER_N and torque_nm.tolist() == torque  # bit for bit
+
+
+def test_a_yaw_demand_past_its_authority_keeps_roll_pitch_and_thrust() -> None:
+    """PX4's order: roll and pitch are kept whole, the thrust is not raised, and yaw takes what
+    is left (a motor pair at zero: the yaw authority at this thrust)."""
+    roll_pitch = (0.05, -0.03)
+    thrust_n, torque_nm = allocate_px4(HOVER_N, [*roll_pitch, 10.0], L, CD, TMAX)
+    assert thrust_n == pytest.approx(HOVER_N, abs=1e-12)
+    assert torque_nm[:2] == pytest.approx(roll_pitch, abs=1e-12)
+    motors = unmix(thrust_n, torque_nm, L, CD)
+    assert min(motors) == pytest.approx(0.0, abs=1e-12) and max(motors) <= 1.15 * TMAX
+    assert 0.0 < torque_nm[2] < 10.0
+    per_axis = allocate_px4(HOVER_N, [0.0, 0.0, -10.0], L, CD, TMAX)[1]
+    assert per_axis[2] < 0.0  # the sign of the demand is kept
+
+
+def test_a_thrust_demand_past_the_motors_is_lowered_to_keep_the_roll() -> None:
+    thrust_n, torque_nm = allocate_px4(4 * TMAX, [0.1, 0.0, 0.0], L, CD, TMAX)
+    assert thrust_n < 4 * TMAX and torque_nm[0] == pytest.approx(0.1, abs=1e-12)
+    assert max(unmix(thrust_n, torque_nm, L, CD)) == pytest.approx(TMAX, abs=1e-12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(0.0, 3 * 4 * TMAX), st.lists(st.floats(-2.0, 2.0), min_size=3, max_size=3))
+def test_the_allocation_never_adds_thrust(thrust, torque) -> None:
+    """Neither the allocation nor the motors' clip after it (PX4's ``clipActuatorSetpoint``)
+    gives more thrust than asked."""
+    thrust_n, torque_nm = allocate_px4(thrust, torque, L, CD, TMAX)
+    assert thrust_n <= thrust + 1e-9
+    motors = np.clip(unmix(thrust_n, torque_nm, L, CD), 0.0, TMAX)
+    assert motors.sum() <= thrust + 1e-9

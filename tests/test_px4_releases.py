@@ -70,8 +70,8 @@ def test_px4_1_14_announces_actuator_targets_yet_the_offboard_does_not_send_them
     msg = _version(plant)
     assert msg.capabilities & ACTUATOR_BIT
     assert takes_actuator_targets(PX4, msg)[0] is False
-    assert choose_output("auto", PX4, msg)[0] == "rates"
-    with pytest.raises(ValueError, match="--output rates"):
+    assert choose_output("auto", PX4, msg)[0] == "attitude"
+    with pytest.raises(ValueError, match="--output attitude"):
         choose_output("actuators", PX4, msg)
 
 
@@ -119,8 +119,7 @@ class _Version:
 def test_the_release_decides_the_bit_only_where_there_is_none(autopilot, version, takes):
     assert takes_actuator_targets(autopilot, version)[0] is takes
     chosen = choose_output("auto", autopilot, version)[0]
-    best = "attitude" if autopilot == ARDUPILOT else "rates"
-    assert chosen == ("actuators" if takes else best)
+    assert chosen == ("actuators" if takes else "attitude")
 
 
 def test_an_unknown_release_is_refused_naming_those_there_are():
