@@ -3,7 +3,8 @@
 ``Commands.handle`` takes one accepted message of a link: COMMAND_LONG and COMMAND_INT
 (arm/disarm, set mode, take-off, land, return, set/get message interval, request message,
 capabilities; parameters as ``command_params`` reads them, NaN where MAVLink allows it),
-SET_MODE, TIMESYNC, MISSION_REQUEST_LIST and the OFFBOARD setpoints
+SET_MODE, TIMESYNC, the mission protocol's messages (``plant_sitl.mission_protocol``) and the
+OFFBOARD setpoints
 (SET_ACTUATOR_CONTROL_TARGET, SET_POSITION_TARGET_LOCAL_NED, SET_ATTITUDE_TARGET). The arming
 and mode rules are the commander's; this module reads the MAVLink fields, asks it, and answers:
 every command gets a COMMAND_ACK with an honest result, a refusal the result code and the
@@ -29,6 +30,14 @@ from plant_sitl.command_params import (
 )
 from plant_sitl.commander import AUTO_TAKEOFF, REJECT_MODE_TEXT, Decision
 from plant_sitl.link import Link, interval_us_from_hz
+from plant_sitl.mission_protocol import (
+    Current,
+    Reply,
+    Store,
+    Text,
+    View,
+    is_protocol_item,
+)
 from plant_sitl.navigator import LOITER, takeoff_altitude
 from plant_sitl.rotation import yaw_from_quat
 from plant_sitl.setpoints import (
@@ -60,6 +69,15 @@ _RELATIVE_ALT_FRAMES = frozenset(
     {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
 )
 
+
+MISSION_MESSAGES = frozenset(
+    {
+        "MISSION_COUNT", "MISSION_ITEM", "MISSION_ITEM_INT", "MISSION_REQUEST_LIST",
+        "MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK", "MISSION_CLEAR_ALL",
+        "MISSION_SET_CURRENT", "MISSION_WRITE_PARTIAL_LIST",
+    }
+)  # fmt: skip
+"""The messages of the mission protocol."""
 
 _NAVIGATOR_SEVERITY = {"info": mavlink.MAV_SEVERITY_INFO, "critical": mavlink.MAV_SEVERITY_CRITICAL}
 
@@ -103,7 +121,7 @@ class Commands:
                 link.conn.mav.timesync_send(v.now_us * 1000, msg.ts1)
         elif kind.startswith("PARAM_"):
             v.params.handle(link, msg)
-        elif kind in ("MISSION_REQUEST_LIST", "MISSION_CLEAR_ALL", "MISSION_COUNT"):
+        elif kind in MISSION_MESSAGES and is_protocol_item(msg, v.ardupilot):
             self._mission(link, msg)
         elif kind == "FILE_TRANSFER_PROTOCOL" and not v.ardupilot:
             self._ftp(link, msg)
@@ -120,23 +138,32 @@ class Commands:
             )
 
     def _mission(self, link: Link, msg) -> None:
-        """The mission protocol for every mission type: the vehicle holds no mission (an empty
-        one is listed; clearing, or uploading an empty one, is accepted; a mission with items
-        is refused as unsupported: it flies no AUTO.MISSION)."""
-        if msg.target_system not in (0, self.vehicle.config.system_id):
+        """The mission protocol (``plant_sitl.mission_protocol``) for every mission type."""
+        v = self.vehicle
+        if msg.target_system not in (0, v.config.system_id):
             link.rx.wrong_target += 1
             return
-        peer = (msg.get_srcSystem(), msg.get_srcComponent())
-        mission_type = getattr(msg, "mission_type", mavlink.MAV_MISSION_TYPE_MISSION)
-        kind = msg.get_type()
-        if kind == "MISSION_REQUEST_LIST":
-            link.conn.mav.mission_count_send(*peer, 0, mission_type)
-            return
-        result = mavlink.MAV_MISSION_ACCEPTED
-        if kind == "MISSION_COUNT" and msg.count > 0:
-            result = mavlink.MAV_MISSION_UNSUPPORTED
-            self.vehicle.statustext(mavlink.MAV_SEVERITY_WARNING, "Mission upload: not supported")
-        link.conn.mav.mission_ack_send(*peer, result, mission_type)
+        self.apply_mission(v.mission_protocol.handle(msg, v.links.index(link), self.mission_view(),
+                                                     v.missions))  # fmt: skip
+
+    def mission_view(self) -> View:
+        """What the mission protocol reads of the vehicle."""
+        v = self.vehicle
+        home = geodetic_from_ned(v.flight.navigator.home_ned, v.config.home)
+        return View(v.config.system_id, v.config.component_id, v.ardupilot, home, v.now_us)
+
+    def apply_mission(self, actions) -> None:
+        """Carry out the mission protocol's actions."""
+        v = self.vehicle
+        for action in actions:
+            if isinstance(action, Reply):
+                getattr(v.links[action.link].conn.mav, action.method + "_send")(*action.args)
+            elif isinstance(action, Text):
+                v.statustext(action.severity, action.text)
+            elif isinstance(action, Store):
+                v.missions.replace(action.mission_type, action.items)
+            elif isinstance(action, Current):
+                v.mission_protocol.current_seq = action.seq
 
     # --- answers -----------------------------------------------------------------------------
     def _ack(self, link: Link, msg, command: int, result: int) -> None:

@@ -48,6 +48,7 @@ from plant_sitl.link import (
     parse_link_url,
     receive,
 )
+from plant_sitl.mission_protocol import MissionProtocol
 from plant_sitl.mission_store import MissionStore
 from plant_sitl.motors import HoverThrustLearner, MotorModel
 from plant_sitl.param_protocol import ParamProtocol
@@ -172,6 +173,7 @@ class VehicleServer:
         self.commands = Commands(self)
         self.missions = MissionStore()
         """The mission, fence and rally lists the mission protocol wrote."""
+        self.mission_protocol = MissionProtocol()
         self._loop_ticks = max(1, round(config.physics_hz / LOOP_HZ))
         self._loop_countdown = 0
         self.battery = Battery()
@@ -404,6 +406,8 @@ class VehicleServer:
         self.quad.advance(n * self.tick_us * 1e-6)
         self.now_us += n * self.tick_us
         self._supervise()
+        if self.mission_protocol.busy:
+            self.commands.apply_mission(self.mission_protocol.tick(self.commands.mission_view()))
         if self.rejections.due(self.now_us):
             for text in self.rejections.link_texts(self.now_us, self.links):
                 self.statustext(mavlink.MAV_SEVERITY_WARNING, text)
