@@ -42,6 +42,7 @@ _HOLD = (px4.MAIN_AUTO, px4.SUB_AUTO_LOITER)
 _TAKEOFF = (px4.MAIN_AUTO, px4.SUB_AUTO_TAKEOFF)
 _RTL = (px4.MAIN_AUTO, px4.SUB_AUTO_RTL)
 _LAND = (px4.MAIN_AUTO, px4.SUB_AUTO_LAND)
+_MISSION = (px4.MAIN_AUTO, px4.SUB_AUTO_MISSION)
 GUIDED_BEHAVIOUR = (px4.MAIN_OFFBOARD, 0)
 GUIDED_NOGPS_BEHAVIOUR = (px4.MAIN_OFFBOARD, 1)
 
@@ -55,6 +56,7 @@ BEHAVIOUR: dict[int, tuple[int, int]] = {
     ac.GUIDED_NOGPS: GUIDED_NOGPS_BEHAVIOUR,
     ac.RTL: _RTL,
     ac.LAND: _LAND,
+    ac.AUTO: _MISSION,
 }
 """What the vehicle's loops fly in each ArduCopter mode flown here (the navigator's
 behaviours, named by PX4's modes)."""
@@ -175,8 +177,10 @@ class ArduCopterCommander(Commander):
         descent, still RTL)."""
         if self.mode in ac.GUIDED_MODES and next_mode == _HOLD:
             return self._engage(_HOLD)
-        if self.mode == ac.RTL and next_mode == _LAND:
+        if self.mode in (ac.RTL, ac.AUTO) and next_mode == _LAND:
             return self._engage(_LAND)
+        if self.mode == ac.AUTO and next_mode == _RTL:  # a mission's RTL, flown within AUTO
+            return self._engage(_RTL)
         return self._set_mode(ac.LOITER if next_mode == _HOLD else ac.LAND, "done")
 
     # --- supervision -------------------------------------------------------------------------
@@ -188,7 +192,7 @@ class ArduCopterCommander(Commander):
         """What the built-in modes do this tick (None: disarmed, or GUIDED: its own)."""
         if not self.builtin_flying:
             return None
-        if on_ground and self.behaviour not in (_LAND, _TAKEOFF):
+        if on_ground and self.behaviour not in (_LAND, _TAKEOFF, _MISSION):
             return BuiltinCommand.IDLE
         return BuiltinCommand.FLY
 

@@ -29,6 +29,8 @@ REQUIRED: dict[int, tuple[int, ...]] = {
     mavlink.MAV_CMD_GET_MESSAGE_INTERVAL: (1,),
     mavlink.MAV_CMD_REQUEST_MESSAGE: (1,),  # message id; params 2-7 message-specific
     mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: (),
+    mavlink.MAV_CMD_MISSION_START: (),  # first/last item NaN: from the current one to the end
+    mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: (1,),  # the item
 }
 """The commands the vehicle carries out, with the (1-based) parameters that must be given."""
 

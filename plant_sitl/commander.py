@@ -35,6 +35,7 @@ POSCTL = (px4.MAIN_POSCTL, 0)
 OFFBOARD = (px4.MAIN_OFFBOARD, 0)
 AUTO_LAND = (px4.MAIN_AUTO, px4.SUB_AUTO_LAND)
 AUTO_TAKEOFF = (px4.MAIN_AUTO, px4.SUB_AUTO_TAKEOFF)
+AUTO_MISSION = (px4.MAIN_AUTO, px4.SUB_AUTO_MISSION)
 
 FLOWN_MODES: frozenset[tuple[int, int]] = frozenset(
     {
@@ -42,6 +43,7 @@ FLOWN_MODES: frozenset[tuple[int, int]] = frozenset(
         POSCTL,
         AUTO_TAKEOFF,
         (px4.MAIN_AUTO, px4.SUB_AUTO_LOITER),
+        AUTO_MISSION,
         (px4.MAIN_AUTO, px4.SUB_AUTO_RTL),
         AUTO_LAND,
         (px4.MAIN_OFFBOARD, 0),
@@ -149,7 +151,7 @@ class FirmwareRelease(Protocol):
 class BuiltinCommand(enum.Enum):
     """What the built-in modes do with the motors this tick."""
 
-    IDLE = "idle"  # on the ground outside AUTO.LAND and AUTO.TAKEOFF: motors at zero
+    IDLE = "idle"  # on the ground outside AUTO.LAND, .TAKEOFF, .MISSION: motors at zero
     FLY = "fly"  # the built-in loops fly the mode
 
 
@@ -409,7 +411,7 @@ class Commander:
         """What the built-in modes do this tick (None: they do not fly; OFFBOARD or disarmed)."""
         if not self.builtin_flying:
             return None
-        if on_ground and self.mode not in (AUTO_LAND, AUTO_TAKEOFF):
+        if on_ground and self.mode not in (AUTO_LAND, AUTO_TAKEOFF, AUTO_MISSION):
             return BuiltinCommand.IDLE
         return BuiltinCommand.FLY
 

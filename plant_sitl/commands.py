@@ -30,14 +30,8 @@ from plant_sitl.command_params import (
 )
 from plant_sitl.commander import AUTO_TAKEOFF, REJECT_MODE_TEXT, Decision
 from plant_sitl.link import Link, interval_us_from_hz
-from plant_sitl.mission_protocol import (
-    Current,
-    Reply,
-    Store,
-    Text,
-    View,
-    is_protocol_item,
-)
+from plant_sitl.mission_commands import MissionCommands
+from plant_sitl.mission_protocol import is_protocol_item
 from plant_sitl.navigator import LOITER, takeoff_altitude
 from plant_sitl.rotation import yaw_from_quat
 from plant_sitl.setpoints import (
@@ -92,6 +86,7 @@ class Commands:
     def __init__(self, vehicle: VehicleServer) -> None:
         self.vehicle = vehicle
         self._refusal_reported_us = -(10**12)
+        self.mission = MissionCommands(vehicle)
 
     def handle(self, link: Link, msg) -> None:
         """React to one received message."""
@@ -143,27 +138,7 @@ class Commands:
         if msg.target_system not in (0, v.config.system_id):
             link.rx.wrong_target += 1
             return
-        self.apply_mission(v.mission_protocol.handle(msg, v.links.index(link), self.mission_view(),
-                                                     v.missions))  # fmt: skip
-
-    def mission_view(self) -> View:
-        """What the mission protocol reads of the vehicle."""
-        v = self.vehicle
-        home = geodetic_from_ned(v.flight.navigator.home_ned, v.config.home)
-        return View(v.config.system_id, v.config.component_id, v.ardupilot, home, v.now_us)
-
-    def apply_mission(self, actions) -> None:
-        """Carry out the mission protocol's actions."""
-        v = self.vehicle
-        for action in actions:
-            if isinstance(action, Reply):
-                getattr(v.links[action.link].conn.mav, action.method + "_send")(*action.args)
-            elif isinstance(action, Text):
-                v.statustext(action.severity, action.text)
-            elif isinstance(action, Store):
-                v.missions.replace(action.mission_type, action.items)
-            elif isinstance(action, Current):
-                v.mission_protocol.current_seq = action.seq
+        self.mission.handle(link, msg)
 
     # --- answers -----------------------------------------------------------------------------
     def _ack(self, link: Link, msg, command: int, result: int) -> None:
@@ -255,6 +230,8 @@ class Commands:
             self._reposition(link, msg, command)
         elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self._request_mode(link, msg, cmd, v.commander.RTL)
+        elif cmd in (mavlink.MAV_CMD_MISSION_START, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT):
+            self.mission.command(link, msg, command, self)
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             self._set_message_interval(link, msg, int(command.param(1, 0)), command.param(2, 0))
         elif cmd == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
@@ -363,7 +340,16 @@ class Commands:
         self, link: Link, msg, cmd: int | None, mode: tuple[int, int], alt_m: float | None = None
     ) -> None:
         v = self.vehicle
+        said = self.mission.mode_refusal(mode)
+        if said:  # the mission mode without a mission it can fly (plant_sitl.mission_commands)
+            for text in said[:-1]:
+                v.statustext(mavlink.MAV_SEVERITY_CRITICAL, text)
+            self._refused(link, msg, cmd, said[-1], "mode")
+            return
+        entering = self.mission.entering(mode)
         decision = v.commander.request_mode(mode, v.now_us, _requester(msg), alt_m)
+        if decision.ok and entering:
+            self.mission.start()
         self._decide(link, msg, cmd, decision)
 
     def _set_message_interval(self, link: Link, msg, msg_id: int, interval: float) -> None:

@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from plant_sitl.autopilot import AttitudeSetpoint, BuiltinAutopilot, Setpoint
-from plant_sitl.navigator import LAND, Navigator
+from plant_sitl.mission_exec import MissionRun, MissionSettings
+from plant_sitl.navigator import LAND, MISSION, RTL, Navigator
 from plant_sitl.rotation import yaw_from_quat
 from quadlink import px4
 
@@ -34,6 +35,10 @@ class FlightModes:
         """PX4's second publisher: a SET_ATTITUDE_TARGET with an attitude and rates also
         publishes ``vehicle_rates_setpoint``, which the rate loop flies until the attitude
         loop next publishes its own (``quadlink.px4_release``): one loop step here."""
+        self.mission: MissionRun | None = None
+        """The mission the mission mode flies (``plant_sitl.mission_exec``)."""
+        self.mission_settings = MissionSettings(acceptance_radius_m=10.0, cruise_m_s=5.0)
+        """PX4's NAV_ACC_RAD, NAV_MC_ALT_RAD, MPC_XY_CRUISE defaults."""
 
     def armed_at(self, p_ned: np.ndarray) -> None:
         """Arming: home is here."""
@@ -80,7 +85,11 @@ class FlightModes:
     ) -> tuple[float, np.ndarray, tuple[int, int] | None]:
         """``(thrust_n, torque_nm, next_mode)`` of the built-in mode for the estimate;
         ``next_mode`` when the mode is done (take-off reached, home reached), else None."""
-        sp, next_mode = self.navigator.setpoint(p_ned)
+        if self.navigator.mode == MISSION and self.mission is not None:
+            sp, handover = self.mission.setpoint(p_ned, dt_s)
+            next_mode = {"rtl": RTL, "land": LAND}.get(handover)
+        else:
+            sp, next_mode = self.navigator.setpoint(p_ned)
         thrust, torque = self.autopilot.track(sp, p_ned, v_ned, q, w_body, dt_s)
         return thrust, torque, next_mode
 

@@ -35,6 +35,7 @@ import numpy as np
 from plant_sitl.arducopter import GUIDED_NOGPS_BEHAVIOUR
 from plant_sitl.autopilot import AttitudeSetpoint, Setpoint
 from plant_sitl.flight import FlightModes, OffboardSetpoint
+from plant_sitl.mission_exec import MissionSettings
 from plant_sitl.motors import angle_boost
 from plant_sitl.navigator import LOITER, TAKEOFF
 from plant_sitl.rotation import rotation_matrix, yaw_from_quat
@@ -88,6 +89,8 @@ class GuidedFlight(FlightModes):
         super().__init__(autopilot, navigator)
         self.settings = settings or GuidedSettings()
         self.nogps = False
+        self.mission_settings = MissionSettings(acceptance_radius_m=2.0, cruise_m_s=10.0)
+        """ArduCopter's WPNAV_RADIUS (200 cm) and WPNAV_SPEED (1000 cm/s) defaults."""
 
     def engage(self, mode, p_ned, q, takeoff_alt_m: float | None = None) -> None:
         """A new behaviour; GUIDED (and GUIDED_NOGPS) start holding where the vehicle is, with

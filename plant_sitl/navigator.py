@@ -30,6 +30,8 @@ TAKEOFF = (px4.MAIN_AUTO, px4.SUB_AUTO_TAKEOFF)
 LOITER = (px4.MAIN_AUTO, px4.SUB_AUTO_LOITER)
 RTL = (px4.MAIN_AUTO, px4.SUB_AUTO_RTL)
 LAND = (px4.MAIN_AUTO, px4.SUB_AUTO_LAND)
+MISSION = (px4.MAIN_AUTO, px4.SUB_AUTO_MISSION)
+"""AUTO.MISSION (ArduCopter's AUTO): flown by ``plant_sitl.mission_exec``, not here."""
 ALTITUDE_ACCEPTANCE_M = 0.1
 """Take-off done, RTL climb done: within this of the target altitude."""
 HOME_ACCEPTANCE_M = 0.3

@@ -406,8 +406,7 @@ class VehicleServer:
         self.quad.advance(n * self.tick_us * 1e-6)
         self.now_us += n * self.tick_us
         self._supervise()
-        if self.mission_protocol.busy:
-            self.commands.apply_mission(self.mission_protocol.tick(self.commands.mission_view()))
+        self.commands.mission.tick()
         if self.rejections.due(self.now_us):
             for text in self.rejections.link_texts(self.now_us, self.links):
                 self.statustext(mavlink.MAV_SEVERITY_WARNING, text)
