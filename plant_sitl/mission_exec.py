@@ -119,7 +119,8 @@ def steps_from_items(
     ned_of: Callable[[float, float, float], np.ndarray],
     home_alt_amsl: float,
 ) -> tuple[Step, ...]:
-    """The steps of ``items`` (``plant_sitl.mission_store.MissionItem`` s): positions through ``ned_of(lat_deg, lon_deg, alt_amsl_m)``;
+    """The steps of ``items`` (``plant_sitl.mission_store.MissionItem``): positions through
+    ``ned_of(lat_deg, lon_deg, alt_amsl_m)``;
     a relative altitude is above ``home_alt_amsl``; latitude and longitude both 0 mean "where
     the vehicle is" (ArduPilot's convention; PX4 uploads carry a real position)."""
     steps = []
