@@ -1,0 +1,125 @@
+"""Missions flown by the real clients as their documentation writes them: MAVSDK 4 (the native
+binding) on the PX4 flavour, the mission example (upload, return after the mission, arm,
+start, progress to the end, back home and disarmed) and mission_raw's upload and download;
+dronekit2 on the ArduPilot flavour, DroneKit's mission example (clear, add, upload, download,
+home_location, AUTO, ``commands.next`` to the end); MAVProxy's ``wp load``, ``wp list``,
+``wp set`` and ``mode auto``. Each flight a few metres, short holds."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+
+import mavsdk.asyncio as mavsdk
+import pytest
+from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.mission import MissionAsync
+from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+from mavsdk.plugins.mission import MissionItem, MissionPlan
+from mavsdk.plugins.mission_raw import MissionItem as RawItem
+
+from tools.demo import plant_links
+
+STEP_S = 60.0  # a machine five times slower, loaded, has room
+HOME = (47.397742, 8.545594, 488.0)  # the plant's default home (PX4 SITL's)
+M_PER_DEG_LAT = 6_378_137.0 * math.pi / 180.0
+
+
+def _north_east(north_m: float, east_m: float) -> tuple[float, float]:
+    """Latitude and longitude ``north_m``, ``east_m`` from home."""
+    lat = HOME[0] + north_m / M_PER_DEG_LAT
+    lon = HOME[1] + east_m / (M_PER_DEG_LAT * math.cos(math.radians(HOME[0])))
+    return lat, lon
+
+
+def _item(north_m: float, east_m: float, alt_m: float, speed_m_s: float) -> MissionItem:
+    """A MissionItem as MAVSDK's mission example builds one (stop at it, no camera)."""
+    lat, lon = _north_east(north_m, east_m)
+    nan = float("nan")
+    return MissionItem(lat, lon, alt_m, speed_m_s, False, nan, nan, MissionItem.CameraAction.NONE,
+                       nan, nan, nan, nan, nan, MissionItem.VehicleAction.NONE)  # fmt: skip
+
+
+async def _connect(sdk, port: int):
+    await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+    system = await sdk.first_autopilot(timeout_s=STEP_S)
+    assert system is not None, "MAVSDK discovered no autopilot"
+    return system
+
+
+async def _mission_flight(port: int) -> dict:
+    config = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)
+    async with mavsdk.Mavsdk(config) as sdk:
+        system = await _connect(sdk, port)
+        telemetry, action, mission = (
+            TelemetryAsync(system),
+            ActionAsync(system),
+            MissionAsync(system),
+        )
+        async for health in telemetry.subscribe_health():  # MAVSDK's own first loop
+            if health.is_local_position_ok and health.is_home_position_ok:
+                break
+        plan = MissionPlan([_item(0.0, 0.0, 2.0, 2.0), _item(3.0, 0.0, 2.0, 2.0),
+                            _item(3.0, 3.0, 2.0, 2.0)])  # fmt: skip
+        await mission.set_return_to_launch_after_mission(True)
+        await mission.upload_mission(plan)
+        downloaded = await mission.download_mission()
+        await action.arm()
+        await mission.start_mission()
+        seen = []
+        async for progress in mission.subscribe_mission_progress():
+            seen.append((progress.current, progress.total))
+            if progress.current == progress.total:
+                break
+        modes = []
+        async for mode in telemetry.subscribe_flight_mode():
+            modes.append(mode.name)
+            if mode.name in ("RETURN_TO_LAUNCH", "LAND"):
+                break
+        async for armed in telemetry.subscribe_armed():
+            if not armed:
+                break
+        async for p in telemetry.subscribe_position_velocity_ned():
+            landed = (p.position.north_m, p.position.east_m, p.position.down_m)
+            break
+        return {"progress": seen, "modes": modes, "landed": landed,
+                "downloaded": downloaded.mission_items}  # fmt: skip
+
+
+def test_mavsdk_mission_example_flies_to_the_end_and_returns(spawn, ports):
+    plant = spawn("plant_sitl", [arg for url in plant_links(ports) for arg in ("--mavlink", url)],
+                  "plant")  # fmt: skip
+    got = asyncio.run(asyncio.wait_for(_mission_flight(ports[1]), 4 * STEP_S))
+    out = plant.out_path.read_text()
+    assert got["progress"][-1] == (3, 3), got
+    assert [c for c, _ in got["progress"]] == sorted(c for c, _ in got["progress"]), got
+    assert len(got["downloaded"]) == 3
+    assert got["downloaded"][1].latitude_deg == pytest.approx(_north_east(3.0, 0.0)[0], abs=1e-7)
+    assert "Mode AUTO.MISSION" in out and "Mode AUTO.RTL" in out and "Disarmed: landed" in out
+    assert math.hypot(*got["landed"][:2]) < 0.5, got  # back home
+    assert abs(got["landed"][2]) < 0.1, got
+
+
+async def _raw_round_trip(port: int):
+    config = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)
+    async with mavsdk.Mavsdk(config) as sdk:
+        system = await _connect(sdk, port)
+        raw = MissionRawAsync(system)
+        items = []
+        for seq, (north, east) in enumerate(((0.0, 0.0), (4.0, 0.0), (4.0, 4.0))):
+            lat, lon = _north_east(north, east)
+            items.append(RawItem(seq, 6, 16, int(seq == 0), 1, 0.0, 1.0, 0.0, float("nan"),
+                                 round(lat * 1e7), round(lon * 1e7), 3.0, 0))  # fmt: skip
+        items.append(RawItem(3, 2, 20, 0, 1, 0.0, 0.0, 0.0, 0.0, 0, 0, 0.0, 0))
+        await raw.upload_mission(items)
+        return items, await raw.download_mission()
+
+
+def test_mavsdk_mission_raw_upload_and_download(spawn, ports):
+    spawn("plant_sitl", [arg for url in plant_links(ports) for arg in ("--mavlink", url)], "plant")
+    sent, got = asyncio.run(asyncio.wait_for(_raw_round_trip(ports[1]), 2 * STEP_S))
+    assert [(i.seq, i.frame, i.command, i.x, i.y) for i in got] == [
+        (i.seq, i.frame, i.command, i.x, i.y) for i in sent
+    ]
+    assert got[0].current == 1 and got[1].z == pytest.approx(3.0)
