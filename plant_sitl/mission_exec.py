@@ -62,6 +62,9 @@ _NAMES = {
 """ArduPilot's short names of the commands (``AP_Mission::Mission_Command::type``)."""
 TRAVEL_YAW_M = 1.0
 """Farther than this from the target horizontally, the nose turns towards it."""
+LAND_ACCEPTANCE_M = 0.3
+"""A NAV_LAND's descent starts within this of its position horizontally (as the navigator's
+RTL over home, ``navigator.HOME_ACCEPTANCE_M``)."""
 
 
 @dataclass(frozen=True)
@@ -77,7 +80,8 @@ class MissionSettings:
 @dataclass(frozen=True)
 class Step:
     """One mission item as flown: ``target_ned`` its position in the local NED frame (None:
-    none; a NaN component: keep the vehicle's), the rest as MISSION_ITEM_INT has it."""
+    none; a NaN component: the previous item's position, else the vehicle's: both firmwares
+    stop at a waypoint before a LAND or loiter "here"), the rest as MISSION_ITEM_INT has it."""
 
     seq: int
     command: int
@@ -191,6 +195,7 @@ class MissionRun:
         self._hold = np.zeros(3)
         self._climb_z: float | None = None
         self._announced = -1
+        self._last_target: np.ndarray | None = None
 
     @property
     def current(self) -> int:
@@ -277,7 +282,8 @@ class MissionRun:
     def _target(self, step: Step, p: np.ndarray) -> np.ndarray:
         s = self._state
         if s.origin is None:
-            s.origin = p.copy()
+            before = self._last_target is None or step.command == NAV_TAKEOFF
+            s.origin = p.copy() if before else self._last_target.copy()
         t = np.array(step.target_ned, dtype=float)
         return np.where(np.isnan(t), s.origin, t)
 
@@ -324,6 +330,7 @@ class MissionRun:
             self._hold = np.array([s.origin[0], s.origin[1], min(target[2], p[2])])
             if p[2] - target[2] > cfg.alt_acceptance_m:
                 return self._hold_sp(z=float(target[2])), None
+            self._last_target = self._hold.copy()
             self._reached(step)
             self._advance()
             return None
@@ -331,7 +338,9 @@ class MissionRun:
         radius = cfg.acceptance_radius_m
         if not self.ardupilot and step.param2 > 0.001 and math.isfinite(step.param2):
             radius = step.param2
-        if self.ardupilot:
+        if cmd == NAV_LAND:
+            arrived = horizontal <= LAND_ACCEPTANCE_M
+        elif self.ardupilot:
             arrived = math.dist(target, p) <= radius
         else:
             arrived = horizontal <= radius and abs(target[2] - p[2]) <= cfg.alt_acceptance_m
@@ -345,6 +354,7 @@ class MissionRun:
             self.events.append(CurrentChanged(self.current, finished=True))
             return self._hold_sp(), LAND
         self._hold = target
+        self._last_target = target
         if cmd == NAV_LOITER_UNLIM:
             return self._hold_sp(), None
         hold_s = _finite(step.param1, 0.0) if cmd in (NAV_WAYPOINT, NAV_LOITER_TIME) else 0.0

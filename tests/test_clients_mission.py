@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import asyncio
 import math
+import time
 
+import dronekit
 import mavsdk.asyncio as mavsdk
 import pytest
+from dronekit import Command, VehicleMode
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mission import MissionAsync
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
@@ -19,7 +22,9 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.plugins.mission import MissionItem, MissionPlan
 from mavsdk.plugins.mission_raw import MissionItem as RawItem
 
-from tools.demo import plant_links
+from quadlink.mav import mavutil
+from tools.demo import ardupilot_links, plant_links, wait_for_text
+from tools.netutil import START_UP_WAIT_S, free_tcp_port
 
 STEP_S = 60.0  # a machine five times slower, loaded, has room
 HOME = (47.397742, 8.545594, 488.0)  # the plant's default home (PX4 SITL's)
@@ -123,3 +128,75 @@ def test_mavsdk_mission_raw_upload_and_download(spawn, ports):
         (i.seq, i.frame, i.command, i.x, i.y) for i in sent
     ]
     assert got[0].current == 1 and got[1].z == pytest.approx(3.0)
+
+
+# --- DroneKit on the ArduPilot flavour -----------------------------------------------------------
+def _until(predicate, what: str, timeout_s: float = STEP_S) -> None:
+    """Poll ``predicate`` (DroneKit's attributes update in its own thread) until true."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            pytest.fail(f"DroneKit never saw {what} within {timeout_s:g} s")
+        time.sleep(0.1)
+
+
+def _dronekit_mission(port: int) -> dict:
+    """DroneKit's mission example (``examples/mission_basic``), shortened to a few metres."""
+    vehicle = dronekit.connect(f"tcp:127.0.0.1:{port}", wait_ready=True, heartbeat_timeout=STEP_S)
+    try:
+        cmds = vehicle.commands
+        cmds.download()
+        cmds.wait_ready()
+        home = vehicle.home_location
+        rel = mavutil.mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
+        wp = mavutil.mavlink.MAV_CMD_NAV_WAYPOINT
+        cmds.clear()
+        cmds.add(Command(0, 0, 0, rel, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0,
+                         0, 0, 2))  # fmt: skip
+        for north, east in ((3.0, 0.0), (3.0, 3.0)):
+            lat, lon = _north_east(north, east)
+            cmds.add(Command(0, 0, 0, rel, wp, 0, 0, 0, 0, 0, 0, lat, lon, 2))
+        cmds.add(Command(0, 0, 0, rel, mavutil.mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, 0, 0, 0,
+                         0, 0, 0))  # fmt: skip
+        cmds.upload()
+        cmds.download()
+        cmds.wait_ready()
+        uploaded = [(c.command, round(c.x, 6), round(c.y, 6)) for c in cmds]
+        # arm_and_takeoff, as the example (without its is_armable wait: the health work's)
+        vehicle.mode = VehicleMode("GUIDED")
+        _until(lambda: vehicle.mode.name == "GUIDED", "GUIDED")
+        vehicle.armed = True
+        _until(lambda: vehicle.armed, "armed")
+        vehicle.simple_takeoff(2)
+        _until(lambda: vehicle.location.global_relative_frame.alt >= 2 * 0.95, "the take-off")
+        vehicle.commands.next = 0
+        vehicle.mode = VehicleMode("AUTO")
+        nexts = []
+        deadline = time.monotonic() + 2 * STEP_S
+        while vehicle.armed and time.monotonic() < deadline:
+            if not nexts or nexts[-1] != vehicle.commands.next:
+                nexts.append(vehicle.commands.next)
+            time.sleep(0.2)
+        return {"home": (home.lat, home.lon), "uploaded": uploaded, "nexts": nexts,
+                "armed": vehicle.armed, "mode": vehicle.mode.name,
+                "landed": vehicle.location.local_frame}  # fmt: skip
+    finally:
+        vehicle.close()
+
+
+def test_dronekit_mission_example_on_ardupilot(spawn, ports, tmp_path):
+    tcp = free_tcp_port()
+    links = [a for u in ardupilot_links(tcp, ports) for a in ("--mavlink", u)]
+    plant = spawn("plant_sitl", ["--autopilot", "ardupilot", *links], "plant")
+    wait_for_text(plant.out_path, "listening on", START_UP_WAIT_S, plant)
+    got = _dronekit_mission(tcp)
+    out = plant.out_path.read_text()
+    assert got["home"] == pytest.approx(HOME[:2], abs=1e-5)  # item 0, in float32 MISSION_ITEM
+    assert [c for c, _, _ in got["uploaded"]] == [22, 16, 16, 21]
+    assert got["uploaded"][1][1] == pytest.approx(_north_east(3.0, 0.0)[0], abs=1e-5)
+    assert got["nexts"][-1] == 4 and got["nexts"] == sorted(got["nexts"]), got
+    assert not got["armed"] and got["mode"] == "AUTO", got
+    assert "Reached command #2" in out and "Mission: 4 Land" in out, out
+    assert "Disarmed: landed" in out
+    north, east = got["landed"].north, got["landed"].east
+    assert math.hypot(north - 3.0, east - 3.0) < 1.0, got  # landed at the last waypoint
