@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import asyncio
 import math
+import sys
 import time
 
 import dronekit
 import mavsdk.asyncio as mavsdk
+import pexpect
 import pytest
 from dronekit import Command, VehicleMode
 from mavsdk.asyncio.plugins.action import ActionAsync
@@ -200,3 +202,62 @@ def test_dronekit_mission_example_on_ardupilot(spawn, ports, tmp_path):
     assert "Disarmed: landed" in out
     north, east = got["landed"].north, got["landed"].east
     assert math.hypot(north - 3.0, east - 3.0) < 1.0, got  # landed at the last waypoint
+
+
+# --- MAVProxy ------------------------------------------------------------------------------------
+def _qgc_wpl(path, items) -> None:
+    """A QGC WPL 110 file (MAVProxy's ``wp save`` format): index, current, frame, command,
+    params 1-4, latitude, longitude, altitude, autocontinue."""
+    lines = ["QGC WPL 110"]
+    for i, (frame, command, lat, lon, alt) in enumerate(items):
+        fields = [i, int(i == 0), frame, command, 0, 0, 0, 0, f"{lat:.8f}", f"{lon:.8f}", alt, 1]
+        lines.append("\t".join(str(f) for f in fields))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_mavproxy_wp_load_list_set_and_mode_auto(spawn, tmp_path):
+    port = free_tcp_port()
+    args = ["--autopilot", "ardupilot", "--mavlink", f"tcpin:127.0.0.1:{port}"]
+    plant = spawn("plant_sitl", args, "plant")
+    wait_for_text(plant.out_path, "listening on", START_UP_WAIT_S, plant)
+    plan = tmp_path / "mission.txt"
+    (n1, e1), (n2, e2) = _north_east(3.0, 0.0), _north_east(3.0, 3.0)
+    items = [(0, 16, HOME[0], HOME[1], HOME[2]), (3, 22, 0.0, 0.0, 2.0), (3, 16, n1, e1, 2.0),
+             (3, 16, n2, e2, 2.0), (3, 21, 0.0, 0.0, 0.0)]  # fmt: skip
+    _qgc_wpl(plan, items)
+    mp = pexpect.spawn(
+        sys.executable,
+        ["-m", "MAVProxy.mavproxy", f"--master=tcp:127.0.0.1:{port}",
+         f"--state-basedir={tmp_path}", "--default-modules=param,mode,cmdlong,arm,wp"],
+        encoding="utf-8", timeout=STEP_S, logfile=open(tmp_path / "mavproxy.out", "w"),  # noqa: SIM115
+    )  # fmt: skip
+    try:
+        mp.expect(r"STABILIZE> Mode STABILIZE")
+        mp.expect(r"Received (\d+) parameters")
+        mp.sendline("wp list")
+        mp.expect(r"16 0 (47\.\d+) (8\.\d+) (\d+\.\d+) p1")  # only home: ArduPilot's item 0
+        assert float(mp.match.group(1)) == pytest.approx(HOME[0], abs=1e-6)
+        mp.sendline(f"wp load {plan}")
+        mp.expect(r"Sent all 5 waypoints")
+        mp.sendline("wp list")
+        mp.expect(r"Requesting 5 waypoints")
+        mp.expect(r"21 3 0\.0+ 0\.0+ 0\.0+ p1")  # the LAND, last of the five
+        mp.sendline("wp set 2")
+        mp.expect(r"waypoint 2")
+        mp.sendline("wp set 1")
+        mp.expect(r"waypoint 1")
+        mp.sendline("mode GUIDED")
+        mp.expect("GUIDED>")
+        mp.sendline("arm throttle")
+        mp.expect(r"Armed")
+        mp.sendline("mode AUTO")
+        mp.expect("AUTO>")
+        mp.expect(r"waypoint 4", timeout=2 * STEP_S)
+        mp.expect(r"Disarmed", timeout=STEP_S)
+    finally:
+        mp.terminate(force=True)
+        mp.logfile.close()
+    out = plant.out_path.read_text()
+    assert "Flight plan received" in out and "Mission: 1 Takeoff" in out, out
+    assert "Reached command #2" in out and "Reached command #3" in out, out
+    assert "Disarmed: landed" in out, out
