@@ -7,8 +7,9 @@ handlers use either), with ArduCopter's rules where they differ from PX4's, as A
 * modes are ArduCopter's numbers (``quadlink.arducopter``); it boots in STABILIZE; the ones
   flown here are :data:`FLOWN_MODES`; any other is refused with ``Copter::set_mode``'s texts
   (``ArduCopter/mode.cpp``): a number with no mode "No such mode N"
-  (``AP_Vehicle::notify_no_such_mode``), AUTO "Mode change to AUTO failed: init failed"
-  (``ModeAuto::init`` fails with no mission: this vehicle holds none), a real mode not
+  (``AP_Vehicle::notify_no_such_mode``), AUTO without a mission it can fly "Mode change to
+  AUTO failed: init failed" (``ModeAuto::init``; :attr:`ArduCopterCommander.mission_refusal`,
+  which the server keeps from the stored mission), a real mode not
   emulated here "Mode change to X failed: not emulated by plant-sitl" (plant-sitl's own);
 * GUIDED and GUIDED_NOGPS take the offboard's setpoints and may be entered without any (they
   hold where they are until one comes); there is no offboard-loss failsafe: GUIDED's own
@@ -89,6 +90,9 @@ class ArduCopterCommander(Commander):
         self.disarm_delay_s = disarm_delay_s
         self.mode: int = ac.STABILIZE  # type: ignore[assignment]
         self.behaviour: tuple[int, int] = BEHAVIOUR[ac.STABILIZE]
+        self.mission_refusal = "Mode change to AUTO failed: init failed"
+        """Why AUTO is refused (None: ``ModeAuto::init`` would succeed); kept by the server
+        from the stored mission (``plant_sitl.mission_commands``)."""
 
     # --- state -------------------------------------------------------------------------------
     @property
@@ -158,6 +162,8 @@ class ArduCopterCommander(Commander):
     def mode_refusal(self, mode, now_us: int) -> str | None:
         """Why ``mode`` (an ArduCopter mode number) is refused now (None: it may be entered),
         in ``Copter::set_mode``'s words (module docstring)."""
+        if mode == ac.AUTO and mode != self.mode and self.mission_refusal:
+            return self.mission_refusal
         if mode in FLOWN_MODES:
             return None
         if int(mode) not in ac.MODE_NAMES:

@@ -211,6 +211,9 @@ class Commander:
         self.failsafe_active = False
         self.last_target_us: int | None = None
         self._ground_since_us: int | None = None
+        self.mission_refusal: str | None = REJECT_MODE_TEXT.format("Mission")
+        """Why AUTO.MISSION is refused (None: a valid mission is stored); the server keeps it
+        (``plant_sitl.mission_commands``), as PX4's ModeChecks read the mission's validity."""
 
     # --- state -------------------------------------------------------------------------------
     @property
@@ -339,6 +342,8 @@ class Commander:
         """Why ``mode`` (PX4 main, sub) is refused now (None: it may be entered)."""
         if mode not in FLOWN_MODES:
             return f"Mode ({mode[0]},{mode[1]}) not supported"
+        if mode == AUTO_MISSION and mode != self.mode and self.mission_refusal:
+            return self.mission_refusal
         if mode[0] == px4.MAIN_OFFBOARD and not self.offboard_signal_ok(now_us):
             return REJECT_MODE_TEXT.format("Offboard")  # mode_util::nav_state_names
         if self.failsafe_active and mode != AUTO_LAND:

@@ -340,12 +340,8 @@ class Commands:
         self, link: Link, msg, cmd: int | None, mode: tuple[int, int], alt_m: float | None = None
     ) -> None:
         v = self.vehicle
-        said = self.mission.mode_refusal(mode)
-        if said:  # the mission mode without a mission it can fly (plant_sitl.mission_commands)
-            for text in said[:-1]:
-                v.statustext(mavlink.MAV_SEVERITY_CRITICAL, text)
-            self._refused(link, msg, cmd, said[-1], "mode")
-            return
+        for text in self.mission.check(mode):  # the mission mode's refusal, kept up to date
+            v.statustext(mavlink.MAV_SEVERITY_CRITICAL, text)
         entering = self.mission.entering(mode)
         decision = v.commander.request_mode(mode, v.now_us, _requester(msg), alt_m)
         if decision.ok and entering:

@@ -98,19 +98,20 @@ class MissionCommands:
         """Whether a request for ``mode`` enters the mission mode (it is not in it yet)."""
         return mode == self.mission_mode and not self._in_mission_mode()
 
-    def mode_refusal(self, mode) -> list[str]:
-        """The texts refusing the mission mode now, the refusal last (empty: it may be entered,
-        or ``mode`` is another); ArduCopter says "Auto: Missing Takeoff Cmd" first."""
+    def check(self, mode) -> list[str]:
+        """Before a request for ``mode``: set the commander's ``mission_refusal`` from the
+        stored mission, and return what the firmware says first when it refuses (ArduCopter:
+        "Auto: Missing Takeoff Cmd", then the commander's "... init failed")."""
         v = self.vehicle
         if not self.entering(mode):
             return []
         armed_on_ground = v.commander.armed and v.on_ground
         refusal = service.start_refusal(v.missions, v.ardupilot, armed_on_ground)
-        if refusal is None:
-            return []
-        if refusal.startswith("Auto:"):
-            return [refusal, "Mode change to AUTO failed: init failed"]
-        return [refusal]
+        if refusal is not None and refusal.startswith("Auto:"):
+            v.commander.mission_refusal = "Mode change to AUTO failed: init failed"
+            return [refusal]
+        v.commander.mission_refusal = refusal
+        return []
 
     def start(self, rebuild: bool = False) -> None:
         """Build the run of the stored mission (``rebuild``: the mission changed, or its current

@@ -63,6 +63,7 @@ def test_guided_needs_no_setpoint_stream_and_arms():
 @pytest.mark.parametrize("mode", sorted(FLOWN_MODES - ARMABLE_MODES))
 def test_modes_that_do_not_allow_arming_refuse_it(mode):
     cmd = ArduCopterCommander()
+    cmd.mission_refusal = None  # AUTO: with a mission it can fly
     assert cmd.request_mode(mode, T0, "gcs").ok
     assert cmd.request_arm(T0, True, "gcs").refusal == "Arm: Mode not armable"
     assert not cmd.armed

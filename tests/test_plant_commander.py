@@ -147,9 +147,12 @@ def test_disarming_ends_the_failsafe():
 # --- modes -----------------------------------------------------------------------------------
 def test_only_the_flown_modes_are_accepted():
     takeoff, rtl = (px4.MAIN_AUTO, px4.SUB_AUTO_TAKEOFF), (px4.MAIN_AUTO, px4.SUB_AUTO_RTL)
-    assert {MANUAL, POSCTL, takeoff, LOITER, rtl, AUTO_LAND, OFFBOARD} == FLOWN_MODES
+    mission = (px4.MAIN_AUTO, px4.SUB_AUTO_MISSION)
+    assert {MANUAL, POSCTL, takeoff, LOITER, mission, rtl, AUTO_LAND, OFFBOARD} == FLOWN_MODES
     cmd = Commander()
-    for mode in ((px4.MAIN_ALTCTL, 0), (px4.MAIN_AUTO, px4.SUB_AUTO_MISSION), (8, 0)):
+    no_mission = "Switching to Mission is currently not available"  # without a valid mission
+    assert cmd.request_mode(mission, T0, "a") == Decision(no_mission)
+    for mode in ((px4.MAIN_ALTCTL, 0), (8, 0)):
         assert cmd.request_mode(mode, T0, "a") == Decision(
             f"Mode ({mode[0]},{mode[1]}) not supported"
         )
