@@ -83,6 +83,19 @@ def _replace(holder, attr: str, field_name: str) -> Callable[[float], None]:
     return setter
 
 
+def _mission(flight, field_name: str, scale: float = 1.0):
+    """The accessors of one field of the mission's settings (``plant_sitl.mission_exec``) in
+    the parameter's unit (value = SI * ``scale``): the stored settings and the mission being
+    flown both take a new value."""
+
+    def setter(value: float) -> None:
+        _replace(flight, "mission_settings", field_name)(value / scale)
+        if flight.mission is not None:
+            _replace(flight.mission, "settings", field_name)(value / scale)
+
+    return (lambda: getattr(flight.mission_settings, field_name) * scale), setter
+
+
 def vehicle_parameters(v: VehicleServer) -> list[Parameter]:
     """The parameters of a running vehicle, in PARAM_VALUE index order."""
     cmd, nav, ap = v.commander, v.flight.navigator, v.flight.autopilot
@@ -113,6 +126,13 @@ def vehicle_parameters(v: VehicleServer) -> list[Parameter]:
                   "return altitude above home, m"),
         Parameter("MPC_LAND_SPEED", REAL32, s("land_speed_m_s"), land_speed, 0.1, 2.0,
                   "descent in AUTO.LAND, m/s"),
+        # navigator/navigator_params.c, mc_pos_control: what AUTO.MISSION reads
+        Parameter("NAV_ACC_RAD", REAL32, *_mission(v.flight, "acceptance_radius_m"), 0.05, 200.0,
+                  "waypoint acceptance radius (an item's param2 first), m"),
+        Parameter("NAV_MC_ALT_RAD", REAL32, *_mission(v.flight, "alt_acceptance_m"), 0.05,
+                  200.0, "waypoint altitude acceptance, m"),
+        Parameter("MPC_XY_CRUISE", REAL32, *_mission(v.flight, "cruise_m_s"), 0.5, 20.0,
+                  "mission cruise speed (capped by MPC_XY_VEL_MAX), m/s"),
         Parameter("MPC_XY_VEL_MAX", REAL32, g("v_xy_max_m_s"),
                   _replace(ap, "gains", "v_xy_max_m_s"), 0.1, 20.0, "horizontal speed limit"),
         Parameter("MPC_Z_VEL_MAX_UP", REAL32, g("v_up_max_m_s"),
@@ -191,6 +211,14 @@ def arducopter_parameters(v: VehicleServer) -> list[Parameter]:
                   "climb at SET_ATTITUDE_TARGET thrust 1, cm/s"),
         Parameter("WPNAV_SPEED_DN", REAL32, *guided("speed_down_m_s", 100.0), 10.0, 500.0,
                   "descent at SET_ATTITUDE_TARGET thrust 0, cm/s"),
+        # AC_WPNav/AC_WPNav.cpp var_info: what AUTO reads (the loops cap the speed)
+        Parameter("WPNAV_SPEED", REAL32, *_mission(flight, "cruise_m_s", 100.0), 20.0, 2000.0,
+                  "AUTO's horizontal speed, cm/s"),
+        Parameter("WPNAV_RADIUS", REAL32, *_mission(flight, "acceptance_radius_m", 100.0), 5.0,
+                  1000.0, "waypoint radius, cm"),
+        Parameter("WPNAV_ACCEL", REAL32, lambda: ap.gains.a_max_m_s2 * 100.0,
+                  lambda x: _replace(ap, "gains", "a_max_m_s2")(x / 100.0), 50.0, 500.0,
+                  "horizontal acceleration (the loops' limit), cm/s/s"),
         Parameter("DISARM_DELAY", INT16, lambda: cmd.disarm_delay_s,
                   lambda x: setattr(cmd, "disarm_delay_s", x), 0, 127,
                   "disarm this long on the ground, s (0: never)"),

@@ -273,3 +273,22 @@ def test_ardupilot_guided_goto_is_not_a_mission_item(ardupilot):
     send_item(ardupilot, 0, wp(3), current=2)  # GUIDED's go-to: not answered by the protocol
     msg = ardupilot.recv_match(type=["MISSION_ACK", *REQUESTS], blocking=True, timeout=0.6)
     assert msg is None or msg.get_type() != "MISSION_ACK" or msg.type != mavlink.MAV_MISSION_ERROR
+
+
+# --- the mission's parameters ---------------------------------------------------------------------
+def _set_param(conn, name: str, value: float) -> float:
+    drain(conn)
+    conn.mav.param_set_send(1, 1, name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32)
+    return recv(conn, "PARAM_VALUE", 5.0, lambda m: m.param_id == name).param_value
+
+
+def test_px4_mission_parameters_are_live(px4):
+    assert _set_param(px4, "NAV_ACC_RAD", 3.0) == pytest.approx(3.0)
+    assert _set_param(px4, "MPC_XY_CRUISE", 2.5) == pytest.approx(2.5)
+    assert _set_param(px4, "NAV_MC_ALT_RAD", -1.0) == pytest.approx(0.8)  # refused: kept
+
+
+def test_ardupilot_mission_parameters_in_its_units(ardupilot):
+    assert _set_param(ardupilot, "WPNAV_RADIUS", 150.0) == pytest.approx(150.0)
+    assert _set_param(ardupilot, "WPNAV_SPEED", 500.0) == pytest.approx(500.0)
+    assert _set_param(ardupilot, "WPNAV_ACCEL", 250.0) == pytest.approx(250.0)
