@@ -6,13 +6,16 @@ carried out (``plant_sitl.mission_service``); entering the mission mode (PX4 AUT
 ArduCopter AUTO) builds the :class:`~plant_sitl.mission_exec.MissionRun` the vehicle's loops
 then fly; MAV_CMD_MISSION_START and MAV_CMD_DO_SET_MISSION_CURRENT are answered here:
 
-- MAV_CMD_MISSION_START: PX4 (``Commander::handle_command``) enters AUTO.MISSION, param1 (the
-  first item, if given and in the list) becomes the current item; ArduCopter
+- MAV_CMD_MISSION_START: PX4 (``Commander::handle_command``) enters AUTO.MISSION, and its
+  navigator (``Navigator::run``) makes param1 (the first item, if finite, >= 0 and in the
+  list) the current item; ArduCopter
   (``GCS_MAVLINK_Copter::handle_MAV_CMD_MISSION_START``) denies a first or last item other than
   0 (DENIED) and otherwise enters AUTO (FAILED when it cannot). param2 (the last item) is not
   emulated on PX4: refused with UNSUPPORTED when given (plant-sitl's own).
-- MAV_CMD_DO_SET_MISSION_CURRENT: param1 becomes the current item (out of the list: DENIED);
-  a mission being flown goes there at once.
+- MAV_CMD_DO_SET_MISSION_CURRENT: param1 becomes the current item, out of the list FAILED
+  (PX4 ``Navigator::run``: -1 leaves it as it is; ArduPilot
+  ``GCS_MAVLINK::handle_command_do_set_mission_current``); a mission being flown goes there
+  at once. param2 (reset the jump counters) is taken: a new run starts with fresh counters.
 """
 
 from __future__ import annotations
@@ -138,9 +141,13 @@ class MissionCommands:
         v, cmd = self.vehicle, command.command
         n = len(v.mission_protocol.listed(self.view(), v.missions, 0))
         if cmd == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
-            seq = command.param(1, -1.0)
+            seq = command.param(1, math.nan)
+            if seq == -1 and not v.ardupilot:
+                commands._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
+                return
             if not (0 <= seq < n and seq == int(seq)):
-                commands._deny(link, msg, cmd, f"Mission current denied: {seq:g} not in the list")
+                v.report_rejection(f"Mission current: item {seq:g} is not in the list")
+                commands._ack(link, msg, cmd, mavlink.MAV_RESULT_FAILED)
                 return
             v.mission_protocol.current_seq = int(seq)
             run = v.flight.mission
@@ -159,6 +166,6 @@ class MissionCommands:
             )
             commands._ack(link, msg, cmd, mavlink.MAV_RESULT_UNSUPPORTED)
             return
-        if not v.ardupilot and 0 < first < n and first == int(first):
+        if not v.ardupilot and 0 <= first < n and first == int(first):
             v.mission_protocol.current_seq = int(first)
         commands._request_mode(link, msg, cmd, self.mission_mode)

@@ -15,8 +15,9 @@ STATUSTEXT, :func:`mission_current_args` fills MISSION_CURRENT as each firmware 
   repeated with the next ten 1 Hz reports.
 - ArduPilot (``GCS_MAVLINK::send_mission_current``): ``total`` excludes home (item 0);
   NO_MISSION with nothing but home, else NOT_STARTED, ACTIVE or COMPLETE from
-  ``AP_Mission::state``; ``mission_mode`` 1 in AUTO, 2 otherwise. Sent here at 1 Hz and on a
-  change (ArduPilot streams it with SR*_EXT_STAT).
+  ``AP_Mission::state``; ``mission_mode`` 1 in AUTO, 2 otherwise. Sent on a change, and at
+  1 Hz on the links that stream the EXTENDED_STATUS group (SR*_EXT_STAT, with SYS_STATUS);
+  **differs**: ArduPilot sends it at that group's rate.
 """
 
 from __future__ import annotations
@@ -169,9 +170,12 @@ def send_reports(
     now_us: int, links: Sequence, reports: Reports, ardupilot: bool,
     current: Callable[[], tuple[int, int, int, int]],
 ) -> None:  # fmt: skip
-    """MISSION_CURRENT at 1 Hz, with PX4's repeats of the last MISSION_ITEM_REACHED."""
+    """MISSION_CURRENT at 1 Hz, with PX4's repeats of the last MISSION_ITEM_REACHED; on
+    ArduPilot only on links that stream SYS_STATUS (its EXTENDED_STATUS group)."""
     if now_us < reports.next_us:
         return
+    if ardupilot:
+        links = [lk for lk in links if lk.interval_us.get(mavlink.MAVLINK_MSG_ID_SYS_STATUS, 0) > 0]
     reports.next_us = now_us + REPORT_US
     args = current()
     repeat = not ardupilot and reports.reached is not None and reports.repeats < REACHED_REPEATS

@@ -292,3 +292,29 @@ def test_ardupilot_mission_parameters_in_its_units(ardupilot):
     assert _set_param(ardupilot, "WPNAV_RADIUS", 150.0) == pytest.approx(150.0)
     assert _set_param(ardupilot, "WPNAV_SPEED", 500.0) == pytest.approx(500.0)
     assert _set_param(ardupilot, "WPNAV_ACCEL", 250.0) == pytest.approx(250.0)
+
+
+# --- MAV_CMD_MISSION_START and MAV_CMD_DO_SET_MISSION_CURRENT -------------------------------------
+def test_px4_mission_commands(px4):
+    drain(px4)
+    px4.mav.mission_clear_all_send(1, 1, MISSION)
+    recv(px4, "MISSION_ACK")
+    rejected = mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # no mission: AUTO.MISSION refused
+    assert mavclient.command(px4, mavlink.MAV_CMD_MISSION_START, 0, 0) == rejected
+    assert upload(px4, [wp(i) for i in range(3)])[0] == mavlink.MAV_MISSION_ACCEPTED
+    set_current = mavlink.MAV_CMD_DO_SET_MISSION_CURRENT
+    assert mavclient.command(px4, set_current, 2) == mavlink.MAV_RESULT_ACCEPTED
+    assert recv(px4, "MISSION_CURRENT", 5.0, lambda m: m.seq == 2).total == 3
+    assert mavclient.command(px4, set_current, 7) == mavlink.MAV_RESULT_FAILED
+    assert [m.current for m in download(px4)] == [0, 0, 1]
+
+
+def test_ardupilot_mission_start_takes_no_first_or_last_item(ardupilot):
+    start = mavlink.MAV_CMD_MISSION_START
+    assert mavclient.command(ardupilot, start, 1, 0) == mavlink.MAV_RESULT_DENIED
+    drain(ardupilot)
+    ardupilot.mav.mission_clear_all_send(1, 1, MISSION)
+    recv(ardupilot, "MISSION_ACK")
+    texts = []
+    assert mavclient.command(ardupilot, start, 0, 0, texts=texts) == mavlink.MAV_RESULT_FAILED
+    assert "Mode change to AUTO failed: init failed" in texts, texts
