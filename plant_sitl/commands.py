@@ -31,7 +31,7 @@ from plant_sitl.command_params import (
 from plant_sitl.commander import AUTO_TAKEOFF, REJECT_MODE_TEXT, Decision
 from plant_sitl.link import Link, interval_us_from_hz
 from plant_sitl.mission_commands import MissionCommands
-from plant_sitl.mission_protocol import is_protocol_item
+from plant_sitl.mission_items import is_protocol_item
 from plant_sitl.navigator import LOITER, takeoff_altitude
 from plant_sitl.rotation import yaw_from_quat
 from plant_sitl.setpoints import (

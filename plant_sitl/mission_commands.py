@@ -25,7 +25,7 @@ import math
 from typing import TYPE_CHECKING
 
 from plant_sitl import mission_service as service
-from plant_sitl.mission_protocol import View
+from plant_sitl.mission_actions import View
 from plant_sitl.navigator import MISSION
 from plant_sitl.rotation import yaw_from_quat
 from plant_sitl.streams import geodetic_from_ned

@@ -43,14 +43,22 @@ Read from the firmware:
   past the list: ERROR, "Flight plan update rejected").
 
 A MISSION_ITEM or MISSION_ITEM_INT with ``current`` 2 or 3 on ArduPilot is a GUIDED command,
-not part of this protocol: :func:`is_protocol_item` says so and the caller handles it elsewhere.
+not part of this protocol: ``mission_items.is_protocol_item`` says so and the caller handles it
+elsewhere. What each list takes and the item refusals: ``plant_sitl.mission_items``.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
+from plant_sitl.mission_actions import Action, Current, Reply, Store, Text, View
+from plant_sitl.mission_items import (
+    is_protocol_item,
+    item_fields,
+    item_from_message,
+    item_refusal,
+    listed,
+)
 from plant_sitl.mission_store import FENCE, MISSION, MISSION_TYPES, RALLY, MissionItem
 from quadlink.mav import mavlink
 
@@ -71,131 +79,6 @@ PX4_MAX_ITEMS = {MISSION: 65534, FENCE: 64, RALLY: 32}
 ARDUPILOT_MAX_ITEMS = {MISSION: 700, FENCE: 70, RALLY: 20}
 """plant-sitl's capacity on the ArduPilot flavour (ArduPilot's depends on the board's storage:
 ``AP_Mission::num_commands_max``, ``AC_PolyFence_loader``, RALLY_TOTAL)."""
-
-GLOBAL_FRAMES = frozenset(
-    {
-        mavlink.MAV_FRAME_GLOBAL,
-        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-        mavlink.MAV_FRAME_GLOBAL_INT,
-        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-    }
-)
-_TERRAIN_FRAMES = frozenset(
-    {mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
-)
-_INT_FRAME = {
-    mavlink.MAV_FRAME_GLOBAL: mavlink.MAV_FRAME_GLOBAL_INT,
-    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT: mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
-}
-_FLOAT_FRAME = {v: k for k, v in _INT_FRAME.items()}
-
-_C = mavlink
-NAV_COMMANDS = frozenset(
-    {
-        _C.MAV_CMD_NAV_WAYPOINT,
-        _C.MAV_CMD_NAV_LOITER_UNLIM,
-        _C.MAV_CMD_NAV_LOITER_TIME,
-        _C.MAV_CMD_NAV_LAND,
-        _C.MAV_CMD_NAV_TAKEOFF,
-        _C.MAV_CMD_NAV_LOITER_TO_ALT,
-        _C.MAV_CMD_NAV_RETURN_TO_LAUNCH,
-        _C.MAV_CMD_NAV_DELAY,
-    }
-)
-"""The navigation commands of a mission both firmwares take (PX4's
-``parse_mavlink_mission_item``, ArduPilot's ``AP_Mission::mavlink_int_to_mission_cmd``)."""
-DO_COMMANDS = frozenset(
-    {
-        _C.MAV_CMD_DO_JUMP,
-        _C.MAV_CMD_DO_CHANGE_SPEED,
-        _C.MAV_CMD_DO_SET_HOME,
-        _C.MAV_CMD_DO_LAND_START,
-        _C.MAV_CMD_DO_SET_ROI,
-        _C.MAV_CMD_DO_SET_ROI_LOCATION,
-        _C.MAV_CMD_DO_SET_ROI_NONE,
-        _C.MAV_CMD_DO_MOUNT_CONTROL,
-        _C.MAV_CMD_DO_MOUNT_CONFIGURE,
-        _C.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
-        _C.MAV_CMD_DO_DIGICAM_CONTROL,
-        _C.MAV_CMD_DO_SET_CAM_TRIGG_DIST,
-        _C.MAV_CMD_IMAGE_START_CAPTURE,
-        _C.MAV_CMD_IMAGE_STOP_CAPTURE,
-        _C.MAV_CMD_VIDEO_START_CAPTURE,
-        _C.MAV_CMD_VIDEO_STOP_CAPTURE,
-        _C.MAV_CMD_SET_CAMERA_MODE,
-        _C.MAV_CMD_CONDITION_DELAY,
-        _C.MAV_CMD_CONDITION_DISTANCE,
-        _C.MAV_CMD_CONDITION_YAW,
-        _C.MAV_CMD_DO_GRIPPER,
-    }
-)
-"""The other commands of a mission plant-sitl takes: both firmwares take them; the ones the
-vehicle has nothing to do with (camera, gimbal, gripper) are passed over in flight."""
-FENCE_COMMANDS = frozenset(
-    {
-        _C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-        _C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
-        _C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
-        _C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
-        _C.MAV_CMD_NAV_FENCE_RETURN_POINT,
-    }
-)
-RALLY_COMMANDS = frozenset({_C.MAV_CMD_NAV_RALLY_POINT})
-_ACCEPTED = {
-    MISSION: NAV_COMMANDS | DO_COMMANDS,
-    FENCE: FENCE_COMMANDS,
-    RALLY: RALLY_COMMANDS,
-}
-
-
-@dataclass(frozen=True)
-class View:
-    """What the protocol reads of the vehicle.
-
-    ``home`` is home's latitude and longitude (deg) and altitude (m AMSL): ArduPilot's item 0.
-    """
-
-    system_id: int
-    component_id: int
-    ardupilot: bool
-    home: tuple[float, float, float]
-    now_us: int
-
-
-@dataclass(frozen=True)
-class Reply:
-    """Send ``pymavlink``'s ``<method>_send(*args)`` on link number ``link``."""
-
-    link: int
-    method: str
-    args: tuple
-
-
-@dataclass(frozen=True)
-class Text:
-    """A STATUSTEXT on every link."""
-
-    severity: int
-    text: str
-
-
-@dataclass(frozen=True)
-class Store:
-    """Make ``items`` the list of ``mission_type``."""
-
-    mission_type: int
-    items: tuple[MissionItem, ...]
-
-
-@dataclass(frozen=True)
-class Current:
-    """The mission's current item is now ``seq``."""
-
-    seq: int
-
-
-Action = Reply | Text | Store | Current
 
 
 @dataclass
@@ -227,75 +110,12 @@ class _Links:
     int_mode: dict[int, bool] = field(default_factory=dict)
 
 
-def is_protocol_item(msg, ardupilot: bool) -> bool:
-    """Whether a MISSION_ITEM(_INT) belongs to the mission protocol: on ArduPilot one with
-    ``current`` 2 (GUIDED go-to) or 3 (altitude change) is a command of GUIDED
-    (``GCS_MAVLINK_Copter::handle_mission_item``) and not an item of a list."""
-    return not (ardupilot and getattr(msg, "current", 0) in (2, 3))
-
-
 def _peer(msg) -> tuple[int, int]:
     return (msg.get_srcSystem(), msg.get_srcComponent())
 
 
 def _mission_type(msg) -> int:
     return int(getattr(msg, "mission_type", MISSION) or 0)
-
-
-def item_from_message(msg) -> MissionItem:
-    """The :class:`MissionItem` a MISSION_ITEM or MISSION_ITEM_INT carries (global frames:
-    latitude and longitude in degrees; MISSION_ITEM_INT's integers over 1e7)."""
-    x, y = float(msg.x), float(msg.y)
-    if msg.get_type() == "MISSION_ITEM_INT" and (
-        msg.frame in GLOBAL_FRAMES or msg.frame in _TERRAIN_FRAMES
-    ):
-        x, y = x * 1e-7, y * 1e-7
-    return MissionItem(
-        command=int(msg.command), frame=int(msg.frame),
-        param1=float(msg.param1), param2=float(msg.param2),
-        param3=float(msg.param3), param4=float(msg.param4),
-        x=x, y=y, z=float(msg.z), autocontinue=bool(msg.autocontinue),
-    )  # fmt: skip
-
-
-def item_refusal(item: MissionItem, mission_type: int, ardupilot: bool, float_message: bool):
-    """Why the vehicle refuses ``item`` in a list of ``mission_type``: a MAV_MISSION_RESULT, or
-    None when it takes it.
-
-    Frames: global ones (and ArduPilot's terrain frames) for positions, MAV_FRAME_MISSION for
-    the rest; PX4 reads a float MISSION_ITEM in an ``_INT`` frame as UNSUPPORTED_FRAME. A
-    command neither firmware takes here is UNSUPPORTED; a fence or rally command in a mission
-    ERROR (PX4's ``handle_mission_item_both``). A position not finite or off the globe is
-    INVALID_PARAM5_X / PARAM6_Y, an altitude not finite INVALID_PARAM7 (ArduPilot's
-    ``check_lat``/``check_lng``; PX4 takes it and its feasibility check refuses the mission).
-    """
-    frames = set(GLOBAL_FRAMES)
-    if ardupilot:
-        frames |= _TERRAIN_FRAMES
-    elif float_message:
-        frames -= {mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
-    frames.add(mavlink.MAV_FRAME_MISSION)
-    if ardupilot:  # ArduPilot reads any frame of a command without a position
-        frames.add(mavlink.MAV_FRAME_LOCAL_NED)
-    if item.frame not in frames:
-        return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
-    if mission_type == MISSION and item.command in FENCE_COMMANDS | RALLY_COMMANDS:
-        return mavlink.MAV_MISSION_ERROR
-    if item.command not in _ACCEPTED[mission_type]:
-        return mavlink.MAV_MISSION_UNSUPPORTED
-    if item.frame in GLOBAL_FRAMES or item.frame in _TERRAIN_FRAMES:
-        if not (math.isfinite(item.x) and abs(item.x) <= 90.0):
-            return mavlink.MAV_MISSION_INVALID_PARAM5_X
-        if not (math.isfinite(item.y) and abs(item.y) <= 180.0):
-            return mavlink.MAV_MISSION_INVALID_PARAM6_Y
-        if not math.isfinite(item.z):
-            return mavlink.MAV_MISSION_INVALID_PARAM7
-    if (
-        item.command == mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
-        or item.command == mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
-    ) and not item.param1 >= 3:
-        return mavlink.MAV_MISSION_ERROR  # PX4: "Fence: too few vertices"
-    return None
 
 
 class MissionProtocol:
@@ -391,15 +211,8 @@ class MissionProtocol:
 
     @staticmethod
     def listed(view: View, store, mission_type: int) -> tuple[MissionItem, ...]:
-        """The list of ``mission_type`` as a download gives it: on ArduPilot the mission's
-        item 0 is home, and always there."""
-        items = store.items(mission_type)
-        if view.ardupilot and mission_type == MISSION:
-            lat, lon, alt = view.home
-            home = MissionItem(mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL,
-                               x=lat, y=lon, z=alt)  # fmt: skip
-            items = (home, *items[1:])
-        return items
+        """The list of ``mission_type`` as a download gives it (``mission_items.listed``)."""
+        return listed(store.items(mission_type), mission_type, view.ardupilot, view.home)
 
     # --- upload ------------------------------------------------------------------------------
     def _mission_count(self, msg, link, view, store) -> list[Action]:
@@ -625,28 +438,9 @@ class MissionProtocol:
         return [self._item_reply(link, peer, seq, items[seq], mission_type, int_message, view)]
 
     def _item_reply(self, link, peer, seq, item: MissionItem, mission_type, int_message, view):
-        """MISSION_ITEM_INT or MISSION_ITEM for ``item``: PX4 gives the frame's int or float
-        variant as the message is (``format_mavlink_mission_item``), ArduPilot the float one
-        in both (``AP_Mission::mission_cmd_to_mavlink_int``)."""
-        frame = item.frame
-        if int_message and not view.ardupilot:
-            frame = _INT_FRAME.get(frame, frame)
-        else:
-            frame = _FLOAT_FRAME.get(frame, frame)
-        geodetic = item.frame in GLOBAL_FRAMES or item.frame in _TERRAIN_FRAMES
-        current = int(mission_type == MISSION and seq == self.current_seq)
-        if int_message:
-            scale = 1e7 if geodetic else 1.0
-            x, y = round(item.x * scale), round(item.y * scale)
-            method = "mission_item_int"
-        else:
-            x, y = item.x, item.y
-            method = "mission_item"
-        args = (
-            *peer, seq, frame, item.command, current, int(item.autocontinue),
-            item.param1, item.param2, item.param3, item.param4, x, y, item.z, mission_type,
-        )  # fmt: skip
-        return Reply(link, method, args)
+        current = mission_type == MISSION and seq == self.current_seq
+        method, fields = item_fields(seq, item, mission_type, current, int_message, view.ardupilot)
+        return Reply(link, method, (*peer, *fields))
 
     def _mission_ack(self, msg, link, view, store) -> list[Action]:
         down = self._download

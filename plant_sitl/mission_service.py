@@ -26,6 +26,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from plant_sitl.mission_actions import Current, Reply, Store, Text
 from plant_sitl.mission_exec import (
     NAV_TAKEOFF,
     CurrentChanged,
@@ -35,7 +36,7 @@ from plant_sitl.mission_exec import (
     Said,
     steps_from_items,
 )
-from plant_sitl.mission_protocol import Current, MissionProtocol, Reply, Store, Text
+from plant_sitl.mission_protocol import MissionProtocol
 from plant_sitl.mission_store import MISSION, MissionStore
 from plant_sitl.streams import geodetic_from_ned, ned_from_geodetic
 from quadlink.mav import mavlink
