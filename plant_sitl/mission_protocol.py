@@ -148,7 +148,9 @@ class MissionProtocol:
         msg : pymavlink message
             MISSION_COUNT, MISSION_ITEM(_INT), MISSION_REQUEST_LIST, MISSION_REQUEST(_INT),
             MISSION_ACK, MISSION_CLEAR_ALL, MISSION_SET_CURRENT or MISSION_WRITE_PARTIAL_LIST,
-            addressed to this vehicle (the caller checks ``target_system``).
+            addressed to this vehicle (the caller checks ``target_system``); one for another
+            component is ignored (PX4's ``CHECK_SYSID_COMPID_MISSION`` also takes 190, the
+            mission planner's).
         link : int
             The index of the link it came on; replies go there.
         view : View
@@ -163,6 +165,9 @@ class MissionProtocol:
         kind = msg.get_type()
         handler = getattr(self, "_" + kind.lower(), None)
         if handler is None:
+            return []
+        components = (0, view.component_id) if view.ardupilot else (0, view.component_id, 190)
+        if getattr(msg, "target_component", 0) not in components:
             return []
         if kind != "MISSION_ACK" and _mission_type(msg) not in (*MISSION_TYPES, MISSION_TYPE_ALL):
             return [self._ack(link, msg, mavlink.MAV_MISSION_INVALID, _mission_type(msg))]

@@ -318,3 +318,12 @@ def test_ardupilot_mission_start_takes_no_first_or_last_item(ardupilot):
     texts = []
     assert mavclient.command(ardupilot, start, 0, 0, texts=texts) == mavlink.MAV_RESULT_FAILED
     assert "Mode change to AUTO failed: init failed" in texts, texts
+
+
+def test_px4_ignores_another_components_mission(px4):
+    drain(px4)
+    px4.mav.mission_request_list_send(1, 42, MISSION)  # a camera's, say: not the autopilot's
+    assert px4.recv_match(type="MISSION_COUNT", blocking=True, timeout=0.6) is None
+    px4.mav.mission_request_list_send(1, 190, MISSION)  # the mission planner's: answered
+    assert recv(px4, "MISSION_COUNT").mission_type == MISSION
+    px4.mav.mission_ack_send(1, 1, mavlink.MAV_MISSION_ACCEPTED, MISSION)
