@@ -327,3 +327,19 @@ def test_px4_ignores_another_components_mission(px4):
     px4.mav.mission_request_list_send(1, 190, MISSION)  # the mission planner's: answered
     assert recv(px4, "MISSION_COUNT").mission_type == MISSION
     px4.mav.mission_ack_send(1, 1, mavlink.MAV_MISSION_ACCEPTED, MISSION)
+
+
+def test_ardupilot_auto_armed_on_the_ground_needs_a_takeoff_first(ardupilot):
+    assert upload(ardupilot, [wp(0), wp(1), wp(2)])[0] == mavlink.MAV_MISSION_ACCEPTED
+    flag, guided, auto = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3  # ArduCopter's numbers
+    set_mode = mavlink.MAV_CMD_DO_SET_MODE
+    assert mavclient.command(ardupilot, set_mode, flag, guided) == mavlink.MAV_RESULT_ACCEPTED
+    arm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+    assert mavclient.command(ardupilot, arm, 1) == mavlink.MAV_RESULT_ACCEPTED
+    try:
+        texts = []
+        result = mavclient.command(ardupilot, set_mode, flag, auto, texts=texts)
+        assert result == mavlink.MAV_RESULT_FAILED
+        assert texts[:2] == ["Auto: Missing Takeoff Cmd", "Mode change to AUTO failed: init failed"]
+    finally:
+        assert mavclient.command(ardupilot, arm, 0) == mavlink.MAV_RESULT_ACCEPTED
