@@ -35,6 +35,7 @@ POSCTL = (px4.MAIN_POSCTL, 0)
 OFFBOARD = (px4.MAIN_OFFBOARD, 0)
 AUTO_LAND = (px4.MAIN_AUTO, px4.SUB_AUTO_LAND)
 AUTO_TAKEOFF = (px4.MAIN_AUTO, px4.SUB_AUTO_TAKEOFF)
+AUTO_MISSION = (px4.MAIN_AUTO, px4.SUB_AUTO_MISSION)
 
 FLOWN_MODES: frozenset[tuple[int, int]] = frozenset(
     {
@@ -42,6 +43,7 @@ FLOWN_MODES: frozenset[tuple[int, int]] = frozenset(
         POSCTL,
         AUTO_TAKEOFF,
         (px4.MAIN_AUTO, px4.SUB_AUTO_LOITER),
+        AUTO_MISSION,
         (px4.MAIN_AUTO, px4.SUB_AUTO_RTL),
         AUTO_LAND,
         (px4.MAIN_OFFBOARD, 0),
@@ -149,7 +151,7 @@ class FirmwareRelease(Protocol):
 class BuiltinCommand(enum.Enum):
     """What the built-in modes do with the motors this tick."""
 
-    IDLE = "idle"  # on the ground outside AUTO.LAND and AUTO.TAKEOFF: motors at zero
+    IDLE = "idle"  # on the ground outside AUTO.LAND, .TAKEOFF, .MISSION: motors at zero
     FLY = "fly"  # the built-in loops fly the mode
 
 
@@ -209,6 +211,9 @@ class Commander:
         self.failsafe_active = False
         self.last_target_us: int | None = None
         self._ground_since_us: int | None = None
+        self.mission_refusal: str | None = REJECT_MODE_TEXT.format("Mission")
+        """Why AUTO.MISSION is refused (None: a valid mission is stored); the server keeps it
+        (``plant_sitl.mission_commands``), as PX4's ModeChecks read the mission's validity."""
 
     # --- state -------------------------------------------------------------------------------
     @property
@@ -337,6 +342,8 @@ class Commander:
         """Why ``mode`` (PX4 main, sub) is refused now (None: it may be entered)."""
         if mode not in FLOWN_MODES:
             return f"Mode ({mode[0]},{mode[1]}) not supported"
+        if mode == AUTO_MISSION and mode != self.mode and self.mission_refusal:
+            return self.mission_refusal
         if mode[0] == px4.MAIN_OFFBOARD and not self.offboard_signal_ok(now_us):
             return REJECT_MODE_TEXT.format("Offboard")  # mode_util::nav_state_names
         if self.failsafe_active and mode != AUTO_LAND:
@@ -409,7 +416,7 @@ class Commander:
         """What the built-in modes do this tick (None: they do not fly; OFFBOARD or disarmed)."""
         if not self.builtin_flying:
             return None
-        if on_ground and self.mode not in (AUTO_LAND, AUTO_TAKEOFF):
+        if on_ground and self.mode not in (AUTO_LAND, AUTO_TAKEOFF, AUTO_MISSION):
             return BuiltinCommand.IDLE
         return BuiltinCommand.FLY
 

@@ -48,6 +48,7 @@ from plant_sitl.link import (
     parse_link_url,
     receive,
 )
+from plant_sitl.mission_protocol import MissionProtocol
 from plant_sitl.mission_store import MissionStore
 from plant_sitl.mixer import allocate_px4
 from plant_sitl.motors import HoverThrustLearner, MotorModel
@@ -173,6 +174,7 @@ class VehicleServer:
         self.commands = Commands(self)
         self.missions = MissionStore()
         """The mission, fence and rally lists the mission protocol wrote."""
+        self.mission_protocol = MissionProtocol()
         self._loop_ticks = max(1, round(config.physics_hz / LOOP_HZ))
         self._loop_countdown = 0
         self.battery = Battery()
@@ -419,6 +421,7 @@ class VehicleServer:
         self.quad.advance(n * self.tick_us * 1e-6)
         self.now_us += n * self.tick_us
         self._supervise()
+        self.commands.mission.tick()
         if self.rejections.due(self.now_us):
             for text in self.rejections.link_texts(self.now_us, self.links):
                 self.statustext(mavlink.MAV_SEVERITY_WARNING, text)
