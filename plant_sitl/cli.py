@@ -16,6 +16,7 @@ from pathlib import Path
 from plant_sitl.config import AUTOPILOTS
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.link import DEFAULT_LINKS, DEFAULT_LISTEN_ADDRESS, ardupilot_links, default_links
+from plant_sitl.prearm import GPS_FIXES
 from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.server import ServerConfig, VehicleServer
 from plant_sitl.streams import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, STREAMS
@@ -247,6 +248,22 @@ def build_parser() -> argparse.ArgumentParser:
         "(mG, mrad/s) remain",
     )
     p.add_argument(
+        "--battery-charge",
+        type=float,
+        default=1.0,
+        metavar="FRACTION",
+        help="battery charge at start, 0-1 (default 1): below PX4's BAT_CRIT_THR (0.07) or "
+        "ArduPilot's BATT_ARM_MAH/BATT_LOW_MAH arming is refused, as the firmware refuses it",
+    )
+    p.add_argument(
+        "--gps-fix",
+        choices=tuple(GPS_FIXES),
+        default="3d",
+        help="the GPS receiver's fix: 3d (default) or none (no fix: no home position, "
+        "SYS_STATUS's GPS unhealthy, ArduPilot's EKF without horizontal position, arming "
+        "refused where the firmware needs a position)",
+    )
+    p.add_argument(
         "--nice",
         type=int,
         default=DEFAULT_NICE,
@@ -326,6 +343,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             hover_thrust=args.hover_thrust,
             highres_imu=not args.no_highres_imu,
             imu_integ_rate_hz=args.imu_rate,
+            battery_charge=args.battery_charge,
+            gps_fix=args.gps_fix,
         )
         signing = SigningSession.from_key_file(args.signing_key) if args.signing_key else None
         priority = set_nice(args.nice)

@@ -30,6 +30,7 @@ from plant_sitl.command_params import (
 from plant_sitl.commander import AUTO_TAKEOFF, REJECT_MODE_TEXT, Decision
 from plant_sitl.link import Link, interval_us_from_hz
 from plant_sitl.navigator import LOITER, takeoff_altitude
+from plant_sitl.prearm import blocking
 from plant_sitl.rotation import yaw_from_quat
 from plant_sitl.setpoints import (
     ardupilot_attitude_target,
@@ -256,6 +257,12 @@ class Commands:
                 v.statustext(mavlink.MAV_SEVERITY_CRITICAL,
                              f"Unsupported ARM_DISARM param: {action:.3f}")  # fmt: skip
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_UNSUPPORTED)
+            return
+        if action == 1.0 and not v.commander.armed and blocking(failures := v.prearm_failures()):
+            for severity, text in v.checks.arm_texts(failures):  # plant_sitl.prearm
+                v.statustext(severity, text)
+            rejected = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_FAILED if v.ardupilot else rejected)
             return
         if action == 1.0:
             decision = v.commander.request_arm(v.now_us, v.on_ground, _requester(msg))

@@ -9,6 +9,7 @@ from plant_sitl import stream_modes
 from plant_sitl.commander import FAILSAFES
 from plant_sitl.link import DEFAULT_LINKS
 from plant_sitl.motors import HOVER_LIMITS, PX4_HOVER_RANGE, check_curve
+from plant_sitl.prearm import GPS_FIXES
 from plant_sitl.streams import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, STREAMS
 from quadlink import px4_release
 from quadlink.mav import mavlink
@@ -74,6 +75,13 @@ class ServerConfig:
     highres_imu : bool
         False: an ArduPilot build for a board with 1 MB of flash, which leaves HIGHRES_IMU out
         (``plant_sitl.stream_modes.ARDUPILOT_STREAMABLE``); ArduPilot only.
+    battery_charge : float
+        The battery's charge at start, 0-1 (``plant_sitl.battery``): below PX4's
+        BAT_CRIT_THR or ArduPilot's BATT_* thresholds the pre-arm checks refuse arming.
+    gps_fix : str
+        The GPS receiver's fix, a key of ``plant_sitl.prearm.GPS_FIXES``: "3d" (default) or
+        "none" (a receiver without a fix: no home, no global position for the firmware's
+        checks, arming refused where a position is needed).
     """
 
     links: tuple[str, ...] = DEFAULT_LINKS
@@ -95,6 +103,8 @@ class ServerConfig:
     hover_thrust: float | None = None
     imu_integ_rate_hz: float = 200.0
     highres_imu: bool = True
+    battery_charge: float = 1.0
+    gps_fix: str = "3d"
 
     def __post_init__(self) -> None:
         if self.autopilot not in AUTOPILOTS:
@@ -106,6 +116,10 @@ class ServerConfig:
                 "a board without HIGHRES_IMU is an ArduPilot build's: give "
                 "--autopilot ardupilot (PX4 streams it on every board)"
             )
+        if self.gps_fix not in GPS_FIXES:
+            raise ValueError(f"unknown GPS fix {self.gps_fix!r}: use {', '.join(GPS_FIXES)}")
+        if not (math.isfinite(self.battery_charge) and 0.0 <= self.battery_charge <= 1.0):
+            raise ValueError(f"--battery-charge must be within [0, 1], got {self.battery_charge}")
         if not (math.isfinite(self.imu_integ_rate_hz) and self.imu_integ_rate_hz > 0):
             raise ValueError(f"IMU_INTEG_RATE must be > 0 Hz, got {self.imu_integ_rate_hz}")
         if self.px4_version is not None:

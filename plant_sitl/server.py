@@ -51,6 +51,7 @@ from plant_sitl.link import (
 from plant_sitl.mission_store import MissionStore
 from plant_sitl.motors import HoverThrustLearner, MotorModel
 from plant_sitl.param_protocol import ParamProtocol
+from plant_sitl.prearm import GPS_FIXES, ArmingChecks, Failure, HealthView
 from plant_sitl.streams import (
     STREAMS,
     euler_from_q,
@@ -174,7 +175,9 @@ class VehicleServer:
         """The mission, fence and rally lists the mission protocol wrote."""
         self._loop_ticks = max(1, round(config.physics_hz / LOOP_HZ))
         self._loop_countdown = 0
-        self.battery = Battery()
+        self.battery = Battery.charged(config.battery_charge)
+        self.checks = ArmingChecks(GPS_FIXES[config.gps_fix], self.ardupilot)
+        """The firmware's pre-arm checks and their settings (``plant_sitl.prearm``)."""
         self._battery_us = 0
         self._hover_thrust_n = vehicle.mass_kg * GRAVITY_M_S2
         self.params = ParamProtocol(self)
@@ -218,6 +221,13 @@ class VehicleServer:
         load = self.thrust_n / self._hover_thrust_n if self.commander.armed else 0.0
         self.battery.update(load, dt_s)
         return self.battery
+
+    def prearm_failures(self) -> tuple[Failure, ...]:
+        """The firmware's failing pre-arm checks now (``plant_sitl.prearm``)."""
+        b = self.battery_now()
+        view = HealthView(b.remaining, b.voltage_v, b.used_mah, b.capacity_mah,
+                          self.checks.gps_fix_type)  # fmt: skip
+        return self.checks.failures(view, self.commander.mode)
 
     def stop(self) -> None:
         """Ask the run loop to return (signal-safe)."""
@@ -404,6 +414,9 @@ class VehicleServer:
         self.quad.advance(n * self.tick_us * 1e-6)
         self.now_us += n * self.tick_us
         self._supervise()
+        if self.ardupilot and not self.commander.armed:  # ArduCopter repeats its PreArm texts
+            for text in self.checks.periodic_texts(self.prearm_failures(), self.now_us, False):
+                self.statustext(mavlink.MAV_SEVERITY_CRITICAL, text)
         if self.rejections.due(self.now_us):
             for text in self.rejections.link_texts(self.now_us, self.links):
                 self.statustext(mavlink.MAV_SEVERITY_WARNING, text)

@@ -78,12 +78,13 @@ ARDUPILOT_STREAMABLE: frozenset[str] = frozenset(
         "HEARTBEAT", "SYS_STATUS", "EXTENDED_SYS_STATE", "ATTITUDE", "ATTITUDE_QUATERNION",
         "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "GPS_RAW_INT", "BATTERY_STATUS",
         "VFR_HUD", "SYSTEM_TIME", "HOME_POSITION", "RAW_IMU", "SCALED_IMU", "HIGHRES_IMU",
-        "AUTOPILOT_VERSION",
+        "AUTOPILOT_VERSION", "EKF_STATUS_REPORT",
     }
 )  # fmt: skip
 """Messages of the plant ArduPilot maps to an ``ap_message`` (``GCS_Common.cpp``,
 ``GCS_MAVLINK::mavlink_id_to_ap_message_id``): no ALTITUDE, ODOMETRY or
-ACTUATOR_CONTROL_TARGET. HIGHRES_IMU only where ``AP_MAVLINK_MSG_HIGHRES_IMU_ENABLED``
+ACTUATOR_CONTROL_TARGET; EKF_STATUS_REPORT (``MSG_EKF_STATUS_REPORT``) is ArduPilot's only.
+HIGHRES_IMU only where ``AP_MAVLINK_MSG_HIGHRES_IMU_ENABLED``
 (``GCS_config.h``: ``HAL_PROGRAM_SIZE_LIMIT_KB > 1024``; SITL's is 4096, a 1 MB board's 1024,
 ``--no-highres-imu``)."""
 

@@ -17,8 +17,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from plant_sitl import health
 from plant_sitl.clock import sample_sent
 from plant_sitl.commander import LandedState
+from plant_sitl.prearm import SATELLITES_WITH_FIX
 from plant_sitl.rotation import rotation_matrix
 from quadlink.actuators import controls_from_thrust_torque
 from quadlink.mav import mavlink
@@ -53,6 +55,7 @@ STREAMS: dict[str, int] = {
     "ACTUATOR_CONTROL_TARGET": mavlink.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
     "RAW_IMU": mavlink.MAVLINK_MSG_ID_RAW_IMU,
     "SCALED_IMU": mavlink.MAVLINK_MSG_ID_SCALED_IMU,
+    "EKF_STATUS_REPORT": mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT,
     "HIGHRES_IMU": mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
 }
 """Streamed messages by name, in the order they are sent within a tick: HIGHRES_IMU last, since
@@ -178,15 +181,19 @@ def ned_from_geodetic(
 
 
 def _gps_raw_int(v: VehicleServer, link: Link) -> None:
-    """A healthy 3-D fix at the estimated position (the simulated position sensor)."""
+    """The receiver's fix (``--gps-fix``) at the estimated position (the simulated position
+    sensor): a 3-D fix with 14 satellites, or no fix with none and unknown accuracy."""
     s = v.sensor_sample()
     lat, lon, alt = geodetic_from_ned(s.p_ned, v.config.home)
     vel = s.v_ned
     ground_cm_s = round(math.hypot(vel[0], vel[1]) * 100)
     course = round(math.degrees(math.atan2(vel[1], vel[0])) % 360 * 100) if ground_cm_s else 65535
+    fix = v.checks.gps_fix_type
+    fixed = fix >= mavlink.GPS_FIX_TYPE_3D_FIX
+    eph, epv, sats = (80, 120, SATELLITES_WITH_FIX) if fixed else (65535, 65535, 0)
     link.conn.mav.gps_raw_int_send(
-        v.now_us, mavlink.GPS_FIX_TYPE_3D_FIX, round(lat * 1e7), round(lon * 1e7),
-        round(alt * 1000), 80, 120, ground_cm_s, course, 14,
+        v.now_us, fix, round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
+        eph, epv, ground_cm_s, course, sats,
     )  # fmt: skip
 
 
@@ -201,21 +208,29 @@ def _battery_status(v: VehicleServer, link: Link) -> None:
 
 
 def _sys_status(v: VehicleServer, link: Link) -> None:
-    sensors = (
-        mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
-        | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-        | mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION
-    )
-    # No geofence, and nothing breached: its health bit says so (ground stations that read the
-    # bit alone would otherwise announce a breach).
-    health = sensors | mavlink.MAV_SYS_STATUS_GEOFENCE
+    """SYS_STATUS as the firmware fills it (``plant_sitl.health``) from its pre-arm checks
+    (``plant_sitl.prearm``); the drop and error counts are the links' refused input."""
+    failures = v.prearm_failures()
+    fix_ok = v.checks.gps_fix_type >= mavlink.GPS_FIX_TYPE_3D_FIX
+    if v.ardupilot:
+        armed, checks = v.commander.armed, v.checks.arming_check
+        present, enabled, healthy = health.arducopter_sys_status(failures, fix_ok, armed, checks)
+    else:
+        present, enabled, healthy = health.px4_sys_status(failures, fix_ok)
     refused = sum(lk.stats.targets_refused for lk in v.links)
     dropped = sum(sum(lk.rejected().values()) for lk in v.links)
     b = v.battery_now()
     link.conn.mav.sys_status_send(
-        sensors, sensors, health, 0, round(b.voltage_v * 1000), round(b.current_a * 100),
+        present, enabled, healthy, 0, round(b.voltage_v * 1000), round(b.current_a * 100),
         round(b.remaining * 100), 0, min(dropped, 65535), min(refused, 65535), 0, 0, 0,
     )  # fmt: skip
+
+
+def _ekf_status_report(v: VehicleServer, link: Link) -> None:
+    """ArduPilot's EKF_STATUS_REPORT (``NavEKF3_core::send_status_report``): its flags
+    (``plant_sitl.health.ekf_flags``), small test ratios (a converged filter), no compass."""
+    flags = health.ekf_flags(v.checks.gps_fix_type >= mavlink.GPS_FIX_TYPE_3D_FIX)
+    link.conn.mav.ekf_status_report_send(flags, 0.02, 0.02, 0.02, 0.0, 0.0, 0.0)
 
 
 def _extended_sys_state(v: VehicleServer, link: Link) -> None:
@@ -345,6 +360,11 @@ def _ardupilot_version(v: VehicleServer, link: Link) -> None:
 
 
 def _home_position(v: VehicleServer, link: Link) -> None:
+    """HOME_POSITION once home is set: PX4 (``streams/HOME_POSITION.hpp``, a valid
+    ``home_position``) and ArduPilot (``GCS_MAVLINK::send_home_position``, ``home_is_set``)
+    set it from a position fix, so without one (``--gps-fix none``) there is none."""
+    if v.checks.gps_fix_type < mavlink.GPS_FIX_TYPE_3D_FIX:
+        return
     home = v.flight.navigator.home_ned
     lat, lon, alt = geodetic_from_ned(home, v.config.home)
     link.conn.mav.home_position_send(
@@ -374,6 +394,7 @@ ENCODERS: dict[int, Callable[[VehicleServer, Link], None]] = {
     mavlink.MAVLINK_MSG_ID_VFR_HUD: _vfr_hud,
     mavlink.MAVLINK_MSG_ID_ODOMETRY: _odometry,
     mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: _system_time,
+    mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT: _ekf_status_report,
 }
 """Every message the vehicle can send (streamed or on request), by id."""
 
