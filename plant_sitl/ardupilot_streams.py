@@ -28,8 +28,8 @@ DATA_STREAM_GROUPS: dict[int, tuple[str, ...]] = {
 ``all_stream_entries``: RAW_SENSORS has RAW_IMU, SCALED_IMU2/3, SCALED_PRESSURE*; EXTRA2
 VFR_HUD; EXTRA3 SYSTEM_TIME, BATTERY_STATUS and EKF_STATUS_REPORT among others), with the
 messages this vehicle has (one IMU, so no SCALED_IMU2/3: ArduPilot skips a missing instance;
-EXTENDED_SYS_STATE, which ArduPilot sends with EXTENDED_STATUS here); MAV_DATA_STREAM_ALL is all of them.
-HIGHRES_IMU, SCALED_IMU and ATTITUDE_QUATERNION are in no group, as in ArduPilot:
+EXTENDED_SYS_STATE, which ArduPilot sends with EXTENDED_STATUS here); MAV_DATA_STREAM_ALL is
+all of them. HIGHRES_IMU, SCALED_IMU and ATTITUDE_QUATERNION are in no group, as in ArduPilot:
 MAV_CMD_SET_MESSAGE_INTERVAL asks for them."""
 
 GROUP_OF: dict[str, int] = {n: g for g, names in DATA_STREAM_GROUPS.items() for n in names}
