@@ -192,6 +192,7 @@ class VehicleServer:
         self.lockstep_dropouts = 0
         self.timing = TimingStats()
         self._imu_just_sent = False
+        self._text_id = 0
         self.apply_motors()
 
     # --- state -------------------------------------------------------------------------------
@@ -234,11 +235,19 @@ class VehicleServer:
         self._stop = True
 
     def statustext(self, severity: int, text: str) -> None:
-        """STATUSTEXT on every link and a line on stderr."""
+        """STATUSTEXT on every link and a line on stderr; a text over 50 characters goes in
+        50-character chunks of one id, as MAVLink 2 has it (PX4's ``MavlinkStreamStatustext``,
+        ArduPilot's ``GCS::send_statustext``)."""
         self.log(text)
-        data = text.encode("ascii", "replace")[:50]
+        data = text.encode("ascii", "replace")
+        chunks = [data[i : i + 50] for i in range(0, len(data), 50)] or [b""]
+        ident = 0
+        if len(chunks) > 1:
+            self._text_id = self._text_id % 65535 + 1
+            ident = self._text_id
         for link in self.links:
-            link.conn.mav.statustext_send(severity, data)
+            for seq, chunk in enumerate(chunks):
+                link.conn.mav.statustext_send(severity, chunk, ident, seq)
 
     def report_rejection(self, text: str) -> None:
         """A STATUSTEXT about refused input, rate-limited (``link.RejectionReports``)."""

@@ -1,0 +1,178 @@
+"""MAVSDK's (native binding, 4.x) day-one flows against plant-sitl as PX4: the health loop of
+MAVSDK's examples ends (global position and home ok, armable) from SYS_STATUS's GPS and
+PREARM_CHECK bits and HOME_POSITION, then arm, take off, land; the loop does not end and arming
+is refused without a GPS fix or with a nearly flat battery; the telemetry MAVSDK subscribes to
+(altitude, VFR_HUD, odometry, IMU) comes.
+
+MAVSDK's ArduPilot support covers telemetry and arming but not these flows' take-off in GUIDED
+(its action plugin's take-off is PX4's); the ArduPilot flavour's readiness is DroneKit's
+(tests/test_clients_dronekit.py) and its SYS_STATUS bits are checked here with pymavlink.
+"""
+
+from __future__ import annotations
+
+import asyncio
+
+import mavsdk.asyncio as mavsdk
+import pytest
+from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+from tools.demo import plant_links
+
+STEP_S = 60.0  # a loaded machine five times slower has room
+NOT_READY_S = 8.0  # how long a loop that must not end is watched (SYS_STATUS comes at 1 Hz+)
+
+
+async def _system(sdk, port: int):
+    await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+    system = await sdk.first_autopilot(timeout_s=STEP_S)
+    assert system is not None, "MAVSDK discovered no autopilot"
+    return system
+
+
+async def _wait_ready(telemetry) -> object:
+    """MAVSDK's examples' loop: until global position and home position are ok."""
+    async for health in telemetry.subscribe_health():
+        if health.is_global_position_ok and health.is_home_position_ok:
+            return health
+    raise AssertionError("the health stream ended")
+
+
+async def _first(stream, timeout_s: float = STEP_S):
+    async def first():
+        async for value in stream:
+            return value
+
+    return await asyncio.wait_for(first(), timeout_s)
+
+
+async def _fly(port: int) -> dict:
+    config = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)
+    async with mavsdk.Mavsdk(config) as sdk:
+        system = await _system(sdk, port)
+        telemetry, action = TelemetryAsync(system), ActionAsync(system)
+        health = await asyncio.wait_for(_wait_ready(telemetry), STEP_S)
+        result = {"armable": health.is_armable, "local_ok": health.is_local_position_ok}
+        await action.set_takeoff_altitude(1.0)
+        await action.arm()
+        await action.takeoff()
+
+        async def until_in_air() -> None:
+            async for in_air in telemetry.subscribe_in_air():
+                if in_air:
+                    return
+
+        await asyncio.wait_for(until_in_air(), STEP_S)
+        await action.land()
+
+        async def until_disarmed() -> None:
+            async for armed in telemetry.subscribe_armed():
+                if not armed:
+                    return
+
+        await asyncio.wait_for(until_disarmed(), STEP_S)
+        result["landed"] = True
+        return result
+
+
+async def _not_ready(port: int) -> dict:
+    """Watch the health loop for NOT_READY_S (it must not end), then try to arm."""
+    config = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)
+    async with mavsdk.Mavsdk(config) as sdk:
+        system = await _system(sdk, port)
+        telemetry, action = TelemetryAsync(system), ActionAsync(system)
+        texts: list[str] = []
+
+        async def follow_texts() -> None:
+            async for status in telemetry.subscribe_status_text():
+                texts.append(status.text)
+
+        task = asyncio.ensure_future(follow_texts())
+        try:
+            ended = True
+            try:
+                await asyncio.wait_for(_wait_ready(telemetry), NOT_READY_S)
+            except TimeoutError:
+                ended = False
+            health = await _first(telemetry.subscribe_health())
+            try:
+                await action.arm()
+                arm_error = None
+            except ActionError as exc:
+                arm_error = exc
+            await asyncio.sleep(1.0)  # the refusal's STATUSTEXTs follow its ACK
+        finally:
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+        return {"ended": ended, "health": health, "arm_error": arm_error, "texts": texts}
+
+
+def _plant(spawn, ports, *args: str):
+    links = [arg for url in plant_links(ports) for arg in ("--mavlink", url)]
+    return spawn("plant_sitl", [*links, *args], "plant")
+
+
+def test_mavsdk_health_loop_ends_then_arm_takeoff_land(spawn, ports):
+    plant = _plant(spawn, ports)
+    result = asyncio.run(asyncio.wait_for(_fly(ports[1]), 5 * STEP_S))
+    assert result["armable"] and result["local_ok"], result
+    assert result["landed"]
+    assert "Disarmed: landed" in plant.out_path.read_text()
+
+
+@pytest.mark.parametrize(
+    ("args", "said"),
+    [
+        (("--gps-fix", "none"), "Preflight: GPS fix too low"),
+        (("--battery-charge", "0.06"), "Low battery level"),
+    ],
+    ids=["no-gps-fix", "battery-critical"],
+)
+def test_mavsdk_health_loop_does_not_end_and_arming_is_refused(spawn, ports, args, said):
+    plant = _plant(spawn, ports, *args)
+    result = asyncio.run(asyncio.wait_for(_not_ready(ports[1]), 4 * STEP_S))
+    out = plant.out_path.read_text()
+    assert not result["health"].is_armable, result
+    assert result["arm_error"] is not None, out
+    assert said in result["texts"], (result["texts"], out)
+    assert "Arming denied: Resolve system health failures first" in result["texts"], out
+    if args[0] == "--gps-fix":
+        assert not result["ended"], "the health loop ended without a GPS fix"
+        assert not result["health"].is_global_position_ok
+        assert not result["health"].is_home_position_ok
+    assert "Armed" not in out, out
+
+
+async def _subscriptions(port: int) -> dict:
+    config = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)
+    async with mavsdk.Mavsdk(config) as sdk:
+        system = await _system(sdk, port)
+        t = TelemetryAsync(system)
+        await t.set_rate_scaled_imu(10.0)
+        return {
+            "altitude": await _first(t.subscribe_altitude()),
+            "fixedwing_metrics": await _first(t.subscribe_fixedwing_metrics()),
+            "odometry": await _first(t.subscribe_odometry()),
+            "imu": await _first(t.subscribe_imu()),
+            "scaled_imu": await _first(t.subscribe_scaled_imu()),
+            "gps_info": await _first(t.subscribe_gps_info()),
+            "battery": await _first(t.subscribe_battery()),
+            "home": await _first(t.subscribe_home()),
+        }
+
+
+def test_mavsdk_subscriptions_get_values(spawn, ports):
+    _plant(spawn, ports)
+    got = asyncio.run(asyncio.wait_for(_subscriptions(ports[1]), 4 * STEP_S))
+    assert abs(got["altitude"].altitude_relative_m) < 0.05, got["altitude"]
+    assert got["altitude"].altitude_amsl_m == pytest.approx(488.0, abs=0.05)
+    assert got["fixedwing_metrics"].throttle_percentage == 0.0
+    assert abs(got["odometry"].position_body.z_m) < 0.05
+    assert got["imu"].acceleration_frd.down_m_s2 == pytest.approx(-9.81, abs=0.3)
+    assert got["scaled_imu"].acceleration_frd.down_m_s2 == pytest.approx(
+        -9.81, abs=0.3
+    )  # mG, as m/s²
+    assert got["gps_info"].num_satellites >= 8
+    assert got["battery"].remaining_percent == pytest.approx(100.0, abs=1.0)
+    assert got["home"].absolute_altitude_m == pytest.approx(488.0, abs=0.05)
