@@ -170,9 +170,8 @@ def test_mavsdk_subscriptions_get_values(spawn, ports):
     assert got["fixedwing_metrics"].throttle_percentage == 0.0
     assert abs(got["odometry"].position_body.z_m) < 0.05
     assert got["imu"].acceleration_frd.down_m_s2 == pytest.approx(-9.81, abs=0.3)
-    assert got["scaled_imu"].acceleration_frd.down_m_s2 == pytest.approx(
-        -9.81, abs=0.3
-    )  # mG, as m/s²
+    # MAVSDK 4 turns the mG and mrad/s into SI
+    assert got["scaled_imu"].acceleration_frd.down_m_s2 == pytest.approx(-9.81, abs=0.3)
     assert got["gps_info"].num_satellites >= 8
     assert got["battery"].remaining_percent == pytest.approx(100.0, abs=1.0)
     assert got["home"].absolute_altitude_m == pytest.approx(488.0, abs=0.05)
