@@ -62,3 +62,23 @@ def request_data_stream(link: Link, msg, system_id: int) -> None:
         link.group_rates_hz[group] = rate_hz
     for name in names:
         link.set_interval(STREAMS[name], interval_us_from_hz(rate_hz))
+
+
+SR_GROUPS: dict[str, int] = {
+    "RAW_SENS": mavlink.MAV_DATA_STREAM_RAW_SENSORS,
+    "EXT_STAT": mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
+    "POSITION": mavlink.MAV_DATA_STREAM_POSITION,
+    "EXTRA1": mavlink.MAV_DATA_STREAM_EXTRA1,
+    "EXTRA2": mavlink.MAV_DATA_STREAM_EXTRA2,
+    "EXTRA3": mavlink.MAV_DATA_STREAM_EXTRA3,
+}
+"""The ``SRn_`` parameters of the groups this vehicle has (``GCS_MAVLink_Parameters.cpp``,
+``GCS_MAVLINK::var_info``: one set per link n, in Hz; REQUEST_DATA_STREAM writes them too)."""
+
+
+def set_group_rate(link: Link, group: int, rate_hz: float) -> None:
+    """An ``SRn_`` parameter written: ``group``'s messages on ``link`` at ``rate_hz`` (0: off),
+    as REQUEST_DATA_STREAM sets them."""
+    link.group_rates_hz[group] = float(rate_hz)
+    for name in DATA_STREAM_GROUPS[group]:
+        link.set_interval(STREAMS[name], interval_us_from_hz(float(rate_hz)))

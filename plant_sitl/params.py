@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from plant_sitl.ardupilot_streams import SR_GROUPS, set_group_rate
 from plant_sitl.motors import HOVER_LIMITS, PX4_HOVER_RANGE
 from quadlink.mav import mavlink
 
@@ -143,6 +144,7 @@ def vehicle_parameters(v: VehicleServer) -> list[Parameter]:
                   _replace(v.quad, "motor_model", "thr_mdl_fac"), 0.0, 1.0,
                   "thrust model: rel_thrust = f u^2 + (1 - f) u"),
         Parameter("MAV_SYS_ID", INT32, lambda: v.config.system_id, None, doc="system id"),
+        *px4_health_parameters(v),
         *simulation_parameters(v),
     ]  # fmt: skip
 
@@ -220,5 +222,75 @@ def arducopter_parameters(v: VehicleServer) -> list[Parameter]:
         Parameter("ATC_ANGLE_BOOST", INT8, *guided("angle_boost"), 0, 1,
                   "angle boost: thrust / cos(tilt) (GUIDED, GUID_OPTIONS bit 3)"),
         Parameter("SYSID_THISMAV", INT16, lambda: v.config.system_id, None, doc="system id"),
+        *arducopter_health_parameters(v),
+        *stream_rate_parameters(v),
         *simulation_parameters(v),
     ]  # fmt: skip
+
+
+def px4_health_parameters(v: VehicleServer) -> list[Parameter]:
+    """PX4's battery and arming-check parameters the pre-arm checks read
+    (``plant_sitl.prearm``; ``src/lib/battery/battery_params_*.c``, ``commander_params.c``)."""
+    checks, battery = v.checks, v.battery
+    px4 = (lambda f: lambda: getattr(checks.px4, f)), (lambda f: _replace(checks, "px4", f))
+    return [
+        Parameter("BAT_LOW_THR", REAL32, px4[0]("bat_low_thr"), px4[1]("bat_low_thr"), 0.12,
+                  0.5, "low battery warning below this charge, 0-1"),
+        Parameter("BAT_CRIT_THR", REAL32, px4[0]("bat_crit_thr"), px4[1]("bat_crit_thr"), 0.05,
+                  0.5, "critical battery (arming refused) below this charge, 0-1"),
+        Parameter("BAT_EMERGEN_THR", REAL32, px4[0]("bat_emergen_thr"),
+                  px4[1]("bat_emergen_thr"), 0.03, 0.5, "emergency battery below this charge"),
+        Parameter("COM_ARM_WO_GPS", INT32, px4[0]("com_arm_wo_gps"), px4[1]("com_arm_wo_gps"),
+                  0, 2, "arming without a GPS fix", {0: "deny", 1: "warn", 2: "allow"}),
+        Parameter("BAT1_CAPACITY", REAL32, lambda: battery.capacity_mah,
+                  lambda x: setattr(battery, "capacity_mah", x), 100.0, 100000.0,
+                  "battery capacity, mAh"),
+        Parameter("BAT1_N_CELLS", INT32, lambda: battery.cells, None, doc="cells in series"),
+    ]  # fmt: skip
+
+
+def arducopter_health_parameters(v: VehicleServer) -> list[Parameter]:
+    """ArduCopter's arming, battery and frame parameters (``AP_Arming.cpp``,
+    ``AP_BattMonitor_Params.cpp``, ``AP_MotorsMulticopter``): the checks read them
+    (``plant_sitl.prearm``); the frame is a fact of the vehicle file, read-only."""
+    checks, battery = v.checks, v.battery
+    batt = (
+        (lambda f: lambda: getattr(checks.battery, f)),
+        (lambda f: _replace(checks, "battery", f)),
+    )
+
+    def threshold(name: str, field_name: str, high: float, what: str) -> Parameter:
+        return Parameter(name, REAL32, batt[0](field_name), batt[1](field_name), 0.0, high, what)
+
+    return [
+        Parameter("ARMING_CHECK", INT32, lambda: checks.arming_check,
+                  lambda x: setattr(checks, "arming_check", int(x)), 0, 2**20 - 1,
+                  "pre-arm checks: bit 0 all, bit 8 battery (0: none)"),
+        Parameter("BATT_MONITOR", INT8, lambda: 4, None, doc="analog voltage and current"),
+        Parameter("BATT_CAPACITY", INT32, lambda: round(battery.capacity_mah),
+                  lambda x: setattr(battery, "capacity_mah", float(x)), 100, 100000,
+                  "battery capacity, mAh"),
+        threshold("BATT_ARM_VOLT", "arm_volt", 100.0, "arm only above, V (0: off)"),
+        threshold("BATT_ARM_MAH", "arm_mah", 100000.0, "arm only with this left, mAh (0: off)"),
+        threshold("BATT_LOW_VOLT", "low_volt", 100.0, "low battery below, V (0: off)"),
+        threshold("BATT_LOW_MAH", "low_mah", 100000.0, "low battery below, mAh left (0: off)"),
+        threshold("BATT_CRT_VOLT", "crt_volt", 100.0, "critical battery below, V (0: off)"),
+        threshold("BATT_CRT_MAH", "crt_mah", 100000.0, "critical below, mAh left (0: off)"),
+        Parameter("FRAME_CLASS", INT8, lambda: 1, None, doc="1: quad"),
+        Parameter("FRAME_TYPE", INT8, lambda: 1, None, doc="1: X"),
+    ]  # fmt: skip
+
+
+def stream_rate_parameters(v: VehicleServer) -> list[Parameter]:
+    """ArduPilot's ``SRn_`` stream rates, one set per link n (``SR_GROUPS``), live: reading
+    one gives the group's rate on that link, writing one sets it (as REQUEST_DATA_STREAM)."""
+    out = []
+    for n, link in enumerate(v.links):
+        for suffix, group in SR_GROUPS.items():
+            out.append(Parameter(
+                f"SR{n}_{suffix}", INT16,
+                lambda link=link, group=group: round(link.group_rates_hz.get(group, 0.0)),
+                lambda x, link=link, group=group: set_group_rate(link, group, x),
+                0, 400, f"link {n} stream group rate, Hz",
+            ))  # fmt: skip
+    return out
