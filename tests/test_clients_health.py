@@ -4,9 +4,10 @@ PREARM_CHECK bits and HOME_POSITION, then arm, take off, land; the loop does not
 is refused without a GPS fix or with a nearly flat battery; the telemetry MAVSDK subscribes to
 (altitude, VFR_HUD, odometry, IMU) comes.
 
-MAVSDK's ArduPilot support covers telemetry and arming but not these flows' take-off in GUIDED
-(its action plugin's take-off is PX4's); the ArduPilot flavour's readiness is DroneKit's
-(tests/test_clients_dronekit.py) and its SYS_STATUS bits are checked here with pymavlink.
+On the ArduPilot flavour MAVSDK connects to SERIAL0 (TCP) as to ArduPilot SITL, which streams
+nothing until asked: MAVSDK asks for no stream groups, so the health loop needs the SRn_
+stream rates set first (its param plugin), as against ArduPilot SITL without MAVProxy in
+front; then the same loop, arm, take-off (MAVSDK switches to GUIDED) and land.
 """
 
 from __future__ import annotations
@@ -16,16 +17,18 @@ import asyncio
 import mavsdk.asyncio as mavsdk
 import pytest
 from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
+from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
-from tools.demo import plant_links
+from tools.demo import plant_links, wait_for_text
+from tools.netutil import START_UP_WAIT_S, free_tcp_port
 
 STEP_S = 60.0  # a loaded machine five times slower has room
 NOT_READY_S = 8.0  # how long a loop that must not end is watched (SYS_STATUS comes at 1 Hz+)
 
 
-async def _system(sdk, port: int):
-    await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+async def _system(sdk, port: int, url: str = "udpin://127.0.0.1:{port}"):
+    await sdk.add_any_connection(url.format(port=port))
     system = await sdk.first_autopilot(timeout_s=STEP_S)
     assert system is not None, "MAVSDK discovered no autopilot"
     return system
@@ -47,11 +50,15 @@ async def _first(stream, timeout_s: float = STEP_S):
     return await asyncio.wait_for(first(), timeout_s)
 
 
-async def _fly(port: int) -> dict:
+async def _fly(port: int, ardupilot: bool = False) -> dict:
     config = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)
     async with mavsdk.Mavsdk(config) as sdk:
-        system = await _system(sdk, port)
+        url = "tcpout://127.0.0.1:{port}" if ardupilot else "udpin://127.0.0.1:{port}"
+        system = await _system(sdk, port, url)
         telemetry, action = TelemetryAsync(system), ActionAsync(system)
+        if ardupilot:  # SERIAL0's stream groups: SYS_STATUS, positions, attitude
+            for name in ("SR0_EXT_STAT", "SR0_POSITION", "SR0_EXTRA1"):
+                await ParamAsync(system).set_param_int(name, 4)
         health = await asyncio.wait_for(_wait_ready(telemetry), STEP_S)
         result = {"armable": health.is_armable, "local_ok": health.is_local_position_ok}
         await action.set_takeoff_altitude(1.0)
@@ -119,6 +126,18 @@ def test_mavsdk_health_loop_ends_then_arm_takeoff_land(spawn, ports):
     assert result["armable"] and result["local_ok"], result
     assert result["landed"]
     assert "Disarmed: landed" in plant.out_path.read_text()
+
+
+def test_mavsdk_on_ardupilot_health_loop_ends_then_arm_takeoff_land(spawn):
+    port = free_tcp_port()
+    plant = spawn("plant_sitl", ["--autopilot", "ardupilot",
+                                 "--mavlink", f"tcpin:127.0.0.1:{port}"], "plant")  # fmt: skip
+    wait_for_text(plant.out_path, "listening on", START_UP_WAIT_S, plant)
+    result = asyncio.run(asyncio.wait_for(_fly(port, ardupilot=True), 5 * STEP_S))
+    assert result["armable"] and result["local_ok"], result
+    out = plant.out_path.read_text()
+    assert "param SR0_EXT_STAT = 4" in out and "Mode GUIDED" in out, out
+    assert "Disarmed: landed" in out, out
 
 
 @pytest.mark.parametrize(
