@@ -264,6 +264,15 @@ class ArmingChecks:
     battery: ArduBatterySettings = ArduBatterySettings()
     arming_check: int = ARMING_CHECK_ALL
     _last_display_us: int | None = None
+    _next_update_us: int = 0
+
+    def update_due(self, now_us: int) -> bool:
+        """ArduCopter runs ``AP_Arming::update`` at 1 Hz (its scheduler table): True once a
+        simulated second."""
+        if now_us < self._next_update_us:
+            return False
+        self._next_update_us = now_us + 1_000_000
+        return True
 
     def failures(self, view: HealthView, mode: int) -> tuple[Failure, ...]:
         """The failing checks of the firmware emulated (``mode``: ArduCopter's number, not

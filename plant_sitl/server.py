@@ -423,7 +423,7 @@ class VehicleServer:
         self.quad.advance(n * self.tick_us * 1e-6)
         self.now_us += n * self.tick_us
         self._supervise()
-        if self.ardupilot and not self.commander.armed:  # ArduCopter repeats its PreArm texts
+        if self.ardupilot and not self.commander.armed and self.checks.update_due(self.now_us):
             for text in self.checks.periodic_texts(self.prearm_failures(), self.now_us, False):
                 self.statustext(mavlink.MAV_SEVERITY_CRITICAL, text)
         if self.rejections.due(self.now_us):

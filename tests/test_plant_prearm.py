@@ -163,3 +163,10 @@ def test_battery_starts_at_the_charge_given_and_stops_there_below_10_percent():
     assert 0.49 < b.remaining < 0.5
     with pytest.raises(ValueError, match="battery-charge"):
         Battery.charged(1.5)
+
+
+def test_arducopter_runs_its_checks_once_a_second():
+    checks = prearm.ArmingChecks(FIX, ardupilot=True)
+    assert checks.update_due(0)
+    assert not checks.update_due(999_999)
+    assert checks.update_due(1_000_000)
