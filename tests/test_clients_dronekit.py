@@ -94,13 +94,14 @@ def test_dronekit_without_a_fix_is_never_armable_and_arming_is_refused(spawn):
     plant, vehicle = _vehicle(spawn, "--gps-fix", "none")
     try:
         ever_armable, texts = _refused(vehicle, "Arm: Need Position Estimate")
+        # ArduCopter's own report, from its 1 Hz check once GUIDED needs a position
+        _until(lambda: "PreArm: Need Position Estimate" in texts, "the PreArm report")
         armed = vehicle.armed
         fix = vehicle.gps_0.fix_type
     finally:
         vehicle.close()
     assert not ever_armable
     assert not armed and fix == 1, (armed, fix)
-    assert "PreArm: Need Position Estimate" in texts, texts  # ArduCopter's repeated report
     assert "Armed" not in plant.out_path.read_text()
 
 
@@ -110,9 +111,9 @@ def test_dronekit_battery_below_arming_capacity_is_refused(spawn):
         vehicle.parameters["BATT_ARM_MAH"] = 300
         _until(lambda: vehicle.parameters["BATT_ARM_MAH"] == 300, "BATT_ARM_MAH written")
         _, texts = _refused(vehicle, "Arm: Battery 1 below minimum arming capacity")
+        _until(lambda: "PreArm: Battery 1 below minimum arming capacity" in texts, "PreArm")
         armed = vehicle.armed
     finally:
         vehicle.close()
     assert not armed
-    assert "PreArm: Battery 1 below minimum arming capacity" in texts, texts
     assert "Armed" not in plant.out_path.read_text()
