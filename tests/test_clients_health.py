@@ -194,3 +194,34 @@ def test_mavsdk_subscriptions_get_values(spawn, ports):
     assert got["gps_info"].num_satellites >= 8
     assert got["battery"].remaining_percent == pytest.approx(100.0, abs=1.0)
     assert got["home"].absolute_altitude_m == pytest.approx(488.0, abs=0.05)
+
+
+async def _ardupilot_subscriptions(port: int) -> dict:
+    config = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)
+    async with mavsdk.Mavsdk(config) as sdk:
+        system = await _system(sdk, port, "tcpout://127.0.0.1:{port}")
+        t, param = TelemetryAsync(system), ParamAsync(system)
+        for name in ("SR0_RAW_SENS", "SR0_EXTRA2", "SR0_EXT_STAT"):  # RAW_IMU, VFR_HUD, GPS
+            await param.set_param_int(name, 4)
+        await t.set_rate_scaled_imu(10.0)  # in no group: SET_MESSAGE_INTERVAL, as ArduPilot
+        return {
+            "raw_imu": await _first(t.subscribe_raw_imu()),
+            "scaled_imu": await _first(t.subscribe_scaled_imu()),
+            "fixedwing_metrics": await _first(t.subscribe_fixedwing_metrics()),
+            "gps_info": await _first(t.subscribe_gps_info()),
+            "sr0_extra2": await param.get_param_int("SR0_EXTRA2"),
+        }
+
+
+def test_mavsdk_on_ardupilot_subscriptions_get_values(spawn):
+    port = free_tcp_port()
+    plant = spawn("plant_sitl", ["--autopilot", "ardupilot",
+                                 "--mavlink", f"tcpin:127.0.0.1:{port}"], "plant")  # fmt: skip
+    wait_for_text(plant.out_path, "listening on", START_UP_WAIT_S, plant)
+    got = asyncio.run(asyncio.wait_for(_ardupilot_subscriptions(port), 4 * STEP_S))
+    # RAW_IMU as sent (mG, ArduPilot's send_raw_imu); MAVSDK 4 turns SCALED_IMU's into m/s²
+    assert got["raw_imu"].acceleration_frd.down_m_s2 == pytest.approx(-1000.0, abs=30.0)
+    assert got["scaled_imu"].acceleration_frd.down_m_s2 == pytest.approx(-9.81, abs=0.3)
+    assert got["fixedwing_metrics"].throttle_percentage == 0.0
+    assert got["gps_info"].num_satellites >= 8
+    assert got["sr0_extra2"] == 4, "the SRn_ parameter reads the group's live rate"
