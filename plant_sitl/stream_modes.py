@@ -66,7 +66,7 @@ PX4_STREAMABLE: frozenset[str] = frozenset(
         "HEARTBEAT", "SYS_STATUS", "EXTENDED_SYS_STATE", "ATTITUDE", "ATTITUDE_QUATERNION",
         "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "GPS_RAW_INT", "BATTERY_STATUS",
         "ACTUATOR_CONTROL_TARGET", "ALTITUDE", "VFR_HUD", "ODOMETRY", "SYSTEM_TIME",
-        "HOME_POSITION", "SCALED_IMU", "HIGHRES_IMU",
+        "HOME_POSITION", "SCALED_IMU", "HIGHRES_IMU", "UTM_GLOBAL_POSITION",
     }
 )  # fmt: skip
 """Messages of the plant PX4 has a stream class for (``src/modules/mavlink/streams/*.hpp``,

@@ -56,6 +56,7 @@ STREAMS: dict[str, int] = {
     "RAW_IMU": mavlink.MAVLINK_MSG_ID_RAW_IMU,
     "SCALED_IMU": mavlink.MAVLINK_MSG_ID_SCALED_IMU,
     "EKF_STATUS_REPORT": mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT,
+    "UTM_GLOBAL_POSITION": mavlink.MAVLINK_MSG_ID_UTM_GLOBAL_POSITION,
     "HIGHRES_IMU": mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
 }
 """Streamed messages by name, in the order they are sent within a tick: HIGHRES_IMU last, since
@@ -316,6 +317,38 @@ def _odometry(v: VehicleServer, link: Link) -> None:
     )  # fmt: skip
 
 
+_UTM_FLAGS = (
+    mavlink.UTM_DATA_AVAIL_FLAGS_TIME_VALID
+    | mavlink.UTM_DATA_AVAIL_FLAGS_POSITION_AVAILABLE
+    | mavlink.UTM_DATA_AVAIL_FLAGS_ALTITUDE_AVAILABLE
+    | mavlink.UTM_DATA_AVAIL_FLAGS_HORIZONTAL_VELO_AVAILABLE
+    | mavlink.UTM_DATA_AVAIL_FLAGS_VERTICAL_VELO_AVAILABLE
+)
+
+
+def _utm_global_position(v: VehicleServer, link: Link) -> None:
+    """UTM_GLOBAL_POSITION as PX4's ``streams/UTM_GLOBAL_POSITION.hpp`` (MAVSDK's
+    ``unix_epoch_time`` reads its ``time``): the host's UTC, the global position (alt: AMSL
+    here, the plant has no geoid), NED velocity, flight state; only with a global position (a
+    fix), no UAS id (a SITL without a board GUID), no distance sensor, no next waypoint."""
+    if v.checks.gps_fix_type < mavlink.GPS_FIX_TYPE_3D_FIX:
+        return
+    s = v.sensor_sample()
+    lat, lon, alt = geodetic_from_ned(s.p_ned, v.config.home)
+    vel = s.v_ned
+    if not v.commander.armed:
+        state = mavlink.UTM_FLIGHT_STATE_UNKNOWN
+    elif v.on_ground:
+        state = mavlink.UTM_FLIGHT_STATE_GROUND
+    else:
+        state = mavlink.UTM_FLIGHT_STATE_AIRBORNE
+    link.conn.mav.utm_global_position_send(
+        time.time_ns() // 1000, [0] * 18, round(lat * 1e7), round(lon * 1e7),
+        round(alt * 1000), 0, round(vel[0] * 100), round(vel[1] * 100), round(vel[2] * 100),
+        80, 120, 10, 0, 0, 0, 0, state, _UTM_FLAGS,
+    )  # fmt: skip
+
+
 def _system_time(v: VehicleServer, link: Link) -> None:
     """SYSTEM_TIME: the host's UTC (as PX4 SITL's clock) and the vehicle's time since boot."""
     link.conn.mav.system_time_send(time.time_ns() // 1000, v.now_us // 1000)
@@ -395,6 +428,7 @@ ENCODERS: dict[int, Callable[[VehicleServer, Link], None]] = {
     mavlink.MAVLINK_MSG_ID_ODOMETRY: _odometry,
     mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: _system_time,
     mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT: _ekf_status_report,
+    mavlink.MAVLINK_MSG_ID_UTM_GLOBAL_POSITION: _utm_global_position,
 }
 """Every message the vehicle can send (streamed or on request), by id."""
 

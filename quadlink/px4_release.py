@@ -219,11 +219,13 @@ _ONBOARD_HZ: dict[str, float] = {
     "ODOMETRY": 30.0, "ATTITUDE_QUATERNION": 50.0, "BATTERY_STATUS": 0.5,
     "EXTENDED_SYS_STATE": 5.0, "GLOBAL_POSITION_INT": 50.0, "GPS_RAW_INT": -1.0,
     "HOME_POSITION": 0.5, "SYS_STATUS": 5.0, "SYSTEM_TIME": 1.0, "VFR_HUD": 10.0,
+    "UTM_GLOBAL_POSITION": 1.0,
 }  # fmt: skip
 _NORMAL_HZ: dict[str, float] = {
     "ALTITUDE": 1.0, "ATTITUDE": 15.0, "ATTITUDE_QUATERNION": 10.0, "BATTERY_STATUS": 0.5,
     "EXTENDED_SYS_STATE": 1.0, "GLOBAL_POSITION_INT": 5.0, "GPS_RAW_INT": 5.0,
     "HOME_POSITION": 0.5, "LOCAL_POSITION_NED": 1.0, "SYS_STATUS": 1.0, "VFR_HUD": 4.0,
+    "UTM_GLOBAL_POSITION": 0.5,
 }  # fmt: skip
 STREAM_MODES = ("normal", "onboard")
 """The MAVLink modes whose defaults ``default_stream_rates`` gives."""

@@ -13,6 +13,7 @@ front; then the same loop, arm, take-off (MAVSDK switches to GUIDED) and land.
 from __future__ import annotations
 
 import asyncio
+import time
 
 import mavsdk.asyncio as mavsdk
 import pytest
@@ -178,6 +179,7 @@ async def _subscriptions(port: int) -> dict:
             "gps_info": await _first(t.subscribe_gps_info()),
             "battery": await _first(t.subscribe_battery()),
             "home": await _first(t.subscribe_home()),
+            "unix_epoch_us": await _first(t.subscribe_unix_epoch_time()),
         }
 
 
@@ -194,6 +196,7 @@ def test_mavsdk_subscriptions_get_values(spawn, ports):
     assert got["gps_info"].num_satellites >= 8
     assert got["battery"].remaining_percent == pytest.approx(100.0, abs=1.0)
     assert got["home"].absolute_altitude_m == pytest.approx(488.0, abs=0.05)
+    assert abs(got["unix_epoch_us"] * 1e-6 - time.time()) < 60.0, "UTM_GLOBAL_POSITION's UTC"
 
 
 async def _ardupilot_subscriptions(port: int) -> dict:
