@@ -18,8 +18,10 @@ ArduCopter (``libraries/GCS_MAVLink/GCS.cpp``, ``GCS::update_sensor_status_flags
 accel present, enabled, healthy; the GPS present and enabled once a receiver reports
 (fix type above NO_GPS), healthy with a 3-D fix; AHRS healthy when the EKF is; the battery
 present always; motor outputs present, enabled (no safety switch), healthy; the attitude,
-yaw, altitude and position controllers present, enabled and healthy; PREARM_CHECK present
-always, enabled when ``ARMING_CHECK`` is not 0, healthy when armed or the checks pass.
+yaw, altitude and position controllers present, enabled and healthy; the geofence healthy
+while not breached (present and enabled only with a fence: ``AC_Fence::sys_status_*``);
+PREARM_CHECK present always, enabled when ``ARMING_CHECK`` is not 0, healthy when armed or
+the checks pass. PX4 fills no geofence bit at all.
 
 MAVSDK (``src/mavsdk/plugins/telemetry/telemetry_impl.cpp``, ``process_sys_status``) reads
 ``is_global_position_ok`` as GPS present and healthy, ``is_local_position_ok`` as that or
@@ -150,7 +152,7 @@ def arducopter_sys_status(
     )
     present = always | _S.MAV_SYS_STATUS_PREARM_CHECK
     enabled = always
-    health = always
+    health = always | _S.MAV_SYS_STATUS_GEOFENCE  # no fence: not present, nothing breached
     if not gps_fix_ok:
         health &= ~_S.MAV_SYS_STATUS_SENSOR_GPS
     if arming_check:

@@ -117,6 +117,7 @@ def test_px4_sys_status_bits_with_a_fix():
     assert healthy & m.MAV_SYS_STATUS_PREARM_CHECK
     assert not present & m.MAV_SYS_STATUS_PREARM_CHECK, "PX4: a health bit only"
     assert not present & m.MAV_SYS_STATUS_SENSOR_VISION_POSITION, "PX4 fills no vision bit"
+    assert not (present | enabled | healthy) & m.MAV_SYS_STATUS_GEOFENCE, "nor a geofence one"
     # absent and silent: healthy, not enabled (fillOutComponent)
     assert healthy & m.MAV_SYS_STATUS_SENSOR_3D_MAG and not enabled & m.MAV_SYS_STATUS_SENSOR_3D_MAG
 
@@ -136,6 +137,7 @@ def test_arducopter_sys_status_bits():
     prearm_bit = m.MAV_SYS_STATUS_PREARM_CHECK
     assert present & prearm_bit and enabled & prearm_bit and healthy & prearm_bit
     assert healthy & m.MAV_SYS_STATUS_SENSOR_GPS
+    assert healthy & m.MAV_SYS_STATUS_GEOFENCE and not present & m.MAV_SYS_STATUS_GEOFENCE
     failures = prearm.arducopter_failures(view(fix=NO_FIX), prearm.ArduBatterySettings(), 1, 4)
     present, enabled, healthy = health.arducopter_sys_status(failures, False, False, 1)
     assert present & m.MAV_SYS_STATUS_SENSOR_GPS and not healthy & m.MAV_SYS_STATUS_SENSOR_GPS
