@@ -97,6 +97,12 @@ class HealthView:
     capacity_mah: float
     gps_fix_type: int
 
+    @classmethod
+    def of(cls, battery, gps_fix_type: int) -> HealthView:
+        """The view of a ``plant_sitl.battery.Battery`` (read, not kept) and the fix."""
+        return cls(battery.remaining, battery.voltage_v, battery.used_mah,
+                   battery.capacity_mah, gps_fix_type)  # fmt: skip
+
     @property
     def gps_fix_ok(self) -> bool:
         """A 3-D fix or better: what PX4's EKF and ArduPilot's GPS health need."""

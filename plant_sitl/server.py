@@ -225,9 +225,7 @@ class VehicleServer:
 
     def prearm_failures(self) -> tuple[Failure, ...]:
         """The firmware's failing pre-arm checks now (``plant_sitl.prearm``)."""
-        b = self.battery_now()
-        view = HealthView(b.remaining, b.voltage_v, b.used_mah, b.capacity_mah,
-                          self.checks.gps_fix_type)  # fmt: skip
+        view = HealthView.of(self.battery_now(), self.checks.gps_fix_type)
         return self.checks.failures(view, self.commander.mode)
 
     def stop(self) -> None:
@@ -239,12 +237,10 @@ class VehicleServer:
         50-character chunks of one id, as MAVLink 2 has it (PX4's ``MavlinkStreamStatustext``,
         ArduPilot's ``GCS::send_statustext``)."""
         self.log(text)
-        data = text.encode("ascii", "replace")
-        chunks = [data[i : i + 50] for i in range(0, len(data), 50)] or [b""]
-        ident = 0
+        chunks = streams.statustext_chunks(text)
         if len(chunks) > 1:
             self._text_id = self._text_id % 65535 + 1
-            ident = self._text_id
+        ident = self._text_id if len(chunks) > 1 else 0
         for link in self.links:
             for seq, chunk in enumerate(chunks):
                 link.conn.mav.statustext_send(severity, chunk, ident, seq)

@@ -96,6 +96,17 @@ def geodetic_from_ned(
     return lat, lon, alt0 - float(p_ned[2])
 
 
+def statustext_chunks(text: str) -> list[bytes]:
+    """STATUSTEXT's ``text`` fields for ``text``: one, or (over 50 characters) 50-character
+    chunks a receiver joins by their id and ``chunk_seq``, the last shorter than 50 (an empty
+    one when the text is a multiple of 50), as MAVLink 2's STATUSTEXT defines it."""
+    data = text.encode("ascii", "replace")
+    if len(data) <= 50:
+        return [data]
+    chunks = [data[i : i + 50] for i in range(0, len(data), 50)]
+    return [*chunks, b""] if len(chunks[-1]) == 50 else chunks
+
+
 # --- encoders: one message each, from the vehicle's state at its current tick -----------------
 def heartbeat(v: VehicleServer, link: Link) -> None:
     """HEARTBEAT: armed flag, the autopilot's custom mode, CRITICAL while a failsafe flies;

@@ -172,3 +172,12 @@ def test_arducopter_runs_its_checks_once_a_second():
     assert checks.update_due(0)
     assert not checks.update_due(999_999)
     assert checks.update_due(1_000_000)
+
+
+def test_statustext_chunks_as_mavlink_2_has_them():
+    from plant_sitl.streams import statustext_chunks
+
+    assert statustext_chunks("Arming denied") == [b"Arming denied"]
+    long = statustext_chunks(prearm.PX4_ARM_DENIED_TEXT)
+    assert b"".join(long).decode() == prearm.PX4_ARM_DENIED_TEXT and len(long[0]) == 50
+    assert [len(c) for c in statustext_chunks("x" * 100)] == [50, 50, 0], "an empty last"
