@@ -249,7 +249,8 @@ class Commands:
 
     def _arm_disarm(self, link: Link, msg, command: Command) -> None:
         """MAV_CMD_COMPONENT_ARM_DISARM: param1 1 arm, 0 disarm (anything else denied, as
-        PX4); param2 the force code (NaN: none)."""
+        PX4); param2 the force code (NaN: none). An arm is first put to the firmware's pre-arm
+        checks (``plant_sitl.prearm``): one that blocks refuses it in the firmware's words."""
         v, cmd = self.vehicle, command.command
         action = command.param(1, -1.0)
         if action not in (0.0, 1.0):  # PX4 Commander::handle_command, ArduPilot GCS_Common.cpp

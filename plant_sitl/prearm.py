@@ -41,7 +41,7 @@ ArduCopter (``libraries/AP_Arming/AP_Arming.cpp``, ``ArduCopter/AP_Arming_Copter
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from quadlink.mav import mavlink
 
@@ -269,8 +269,8 @@ class ArmingChecks:
     px4: Px4Settings = Px4Settings()
     battery: ArduBatterySettings = ArduBatterySettings()
     arming_check: int = ARMING_CHECK_ALL
-    _last_display_us: int | None = None
-    _next_update_us: int = 0
+    _last_display_us: int | None = field(default=None, init=False, repr=False)
+    _next_update_us: int = field(default=0, init=False, repr=False)
 
     def update_due(self, now_us: int) -> bool:
         """ArduCopter runs ``AP_Arming::update`` at 1 Hz (its scheduler table): True once a
