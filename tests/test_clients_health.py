@@ -228,3 +228,38 @@ def test_mavsdk_on_ardupilot_subscriptions_get_values(spawn):
     assert got["fixedwing_metrics"].throttle_percentage == 0.0
     assert got["gps_info"].num_satellites >= 8
     assert got["sr0_extra2"] == 4, "the SRn_ parameter reads the group's live rate"
+
+
+def test_ardupilot_day_one_parameters_are_live_and_facts_read_only(tmp_path):
+    """pymavlink, as a ground station: FRAME_CLASS is a fact (a write is refused, the value
+    kept, the reason said); SR0_EXTRA2 sets VFR_HUD's rate on this link and reads it back;
+    ARMING_CHECK 0 takes PREARM_CHECK out of SYS_STATUS's enabled bits."""
+    import mavclient
+    from mavclient import recv
+
+    from quadlink.mav import mavlink
+
+    texts: list[str] = []
+
+    def param(conn, name: str, value: float, kind: int):
+        """PARAM_SET and its PARAM_VALUE; the STATUSTEXTs on the way kept in ``texts``."""
+        mavclient.drain(conn)
+        conn.mav.param_set_send(1, 1, name.encode(), value, kind)
+        got = recv(conn, ["PARAM_VALUE", "STATUSTEXT"], 10.0,
+                   lambda m: texts.append(m.text) if m.get_type() == "STATUSTEXT"
+                   else m.param_id == name)  # fmt: skip
+        return got
+
+    with mavclient.ardupilot_plant(tmp_path / "plant.out", []) as conn:
+        kept = param(conn, "FRAME_CLASS", 2.0, mavlink.MAV_PARAM_TYPE_INT8)
+        assert kept.param_value == 1.0
+        assert "Param set denied: FRAME_CLASS is read-only" in texts, texts
+        assert param(conn, "SR0_EXTRA2", 5.0, mavlink.MAV_PARAM_TYPE_INT16).param_value == 5.0
+        first = recv(conn, "VFR_HUD", 10.0)
+        assert first.alt == pytest.approx(488.0, abs=0.05)
+        param(conn, "SR0_EXT_STAT", 2.0, mavlink.MAV_PARAM_TYPE_INT16)
+        bit = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+        assert recv(conn, "SYS_STATUS", 10.0).onboard_control_sensors_enabled & bit
+        param(conn, "ARMING_CHECK", 0.0, mavlink.MAV_PARAM_TYPE_INT32)
+        assert recv(conn, "SYS_STATUS", 10.0,
+                    lambda m: not m.onboard_control_sensors_enabled & bit)  # fmt: skip
