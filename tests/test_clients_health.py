@@ -7,7 +7,9 @@ is refused without a GPS fix or with a nearly flat battery; the telemetry MAVSDK
 On the ArduPilot flavour MAVSDK connects to SERIAL0 (TCP) as to ArduPilot SITL, which streams
 nothing until asked: MAVSDK asks for no stream groups, so the health loop needs the SRn_
 stream rates set first (its param plugin), as against ArduPilot SITL without MAVProxy in
-front; then the same loop, arm, take-off (MAVSDK switches to GUIDED) and land.
+front; then the same loop, arm, take-off (MAVSDK switches to GUIDED) and land. A pymavlink
+ground station checks ArduCopter's day-one parameters (live SRn_ rates, ARMING_CHECK,
+read-only FRAME_CLASS).
 """
 
 from __future__ import annotations
@@ -15,12 +17,15 @@ from __future__ import annotations
 import asyncio
 import time
 
+import mavclient
 import mavsdk.asyncio as mavsdk
 import pytest
+from mavclient import recv
 from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
+from quadlink.mav import mavlink
 from tools.demo import plant_links, wait_for_text
 from tools.netutil import START_UP_WAIT_S, free_tcp_port
 
@@ -234,11 +239,6 @@ def test_ardupilot_day_one_parameters_are_live_and_facts_read_only(tmp_path):
     """pymavlink, as a ground station: FRAME_CLASS is a fact (a write is refused, the value
     kept, the reason said); SR0_EXTRA2 sets VFR_HUD's rate on this link and reads it back;
     ARMING_CHECK 0 takes PREARM_CHECK out of SYS_STATUS's enabled bits."""
-    import mavclient
-    from mavclient import recv
-
-    from quadlink.mav import mavlink
-
     texts: list[str] = []
 
     def param(conn, name: str, value: float, kind: int):
