@@ -22,14 +22,14 @@ DATA_STREAM_GROUPS: dict[int, tuple[str, ...]] = {
     mavlink.MAV_DATA_STREAM_POSITION: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
     mavlink.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE",),
     mavlink.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
-    mavlink.MAV_DATA_STREAM_EXTRA3: ("SYSTEM_TIME", "BATTERY_STATUS"),
+    mavlink.MAV_DATA_STREAM_EXTRA3: ("SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT"),
 }
 """REQUEST_DATA_STREAM's groups as ArduPilot fills them (``GCS_MAVLink_Parameters.cpp``,
 ``all_stream_entries``: RAW_SENSORS has RAW_IMU, SCALED_IMU2/3, SCALED_PRESSURE*; EXTRA2
-VFR_HUD; EXTRA3 SYSTEM_TIME and BATTERY_STATUS among others), with the messages this vehicle
-has (one IMU, so no SCALED_IMU2/3: ArduPilot skips a missing instance; EXTENDED_SYS_STATE,
-which ArduPilot sends with EXTENDED_STATUS here); MAV_DATA_STREAM_ALL is all of them.
-HIGHRES_IMU, SCALED_IMU and ATTITUDE_QUATERNION are in no group, as in ArduPilot:
+VFR_HUD; EXTRA3 SYSTEM_TIME, BATTERY_STATUS and EKF_STATUS_REPORT among others), with the
+messages this vehicle has (one IMU, so no SCALED_IMU2/3: ArduPilot skips a missing instance;
+EXTENDED_SYS_STATE, which ArduPilot sends with EXTENDED_STATUS here); MAV_DATA_STREAM_ALL is
+all of them. HIGHRES_IMU, SCALED_IMU and ATTITUDE_QUATERNION are in no group, as in ArduPilot:
 MAV_CMD_SET_MESSAGE_INTERVAL asks for them."""
 
 GROUP_OF: dict[str, int] = {n: g for g, names in DATA_STREAM_GROUPS.items() for n in names}
@@ -62,3 +62,23 @@ def request_data_stream(link: Link, msg, system_id: int) -> None:
         link.group_rates_hz[group] = rate_hz
     for name in names:
         link.set_interval(STREAMS[name], interval_us_from_hz(rate_hz))
+
+
+SR_GROUPS: dict[str, int] = {
+    "RAW_SENS": mavlink.MAV_DATA_STREAM_RAW_SENSORS,
+    "EXT_STAT": mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
+    "POSITION": mavlink.MAV_DATA_STREAM_POSITION,
+    "EXTRA1": mavlink.MAV_DATA_STREAM_EXTRA1,
+    "EXTRA2": mavlink.MAV_DATA_STREAM_EXTRA2,
+    "EXTRA3": mavlink.MAV_DATA_STREAM_EXTRA3,
+}
+"""The ``SRn_`` parameters of the groups this vehicle has (``GCS_MAVLink_Parameters.cpp``,
+``GCS_MAVLINK::var_info``: one set per link n, in Hz; REQUEST_DATA_STREAM writes them too)."""
+
+
+def set_group_rate(link: Link, group: int, rate_hz: float) -> None:
+    """An ``SRn_`` parameter written: ``group``'s messages on ``link`` at ``rate_hz`` (0: off),
+    as REQUEST_DATA_STREAM sets them."""
+    link.group_rates_hz[group] = float(rate_hz)
+    for name in DATA_STREAM_GROUPS[group]:
+        link.set_interval(STREAMS[name], interval_us_from_hz(float(rate_hz)))

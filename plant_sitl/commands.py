@@ -33,6 +33,7 @@ from plant_sitl.link import Link, interval_us_from_hz
 from plant_sitl.mission_commands import MissionCommands
 from plant_sitl.mission_items import is_protocol_item
 from plant_sitl.navigator import LOITER, takeoff_altitude
+from plant_sitl.prearm import blocking
 from plant_sitl.rotation import yaw_from_quat
 from plant_sitl.setpoints import (
     ardupilot_attitude_target,
@@ -252,7 +253,8 @@ class Commands:
 
     def _arm_disarm(self, link: Link, msg, command: Command) -> None:
         """MAV_CMD_COMPONENT_ARM_DISARM: param1 1 arm, 0 disarm (anything else denied, as
-        PX4); param2 the force code (NaN: none)."""
+        PX4); param2 the force code (NaN: none). An arm is first put to the firmware's pre-arm
+        checks (``plant_sitl.prearm``): one that blocks refuses it in the firmware's words."""
         v, cmd = self.vehicle, command.command
         action = command.param(1, -1.0)
         if action not in (0.0, 1.0):  # PX4 Commander::handle_command, ArduPilot GCS_Common.cpp
@@ -260,6 +262,12 @@ class Commands:
                 v.statustext(mavlink.MAV_SEVERITY_CRITICAL,
                              f"Unsupported ARM_DISARM param: {action:.3f}")  # fmt: skip
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_UNSUPPORTED)
+            return
+        if action == 1.0 and not v.commander.armed and blocking(failures := v.prearm_failures()):
+            for severity, text in v.checks.arm_texts(failures):  # plant_sitl.prearm
+                v.statustext(severity, text)
+            rejected = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_FAILED if v.ardupilot else rejected)
             return
         if action == 1.0:
             decision = v.commander.request_arm(v.now_us, v.on_ground, _requester(msg))

@@ -53,6 +53,7 @@ from plant_sitl.mission_store import MissionStore
 from plant_sitl.mixer import allocate_px4
 from plant_sitl.motors import HoverThrustLearner, MotorModel
 from plant_sitl.param_protocol import ParamProtocol
+from plant_sitl.prearm import GPS_FIXES, ArmingChecks, Failure, HealthView
 from plant_sitl.streams import (
     STREAMS,
     euler_from_q,
@@ -177,7 +178,9 @@ class VehicleServer:
         self.mission_protocol = MissionProtocol()
         self._loop_ticks = max(1, round(config.physics_hz / LOOP_HZ))
         self._loop_countdown = 0
-        self.battery = Battery()
+        self.battery = Battery.charged(config.battery_charge)
+        self.checks = ArmingChecks(GPS_FIXES[config.gps_fix], self.ardupilot)
+        """The firmware's pre-arm checks and their settings (``plant_sitl.prearm``)."""
         self._battery_us = 0
         self._hover_thrust_n = vehicle.mass_kg * GRAVITY_M_S2
         self.params = ParamProtocol(self)
@@ -192,6 +195,7 @@ class VehicleServer:
         self.lockstep_dropouts = 0
         self.timing = TimingStats()
         self._imu_just_sent = False
+        self._text_id = 0
         self.apply_motors()
 
     # --- state -------------------------------------------------------------------------------
@@ -222,16 +226,27 @@ class VehicleServer:
         self.battery.update(load, dt_s)
         return self.battery
 
+    def prearm_failures(self) -> tuple[Failure, ...]:
+        """The firmware's failing pre-arm checks now (``plant_sitl.prearm``)."""
+        view = HealthView.of(self.battery_now(), self.checks.gps_fix_type)
+        return self.checks.failures(view, self.commander.mode)
+
     def stop(self) -> None:
         """Ask the run loop to return (signal-safe)."""
         self._stop = True
 
     def statustext(self, severity: int, text: str) -> None:
-        """STATUSTEXT on every link and a line on stderr."""
+        """STATUSTEXT on every link and a line on stderr; a text over 50 characters goes in
+        50-character chunks of one id, as MAVLink 2 has it (PX4's ``MavlinkStreamStatustext``,
+        ArduPilot's ``GCS::send_statustext``)."""
         self.log(text)
-        data = text.encode("ascii", "replace")[:50]
+        chunks = streams.statustext_chunks(text)
+        if len(chunks) > 1:
+            self._text_id = self._text_id % 65535 + 1
+        ident = self._text_id if len(chunks) > 1 else 0
         for link in self.links:
-            link.conn.mav.statustext_send(severity, data)
+            for seq, chunk in enumerate(chunks):
+                link.conn.mav.statustext_send(severity, chunk, ident, seq)
 
     def report_rejection(self, text: str) -> None:
         """A STATUSTEXT about refused input, rate-limited (``link.RejectionReports``)."""
@@ -422,6 +437,9 @@ class VehicleServer:
         self.now_us += n * self.tick_us
         self._supervise()
         self.commands.mission.tick()
+        if self.ardupilot and not self.commander.armed and self.checks.update_due(self.now_us):
+            for text in self.checks.periodic_texts(self.prearm_failures(), self.now_us, False):
+                self.statustext(mavlink.MAV_SEVERITY_CRITICAL, text)
         if self.rejections.due(self.now_us):
             for text in self.rejections.link_texts(self.now_us, self.links):
                 self.statustext(mavlink.MAV_SEVERITY_WARNING, text)
