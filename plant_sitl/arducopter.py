@@ -81,6 +81,15 @@ class ArduCopterCommander(Commander):
 
     LAND = ac.LAND
     RTL = ac.RTL
+    FAILSAFE_MODES = {  # noqa: RUF012 (read-only, as the base's)
+        "hold": ac.LOITER,
+        "return": ac.RTL,
+        "land": ac.LAND,
+        "brake": ac.BRAKE,
+        "smart_rtl": ac.SMART_RTL,
+    }
+    """The mode each failsafe action asks for (``Commander.failsafe``); SMART_RTL is refused
+    (not emulated), so a chain goes on to the next, as ArduCopter's when SmartRTL fails."""
 
     def __init__(self, landed_disarm_s: float = 1.0, disarm_delay_s: float = 10.0) -> None:
         super().__init__(offboard_timeout_s=1.0, failsafe="land", landed_disarm_s=landed_disarm_s)

@@ -29,6 +29,7 @@ REQUIRED: dict[int, tuple[int, ...]] = {
     mavlink.MAV_CMD_GET_MESSAGE_INTERVAL: (1,),
     mavlink.MAV_CMD_REQUEST_MESSAGE: (1,),  # message id; params 2-7 message-specific
     mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: (),
+    mavlink.MAV_CMD_DO_FENCE_ENABLE: (1,),  # ArduPilot: 0 off, 1 on, 2 floor off
 }
 """The commands the vehicle carries out, with the (1-based) parameters that must be given."""
 

@@ -24,7 +24,7 @@ commands, refusals into denied COMMAND_ACKs. The rules are PX4's where PX4 has o
 from __future__ import annotations
 
 import enum
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -182,6 +182,12 @@ class Commander:
 
     LAND = AUTO_LAND
     RTL = (px4.MAIN_AUTO, px4.SUB_AUTO_RTL)
+    FAILSAFE_MODES: Mapping[str, tuple[int, int]] = {
+        "hold": (px4.MAIN_AUTO, px4.SUB_AUTO_LOITER),
+        "return": RTL,
+        "land": AUTO_LAND,
+    }
+    """The mode each failsafe action flies (:meth:`failsafe`)."""
 
     def __init__(
         self,
@@ -358,6 +364,24 @@ class Commander:
         """A built-in mode finished its job (take-off reached, home reached): ``next_mode``."""
         done = px4.MODE_NAMES[self.mode]
         return self._set_mode(next_mode, f"{done} done")
+
+    def failsafe(self, now_us: int, actions: Sequence[str], why: str) -> tuple[Event, ...]:
+        """A failsafe (e.g. the geofence's, ``plant_sitl.fence_failsafe``) flies the first of
+        ``actions`` this vehicle can enter, in the firmware's order of preference ("hold",
+        "return", "land", ... : :attr:`FAILSAFE_MODES`; "disarm" stops the motors); each one
+        refused is said, with the mode refusal's words (e.g. ArduCopter's "Mode change to
+        SMART_RTL failed: ...", as ``Copter::set_mode`` says it before the next is tried)."""
+        said: list[Event] = []
+        for action in actions:
+            if action == "disarm":
+                return (*said, *self._set_armed(False, why))
+            mode = self.FAILSAFE_MODES.get(action)
+            refusal = f"{action} not flown" if mode is None else self.mode_refusal(mode, now_us)
+            if refusal is None:
+                self.offboard_fallback = False
+                return (*said, *self._set_mode(mode, why))
+            said.append(Notice("warning", refusal))
+        return tuple(said)
 
     def target_received(self, now_us: int) -> bool:
         """A valid offboard setpoint (actuator, position or attitude target) arrived at

@@ -61,6 +61,14 @@ _RELATIVE_ALT_FRAMES = frozenset(
 )
 
 
+FENCE_ENABLE_RESULT = {
+    True: mavlink.MAV_RESULT_ACCEPTED,
+    False: mavlink.MAV_RESULT_FAILED,
+    None: mavlink.MAV_RESULT_UNSUPPORTED,
+}
+"""MAV_CMD_DO_FENCE_ENABLE's answer: ArduPilot's ``GCS_MAVLINK::handle_command_do_fence_enable``
+(``ArduCopterFence.enable_command``); PX4 has no handler (``Commander::handle_command``'s
+``default:``)."""
 _NAVIGATOR_SEVERITY = {"info": mavlink.MAV_SEVERITY_INFO, "critical": mavlink.MAV_SEVERITY_CRITICAL}
 
 
@@ -245,6 +253,9 @@ class Commands:
         elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             send(v, link, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
+        elif cmd == mavlink.MAV_CMD_DO_FENCE_ENABLE:
+            enabled = v.geofence.enable_command(command.param(1, 0)) if v.ardupilot else None
+            self._ack(link, msg, cmd, FENCE_ENABLE_RESULT[enabled])
 
     def _arm_disarm(self, link: Link, msg, command: Command) -> None:
         """MAV_CMD_COMPONENT_ARM_DISARM: param1 1 arm, 0 disarm (anything else denied, as
@@ -258,7 +269,17 @@ class Commands:
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_UNSUPPORTED)
             return
         if action == 1.0:
-            decision = v.commander.request_arm(v.now_us, v.on_ground, _requester(msg))
+            cmdr = v.commander  # the commander's refusal first, then the fence's pre-arm check
+            refusal = (
+                None
+                if cmdr.armed
+                else (
+                    cmdr.arm_refusal(v.now_us, v.on_ground)
+                    or v.geofence.arm_refusal(v.fence_view())
+                )
+            )
+            decision = (Decision(refusal) if refusal
+                        else cmdr.request_arm(v.now_us, v.on_ground, _requester(msg)))  # fmt: skip
         else:
             force = command.param(2, 0.0)
             decision = v.commander.request_disarm(v.on_ground, _requester(msg), force)

@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from plant_sitl.fence_failsafe import FENCE_ACTIONS, GF_ACTIONS
 from plant_sitl.motors import HOVER_LIMITS, PX4_HOVER_RANGE
 from quadlink.mav import mavlink
 
@@ -143,6 +144,7 @@ def vehicle_parameters(v: VehicleServer) -> list[Parameter]:
                   _replace(v.quad, "motor_model", "thr_mdl_fac"), 0.0, 1.0,
                   "thrust model: rel_thrust = f u^2 + (1 - f) u"),
         Parameter("MAV_SYS_ID", INT32, lambda: v.config.system_id, None, doc="system id"),
+        *px4_fence_parameters(v.geofence),
         *simulation_parameters(v),
     ]  # fmt: skip
 
@@ -220,5 +222,48 @@ def arducopter_parameters(v: VehicleServer) -> list[Parameter]:
         Parameter("ATC_ANGLE_BOOST", INT8, *guided("angle_boost"), 0, 1,
                   "angle boost: thrust / cos(tilt) (GUIDED, GUID_OPTIONS bit 3)"),
         Parameter("SYSID_THISMAV", INT16, lambda: v.config.system_id, None, doc="system id"),
+        *ardupilot_fence_parameters(v.geofence),
         *simulation_parameters(v),
+    ]  # fmt: skip
+
+
+def px4_fence_parameters(fence) -> list[Parameter]:
+    """PX4's geofence parameters (``src/modules/navigator/geofence_params.c``), live on
+    ``fence`` (``plant_sitl.fence_failsafe.Px4Geofence``)."""
+    return [
+        Parameter("GF_ACTION", INT32, lambda: fence.settings.action,
+                  _replace(fence, "settings", "action"), 0, 5,
+                  "geofence breach action", dict(GF_ACTIONS)),
+        Parameter("GF_MAX_HOR_DIST", REAL32, lambda: fence.settings.max_hor_dist_m,
+                  _replace(fence, "settings", "max_hor_dist_m"), 0.0, 10000.0,
+                  "maximum horizontal distance from home, m (0: off)"),
+        Parameter("GF_MAX_VER_DIST", REAL32, lambda: fence.settings.max_ver_dist_m,
+                  _replace(fence, "settings", "max_ver_dist_m"), 0.0, 10000.0,
+                  "maximum altitude above home, m (0: off)"),
+    ]  # fmt: skip
+
+
+def ardupilot_fence_parameters(fence) -> list[Parameter]:
+    """ArduCopter's fence parameters (``AC_Fence::var_info``, metres), live on ``fence``
+    (``plant_sitl.fence_failsafe.ArduCopterFence``). The documented ranges (FENCE_RADIUS 30 to
+    10000, FENCE_ALT_MAX 10 to 1000) are advice ArduPilot does not enforce; the pre-arm check
+    refuses what cannot work (``ArduCopterFence.arm_refusal``)."""
+    s = lambda f: lambda: getattr(fence.settings, f)  # noqa: E731
+    return [
+        Parameter("FENCE_ENABLE", INT8, s("enable"), lambda x: fence.set_enabled(bool(x)), 0, 1,
+                  "fence on"),
+        Parameter("FENCE_TYPE", INT8, s("type_mask"), _replace(fence, "settings", "type_mask"),
+                  0, 15, "fences: 1 max altitude, 2 circle, 4 uploaded zones, 8 min altitude"),
+        Parameter("FENCE_ACTION", INT8, s("action"), _replace(fence, "settings", "action"),
+                  0, 5, "breach action", dict(FENCE_ACTIONS)),
+        Parameter("FENCE_ALT_MAX", REAL32, s("alt_max_m"),
+                  _replace(fence, "settings", "alt_max_m"), -100.0, 10000.0,
+                  "maximum altitude above home, m"),
+        Parameter("FENCE_ALT_MIN", REAL32, s("alt_min_m"),
+                  _replace(fence, "settings", "alt_min_m"), -1000.0, 1000.0,
+                  "minimum altitude above home, m"),
+        Parameter("FENCE_RADIUS", REAL32, s("radius_m"), _replace(fence, "settings", "radius_m"),
+                  -1.0, 100000.0, "circle about home, m"),
+        Parameter("FENCE_MARGIN", REAL32, s("margin_m"), _replace(fence, "settings", "margin_m"),
+                  -1.0, 100.0, "margin kept from the fence, m"),
     ]  # fmt: skip

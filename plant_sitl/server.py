@@ -34,11 +34,13 @@ from plant_sitl.commander import (
     Commander,
     Engaged,
     Event,
+    LandedState,
     ModeChanged,
     Notice,
 )
 from plant_sitl.commands import Commands
 from plant_sitl.config import ServerConfig
+from plant_sitl.fence_failsafe import ArduCopterFence, FenceView, Px4Geofence
 from plant_sitl.flight import FlightModes
 from plant_sitl.guided import GuidedFlight
 from plant_sitl.link import (
@@ -66,6 +68,7 @@ __all__ = ["ServerConfig", "VehicleServer", "euler_from_q", "interval_us_from_hz
 
 _SEVERITY = {
     "info": mavlink.MAV_SEVERITY_INFO,
+    "notice": mavlink.MAV_SEVERITY_NOTICE,
     "warning": mavlink.MAV_SEVERITY_WARNING,
     "critical": mavlink.MAV_SEVERITY_CRITICAL,
 }
@@ -172,6 +175,12 @@ class VehicleServer:
         self.commands = Commands(self)
         self.missions = MissionStore()
         """The mission, fence and rally lists the mission protocol wrote."""
+        self.geofence = (
+            ArduCopterFence(config.home)
+            if self.ardupilot
+            else Px4Geofence(config.home, config.px4.version >= (1, 14))
+        )
+        """The fence list and the parameter fences, as the firmware checks and acts on them."""
         self._loop_ticks = max(1, round(config.physics_hz / LOOP_HZ))
         self._loop_countdown = 0
         self.battery = Battery()
@@ -218,6 +227,12 @@ class VehicleServer:
         load = self.thrust_n / self._hover_thrust_n if self.commander.armed else 0.0
         self.battery.update(load, dt_s)
         return self.battery
+
+    def fence_view(self) -> FenceView:
+        """The estimate as the geofence reads it (``plant_sitl.fence_failsafe``)."""
+        p, home = self.sensor_sample().p_ned, self.flight.navigator.home_ned
+        landing = self.commander.landed_state(self.on_ground) is LandedState.LANDING
+        return FenceView(tuple(map(float, p)), tuple(map(float, home)), self.on_ground, landing)
 
     def stop(self) -> None:
         """Ask the run loop to return (signal-safe)."""
@@ -272,6 +287,7 @@ class VehicleServer:
     def _supervise(self) -> None:
         """Failsafe on offboard loss, built-in modes, land detection (once per tick)."""
         cmd = self.commander
+        self.execute(self.geofence.supervise(self.now_us, self.missions, self.fence_view, cmd))
         if not cmd.armed:
             return
         self.execute(cmd.check_offboard_signal(self.now_us))
