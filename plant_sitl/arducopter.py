@@ -88,7 +88,7 @@ class ArduCopterCommander(Commander):
         "brake": ac.BRAKE,
         "smart_rtl": ac.SMART_RTL,
     }
-    """The mode each failsafe action asks for (``Commander.failsafe``); SMART_RTL is refused
+    """The mode each failsafe action asks for (``Commander.fly_failsafe``); SMART_RTL is refused
     (not emulated), so a chain goes on to the next, as ArduCopter's when SmartRTL fails."""
 
     def __init__(self, landed_disarm_s: float = 1.0, disarm_delay_s: float = 10.0) -> None:
@@ -152,6 +152,9 @@ class ArduCopterCommander(Commander):
         self.behaviour = behaviour
         self._ground_since_us = None
         return (Engaged(behaviour, alt_m),)
+
+    def _reengaged(self) -> Event:
+        return self._engage(self.behaviour)[0]
 
     # --- requests ----------------------------------------------------------------------------
     def arm_refusal(self, now_us: int, on_ground: bool) -> str | None:

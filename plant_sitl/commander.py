@@ -187,7 +187,7 @@ class Commander:
         "return": RTL,
         "land": AUTO_LAND,
     }
-    """The mode each failsafe action flies (:meth:`failsafe`)."""
+    """The mode each failsafe action flies (:meth:`fly_failsafe`)."""
 
     def __init__(
         self,
@@ -365,7 +365,7 @@ class Commander:
         done = px4.MODE_NAMES[self.mode]
         return self._set_mode(next_mode, f"{done} done")
 
-    def failsafe(self, now_us: int, actions: Sequence[str], why: str) -> tuple[Event, ...]:
+    def fly_failsafe(self, now_us: int, actions: Sequence[str], why: str) -> tuple[Event, ...]:
         """A failsafe (e.g. the geofence's, ``plant_sitl.fence_failsafe``) flies the first of
         ``actions`` this vehicle can enter, in the firmware's order of preference ("hold",
         "return", "land", ... : :attr:`FAILSAFE_MODES`; "disarm" stops the motors); each one
@@ -379,9 +379,14 @@ class Commander:
             refusal = f"{action} not flown" if mode is None else self.mode_refusal(mode, now_us)
             if refusal is None:
                 self.offboard_fallback = False
+                if mode == self.mode:  # already there: fly it again from here (a hold stops)
+                    return (*said, self._reengaged())
                 return (*said, *self._set_mode(mode, why))
             said.append(Notice("warning", refusal))
         return tuple(said)
+
+    def _reengaged(self) -> Event:
+        return Engaged(self.mode)
 
     def target_received(self, now_us: int) -> bool:
         """A valid offboard setpoint (actuator, position or attitude target) arrived at

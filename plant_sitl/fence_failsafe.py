@@ -4,7 +4,7 @@ The fence is the uploaded list (``plant_sitl.geofence``) plus each firmware's pa
 :class:`Px4Geofence` and :class:`ArduCopterFence` keep the breach state and answer, once per
 tick, with the firmware's messages and the failsafe actions in the order the firmware tries
 them ("hold", "return", "land", "brake", "smart_rtl", "disarm"), which the commander turns into
-mode changes (``Commander.failsafe``). Both only act while armed; a breach is reported once, and
+mode changes (``Commander.fly_failsafe``). Both only act while armed; a breach is reported once, and
 a new one needs the vehicle back inside first (ArduCopter: or 20 m further out than the breach,
 its backup fence).
 
@@ -140,7 +140,7 @@ class FailsafeCommander(Protocol):
     @property
     def armed(self) -> bool: ...
 
-    def failsafe(self, now_us: int, actions: Sequence[str], why: str) -> tuple[Event, ...]: ...
+    def fly_failsafe(self, now_us: int, actions: Sequence[str], why: str) -> tuple[Event, ...]: ...
 
 
 class _FenceMonitor:
@@ -199,7 +199,7 @@ class _FenceMonitor:
         response = self.check(view())
         events += response.notices
         if response.actions:
-            events += commander.failsafe(now_us, response.actions, WHY)
+            events += commander.fly_failsafe(now_us, response.actions, WHY)
         return tuple(events)
 
     def loaded(self, view: FenceView, armed: bool) -> tuple[Notice, ...]:
