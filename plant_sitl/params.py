@@ -232,7 +232,7 @@ def px4_fence_parameters(fence) -> list[Parameter]:
     ``fence`` (``plant_sitl.fence_failsafe.Px4Geofence``)."""
     return [
         Parameter("GF_ACTION", INT32, lambda: fence.settings.action,
-                  _replace(fence, "settings", "action"), 0, 5,
+                  lambda x: _replace(fence, "settings", "action")(int(x)), 0, 5,
                   "geofence breach action", dict(GF_ACTIONS)),
         Parameter("GF_MAX_HOR_DIST", REAL32, lambda: fence.settings.max_hor_dist_m,
                   _replace(fence, "settings", "max_hor_dist_m"), 0.0, 10000.0,
@@ -252,10 +252,12 @@ def ardupilot_fence_parameters(fence) -> list[Parameter]:
     return [
         Parameter("FENCE_ENABLE", INT8, s("enable"), lambda x: fence.set_enabled(bool(x)), 0, 1,
                   "fence on"),
-        Parameter("FENCE_TYPE", INT8, s("type_mask"), _replace(fence, "settings", "type_mask"),
-                  0, 15, "fences: 1 max altitude, 2 circle, 4 uploaded zones, 8 min altitude"),
-        Parameter("FENCE_ACTION", INT8, s("action"), _replace(fence, "settings", "action"),
-                  0, 5, "breach action", dict(FENCE_ACTIONS)),
+        Parameter("FENCE_TYPE", INT8, s("type_mask"),
+                  lambda x: _replace(fence, "settings", "type_mask")(int(x)), 0, 15,
+                  "fences: 1 max altitude, 2 circle, 4 uploaded zones, 8 min altitude"),
+        Parameter("FENCE_ACTION", INT8, s("action"),
+                  lambda x: _replace(fence, "settings", "action")(int(x)), 0, 5,
+                  "breach action", dict(FENCE_ACTIONS)),
         Parameter("FENCE_ALT_MAX", REAL32, s("alt_max_m"),
                   _replace(fence, "settings", "alt_max_m"), -100.0, 10000.0,
                   "maximum altitude above home, m"),
