@@ -7,8 +7,9 @@ handlers use either), with ArduCopter's rules where they differ from PX4's, as A
 * modes are ArduCopter's numbers (``quadlink.arducopter``); it boots in STABILIZE; the ones
   flown here are :data:`FLOWN_MODES`; any other is refused with ``Copter::set_mode``'s texts
   (``ArduCopter/mode.cpp``): a number with no mode "No such mode N"
-  (``AP_Vehicle::notify_no_such_mode``), AUTO "Mode change to AUTO failed: init failed"
-  (``ModeAuto::init`` fails with no mission: this vehicle holds none), a real mode not
+  (``AP_Vehicle::notify_no_such_mode``), AUTO without a mission it can fly "Mode change to
+  AUTO failed: init failed" (``ModeAuto::init``; :attr:`ArduCopterCommander.mission_refusal`,
+  which the server keeps from the stored mission), a real mode not
   emulated here "Mode change to X failed: not emulated by plant-sitl" (plant-sitl's own);
 * GUIDED and GUIDED_NOGPS take the offboard's setpoints and may be entered without any (they
   hold where they are until one comes); there is no offboard-loss failsafe: GUIDED's own
@@ -42,6 +43,7 @@ _HOLD = (px4.MAIN_AUTO, px4.SUB_AUTO_LOITER)
 _TAKEOFF = (px4.MAIN_AUTO, px4.SUB_AUTO_TAKEOFF)
 _RTL = (px4.MAIN_AUTO, px4.SUB_AUTO_RTL)
 _LAND = (px4.MAIN_AUTO, px4.SUB_AUTO_LAND)
+_MISSION = (px4.MAIN_AUTO, px4.SUB_AUTO_MISSION)
 GUIDED_BEHAVIOUR = (px4.MAIN_OFFBOARD, 0)
 GUIDED_NOGPS_BEHAVIOUR = (px4.MAIN_OFFBOARD, 1)
 
@@ -55,6 +57,7 @@ BEHAVIOUR: dict[int, tuple[int, int]] = {
     ac.GUIDED_NOGPS: GUIDED_NOGPS_BEHAVIOUR,
     ac.RTL: _RTL,
     ac.LAND: _LAND,
+    ac.AUTO: _MISSION,
 }
 """What the vehicle's loops fly in each ArduCopter mode flown here (the navigator's
 behaviours, named by PX4's modes)."""
@@ -96,6 +99,9 @@ class ArduCopterCommander(Commander):
         self.disarm_delay_s = disarm_delay_s
         self.mode: int = ac.STABILIZE  # type: ignore[assignment]
         self.behaviour: tuple[int, int] = BEHAVIOUR[ac.STABILIZE]
+        self.mission_refusal = "Mode change to AUTO failed: init failed"
+        """Why AUTO is refused (None: ``ModeAuto::init`` would succeed); kept by the server
+        from the stored mission (``plant_sitl.mission_commands``)."""
 
     # --- state -------------------------------------------------------------------------------
     @property
@@ -168,6 +174,8 @@ class ArduCopterCommander(Commander):
     def mode_refusal(self, mode, now_us: int) -> str | None:
         """Why ``mode`` (an ArduCopter mode number) is refused now (None: it may be entered),
         in ``Copter::set_mode``'s words (module docstring)."""
+        if mode == ac.AUTO and mode != self.mode and self.mission_refusal:
+            return self.mission_refusal
         if mode in FLOWN_MODES:
             return None
         if int(mode) not in ac.MODE_NAMES:
@@ -187,8 +195,10 @@ class ArduCopterCommander(Commander):
         descent, still RTL)."""
         if self.mode in ac.GUIDED_MODES and next_mode == _HOLD:
             return self._engage(_HOLD)
-        if self.mode == ac.RTL and next_mode == _LAND:
+        if self.mode in (ac.RTL, ac.AUTO) and next_mode == _LAND:
             return self._engage(_LAND)
+        if self.mode == ac.AUTO and next_mode == _RTL:  # a mission's RTL, flown within AUTO
+            return self._engage(_RTL)
         return self._set_mode(ac.LOITER if next_mode == _HOLD else ac.LAND, "done")
 
     # --- supervision -------------------------------------------------------------------------
@@ -200,7 +210,7 @@ class ArduCopterCommander(Commander):
         """What the built-in modes do this tick (None: disarmed, or GUIDED: its own)."""
         if not self.builtin_flying:
             return None
-        if on_ground and self.behaviour not in (_LAND, _TAKEOFF):
+        if on_ground and self.behaviour not in (_LAND, _TAKEOFF, _MISSION):
             return BuiltinCommand.IDLE
         return BuiltinCommand.FLY
 

@@ -50,6 +50,7 @@ from plant_sitl.link import (
     parse_link_url,
     receive,
 )
+from plant_sitl.mission_protocol import MissionProtocol
 from plant_sitl.mission_store import MissionStore
 from plant_sitl.motors import HoverThrustLearner, MotorModel
 from plant_sitl.param_protocol import ParamProtocol
@@ -181,6 +182,7 @@ class VehicleServer:
             else Px4Geofence(config.home, config.px4.version >= (1, 14))
         )
         """The fence list and the parameter fences, as the firmware checks and acts on them."""
+        self.mission_protocol = MissionProtocol()
         self._loop_ticks = max(1, round(config.physics_hz / LOOP_HZ))
         self._loop_countdown = 0
         self.battery = Battery()
@@ -420,6 +422,7 @@ class VehicleServer:
         self.quad.advance(n * self.tick_us * 1e-6)
         self.now_us += n * self.tick_us
         self._supervise()
+        self.commands.mission.tick()
         if self.rejections.due(self.now_us):
             for text in self.rejections.link_texts(self.now_us, self.links):
                 self.statustext(mavlink.MAV_SEVERITY_WARNING, text)
