@@ -299,9 +299,11 @@ def item_refusal(item: MissionItem, mission_type: int, ardupilot: bool, float_me
         if not math.isfinite(item.z):
             return mavlink.MAV_MISSION_INVALID_PARAM7
     if (
-        item.command == mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
-        or item.command == mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
-    ) and not item.param1 >= 3:
+        not ardupilot  # ArduPilot checks the count when the fence is complete (validate_fence)
+        and item.command in (mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                             mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
+        and not item.param1 >= 3
+    ):  # fmt: skip
         return mavlink.MAV_MISSION_ERROR  # PX4: "Fence: too few vertices"
     return None
 
