@@ -360,6 +360,14 @@ class ArduCopterFence(_FenceMonitor):
             return False
         return True
 
+    def sys_status_geofence(self) -> tuple[bool, bool, bool]:
+        """SYS_STATUS's MAV_SYS_STATUS_GEOFENCE bits, (present, enabled, healthy), as
+        ``AC_Fence::sys_status_present``, ``sys_status_enabled`` (not with FENCE_ACTION report
+        only) and ``sys_status_failed`` (a breach) give them (4.5)."""
+        present = bool(self.present())
+        enabled = present and self.settings.action != 0 and bool(self.settings.enable)
+        return present, enabled, not (present and self.breaches)
+
     def present(self) -> int:
         """``AC_Fence::present``: the configured fences there is something to check for."""
         mask = ALT_MAX | CIRCLE | ALT_MIN | (POLYGON if self.fence.zones else 0)

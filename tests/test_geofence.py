@@ -381,3 +381,14 @@ def test_do_fence_enable_as_arducopter_answers_it():
     fence, _ = ap_fence(enable=0)
     assert fence.enable_command(1) and fence.settings.enable == 1
     assert fence.enable_command(2) and not fence.enable_command(3)
+
+
+def test_arducopter_sys_status_geofence_bits():
+    fence, lists = ap_fence(radius_m=10.0, enable=0)
+    assert fence.sys_status_geofence() == (True, False, True)  # the circle is configured
+    fence.set_enabled(True)
+    assert fence.sys_status_geofence() == (True, True, True)
+    fence.supervise(0, lists, lambda: view(12.0, 0.0), guided_copter())
+    assert fence.sys_status_geofence() == (True, True, False)  # breached
+    fence, _ = ap_fence(type_mask=POLYGON, action=0)
+    assert fence.sys_status_geofence() == (False, False, True)  # nothing to check
