@@ -15,8 +15,9 @@ STATUSTEXT, :func:`mission_current_args` fills MISSION_CURRENT as each firmware 
   repeated with the next ten 1 Hz reports.
 - ArduPilot (``GCS_MAVLINK::send_mission_current``): ``total`` excludes home (item 0);
   NO_MISSION with nothing but home, else NOT_STARTED, ACTIVE or COMPLETE from
-  ``AP_Mission::state``; ``mission_mode`` 1 in AUTO, 2 otherwise. Sent here at 1 Hz and on a
-  change (ArduPilot streams it with SR*_EXT_STAT).
+  ``AP_Mission::state``; ``mission_mode`` 1 in AUTO, 2 otherwise. Sent on a change, and at
+  1 Hz on the links that stream the EXTENDED_STATUS group (SR*_EXT_STAT, with SYS_STATUS);
+  **differs**: ArduPilot sends it at that group's rate.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from plant_sitl.mission_actions import Current, Reply, Store, Text
 from plant_sitl.mission_exec import (
     NAV_TAKEOFF,
     CurrentChanged,
@@ -34,7 +36,7 @@ from plant_sitl.mission_exec import (
     Said,
     steps_from_items,
 )
-from plant_sitl.mission_protocol import Current, MissionProtocol, Reply, Store, Text
+from plant_sitl.mission_protocol import MissionProtocol
 from plant_sitl.mission_store import MISSION, MissionStore
 from plant_sitl.streams import geodetic_from_ned, ned_from_geodetic
 from quadlink.mav import mavlink
@@ -169,9 +171,12 @@ def send_reports(
     now_us: int, links: Sequence, reports: Reports, ardupilot: bool,
     current: Callable[[], tuple[int, int, int, int]],
 ) -> None:  # fmt: skip
-    """MISSION_CURRENT at 1 Hz, with PX4's repeats of the last MISSION_ITEM_REACHED."""
+    """MISSION_CURRENT at 1 Hz, with PX4's repeats of the last MISSION_ITEM_REACHED; on
+    ArduPilot only on links that stream SYS_STATUS (its EXTENDED_STATUS group)."""
     if now_us < reports.next_us:
         return
+    if ardupilot:
+        links = [lk for lk in links if lk.interval_us.get(mavlink.MAVLINK_MSG_ID_SYS_STATUS, 0) > 0]
     reports.next_us = now_us + REPORT_US
     args = current()
     repeat = not ardupilot and reports.reached is not None and reports.repeats < REACHED_REPEATS

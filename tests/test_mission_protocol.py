@@ -292,3 +292,54 @@ def test_ardupilot_mission_parameters_in_its_units(ardupilot):
     assert _set_param(ardupilot, "WPNAV_RADIUS", 150.0) == pytest.approx(150.0)
     assert _set_param(ardupilot, "WPNAV_SPEED", 500.0) == pytest.approx(500.0)
     assert _set_param(ardupilot, "WPNAV_ACCEL", 250.0) == pytest.approx(250.0)
+
+
+# --- MAV_CMD_MISSION_START and MAV_CMD_DO_SET_MISSION_CURRENT -------------------------------------
+def test_px4_mission_commands(px4):
+    drain(px4)
+    px4.mav.mission_clear_all_send(1, 1, MISSION)
+    recv(px4, "MISSION_ACK")
+    rejected = mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # no mission: AUTO.MISSION refused
+    assert mavclient.command(px4, mavlink.MAV_CMD_MISSION_START, 0, 0) == rejected
+    assert upload(px4, [wp(i) for i in range(3)])[0] == mavlink.MAV_MISSION_ACCEPTED
+    set_current = mavlink.MAV_CMD_DO_SET_MISSION_CURRENT
+    assert mavclient.command(px4, set_current, 2) == mavlink.MAV_RESULT_ACCEPTED
+    assert recv(px4, "MISSION_CURRENT", 5.0, lambda m: m.seq == 2).total == 3
+    assert mavclient.command(px4, set_current, 7) == mavlink.MAV_RESULT_FAILED
+    assert [m.current for m in download(px4)] == [0, 0, 1]
+
+
+def test_ardupilot_mission_start_takes_no_first_or_last_item(ardupilot):
+    start = mavlink.MAV_CMD_MISSION_START
+    assert mavclient.command(ardupilot, start, 1, 0) == mavlink.MAV_RESULT_DENIED
+    drain(ardupilot)
+    ardupilot.mav.mission_clear_all_send(1, 1, MISSION)
+    recv(ardupilot, "MISSION_ACK")
+    texts = []
+    assert mavclient.command(ardupilot, start, 0, 0, texts=texts) == mavlink.MAV_RESULT_FAILED
+    assert "Mode change to AUTO failed: init failed" in texts, texts
+
+
+def test_px4_ignores_another_components_mission(px4):
+    drain(px4)
+    px4.mav.mission_request_list_send(1, 42, MISSION)  # a camera's, say: not the autopilot's
+    assert px4.recv_match(type="MISSION_COUNT", blocking=True, timeout=0.6) is None
+    px4.mav.mission_request_list_send(1, 190, MISSION)  # the mission planner's: answered
+    assert recv(px4, "MISSION_COUNT").mission_type == MISSION
+    px4.mav.mission_ack_send(1, 1, mavlink.MAV_MISSION_ACCEPTED, MISSION)
+
+
+def test_ardupilot_auto_armed_on_the_ground_needs_a_takeoff_first(ardupilot):
+    assert upload(ardupilot, [wp(0), wp(1), wp(2)])[0] == mavlink.MAV_MISSION_ACCEPTED
+    flag, guided, auto = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3  # ArduCopter's numbers
+    set_mode = mavlink.MAV_CMD_DO_SET_MODE
+    assert mavclient.command(ardupilot, set_mode, flag, guided) == mavlink.MAV_RESULT_ACCEPTED
+    arm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+    assert mavclient.command(ardupilot, arm, 1) == mavlink.MAV_RESULT_ACCEPTED
+    try:
+        texts = []
+        result = mavclient.command(ardupilot, set_mode, flag, auto, texts=texts)
+        assert result == mavlink.MAV_RESULT_FAILED
+        assert texts[:2] == ["Auto: Missing Takeoff Cmd", "Mode change to AUTO failed: init failed"]
+    finally:
+        assert mavclient.command(ardupilot, arm, 0) == mavlink.MAV_RESULT_ACCEPTED
