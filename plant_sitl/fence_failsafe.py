@@ -295,8 +295,18 @@ class Px4Geofence(_FenceMonitor):
         return Response(tuple(notices), (acts[action],))
 
     def arm_refusal(self, view: FenceView) -> str | None:
-        """Why arming is refused by the fence (None: it is not): the vehicle breaches it with
-        GF_ACTION not none (``GeofenceChecks::checkAndReport``, every mode)."""
+        """Why the fence refuses arming (``GeofenceChecks::checkAndReport``, every mode).
+
+        Parameters
+        ----------
+        view : FenceView
+            The vehicle now.
+
+        Returns
+        -------
+        str or None
+            The first breach's words while GF_ACTION is not none; None: arming may go on.
+        """
         if self.settings.action == GF_NONE:
             return None
         violations = self.violations(view)
@@ -317,7 +327,18 @@ class ArduFenceSettings:
 
 
 def fence_names(fences: int) -> str:
-    """``AC_Fence::get_fence_names``: "Circle fence", "Max Alt and Circle fences", ..."""
+    """The fences of a FENCE_TYPE mask by name, as ``AC_Fence::get_fence_names`` writes them.
+
+    Parameters
+    ----------
+    fences : int
+        FENCE_TYPE bits.
+
+    Returns
+    -------
+    str
+        "Circle fence", "Max Alt and Circle fences", ... ("" for none).
+    """
     names = [name for bit, name in _NAMES if fences & bit]
     if not names:
         return ""
@@ -445,7 +466,18 @@ class ArduCopterFence(_FenceMonitor):
         return Response(notices, _AP_CHAINS.get(s.action, _AP_CHAINS[1]))
 
     def arm_refusal(self, view: FenceView) -> str | None:
-        """``AC_Fence::pre_arm_check``'s failure, "PreArm: " first (None: it passes)."""
+        """Why the fence's pre-arm check refuses arming (``AC_Fence::pre_arm_check``).
+
+        Parameters
+        ----------
+        view : FenceView
+            The vehicle now.
+
+        Returns
+        -------
+        str or None
+            "PreArm: " and the first failure; None: the check passes.
+        """
         why = self._pre_arm(view)
         return None if why is None else f"PreArm: {why}"
 

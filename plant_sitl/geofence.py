@@ -176,8 +176,20 @@ class Upload:
 def ne_from_geodetic(
     lat_deg: float, lon_deg: float, origin: Sequence[float]
 ) -> tuple[float, float]:
-    """North and east (m) of a geodetic point from ``origin`` (lat_deg, lon_deg, ...), on the
-    plant's flat earth."""
+    """North and east of a geodetic point from ``origin``, on the plant's flat earth.
+
+    Parameters
+    ----------
+    lat_deg, lon_deg : float
+        The point, degrees.
+    origin : sequence of float
+        (lat_deg, lon_deg, ...) of the NED origin.
+
+    Returns
+    -------
+    tuple of float
+        (north_m, east_m).
+    """
     lat0, lon0 = float(origin[0]), float(origin[1])
     north = math.radians(lat_deg - lat0) * EARTH_RADIUS_M
     east = math.radians(lon_deg - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
@@ -185,8 +197,21 @@ def ne_from_geodetic(
 
 
 def inside_polygon(vertices: Sequence[tuple[float, float]], north_m: float, east_m: float) -> bool:
-    """PNPOLY (W. R. Franklin), as ``Geofence::insidePolygon`` crosses the edges: a ray from the
-    point towards decreasing north; not for self-intersecting polygons."""
+    """Whether a point is inside a polygon: PNPOLY (W. R. Franklin), crossing the edges as
+    ``Geofence::insidePolygon`` does; not for self-intersecting polygons.
+
+    Parameters
+    ----------
+    vertices : sequence of (north_m, east_m)
+        The polygon, in order (closed implicitly).
+    north_m, east_m : float
+        The point.
+
+    Returns
+    -------
+    bool
+        True inside (fewer than 3 vertices: never).
+    """
     inside = False
     n = len(vertices)
     for i in range(n):
@@ -301,8 +326,20 @@ def _count(item: FenceItem) -> int:
 
 
 def load_fence(items: Sequence[FenceItem], origin: Sequence[float]) -> Fence:
-    """The zones of a list :func:`check_upload` took, about the NED ``origin`` (lat_deg,
-    lon_deg, alt_m)."""
+    """The zones of a fence list :func:`check_upload` took.
+
+    Parameters
+    ----------
+    items : sequence of FenceItem
+        The list, in sequence order.
+    origin : sequence of float
+        (lat_deg, lon_deg, alt_m) of the NED origin the zones are placed about.
+
+    Returns
+    -------
+    Fence
+        Its zones (a polygon cut short keeps the vertices there are) and return point.
+    """
     zones: list[Zone] = []
     ret = None
     i = 0
