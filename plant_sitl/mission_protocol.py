@@ -42,6 +42,11 @@ Read from the firmware:
   ERROR (``append_item``). MISSION_WRITE_PARTIAL_LIST rewrites a range in place (start or end
   past the list: ERROR, "Flight plan update rejected").
 
+A complete fence list is checked as each firmware checks it before it is stored
+(``plant_sitl.geofence.check_upload``: PX4's vertex count, ArduPilot's
+``AC_PolyFence_loader::validate_fence``); ArduPilot writes a fence whole at the end
+(``MissionItemProtocol_Fence::complete``), not item by item as a mission.
+
 A MISSION_ITEM or MISSION_ITEM_INT with ``current`` 2 or 3 on ArduPilot is a GUIDED command,
 not part of this protocol: ``mission_items.is_protocol_item`` says so and the caller handles it
 elsewhere. What each list takes and the item refusals: ``plant_sitl.mission_items``.
@@ -51,6 +56,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from plant_sitl.geofence import check_upload
 from plant_sitl.mission_actions import Action, Current, Reply, Store, Text, View
 from plant_sitl.mission_items import (
     is_protocol_item,
@@ -61,6 +67,8 @@ from plant_sitl.mission_items import (
 )
 from plant_sitl.mission_store import FENCE, MISSION, MISSION_TYPES, RALLY, MissionItem
 from quadlink.mav import mavlink
+
+_FENCE_SEVERITY = {"info": mavlink.MAV_SEVERITY_INFO, "warning": mavlink.MAV_SEVERITY_WARNING}
 
 MISSION_TYPE_ALL = mavlink.MAV_MISSION_TYPE_ALL
 
@@ -355,7 +363,8 @@ class MissionProtocol:
             else:
                 self._upload = None
                 return [self._ack(up.link, msg, mavlink.MAV_MISSION_ERROR, up.mission_type)]
-            out.append(Store(up.mission_type, tuple(up.items)))
+            if up.mission_type != FENCE:  # a fence is written whole, once checked (below)
+                out.append(Store(up.mission_type, tuple(up.items)))
         else:
             up.items.append(item)
             if msg.current:
@@ -366,6 +375,13 @@ class MissionProtocol:
             out.append(self._request(up, view))
             return out
         self._upload = None
+        if up.mission_type == FENCE:
+            fence = check_upload(up.items, view.ardupilot)  # plant_sitl.geofence
+            if not fence.ok:
+                out += [Text(_FENCE_SEVERITY[level], text) for level, text in fence.notices]
+                return [*out, self._ack(up.link, msg, fence.result, FENCE)]
+            if view.ardupilot:
+                out.append(Store(FENCE, tuple(up.items)))
         if not view.ardupilot:
             out.append(Store(up.mission_type, tuple(up.items)))
             if up.mission_type == MISSION:
