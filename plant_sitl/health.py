@@ -121,7 +121,11 @@ def px4_sys_status(failures: tuple[Failure, ...], gps_fused: bool) -> tuple[int,
 
 
 def arducopter_sys_status(
-    failures: tuple[Failure, ...], gps_fix_ok: bool, armed: bool, arming_check: int
+    failures: tuple[Failure, ...],
+    gps_fix_ok: bool,
+    armed: bool,
+    arming_check: int,
+    geofence: tuple[bool, bool, bool] = (False, False, True),
 ) -> tuple[int, int, int]:
     """ArduCopter's ``(present, enabled, health)`` for this vehicle (module docstring).
 
@@ -135,6 +139,9 @@ def arducopter_sys_status(
         The vehicle is armed (PREARM_CHECK is then healthy).
     arming_check : int
         ``ARMING_CHECK`` (0: PREARM_CHECK not enabled).
+    geofence : tuple of bool
+        The fence's (present, enabled, healthy) bits
+        (``plant_sitl.fence_failsafe.ArduCopterFence.sys_status_geofence``); default none.
 
     Returns
     -------
@@ -152,7 +159,14 @@ def arducopter_sys_status(
     )
     present = always | _S.MAV_SYS_STATUS_PREARM_CHECK
     enabled = always
-    health = always | _S.MAV_SYS_STATUS_GEOFENCE  # no fence: not present, nothing breached
+    health = always
+    fence_present, fence_enabled, fence_healthy = geofence
+    if fence_present:
+        present |= _S.MAV_SYS_STATUS_GEOFENCE
+    if fence_enabled:
+        enabled |= _S.MAV_SYS_STATUS_GEOFENCE
+    if fence_healthy:
+        health |= _S.MAV_SYS_STATUS_GEOFENCE
     if not gps_fix_ok:
         health &= ~_S.MAV_SYS_STATUS_SENSOR_GPS
     if arming_check:

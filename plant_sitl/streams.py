@@ -226,7 +226,9 @@ def _sys_status(v: VehicleServer, link: Link) -> None:
     fix_ok = v.checks.gps_fix_type >= mavlink.GPS_FIX_TYPE_3D_FIX
     if v.ardupilot:
         armed, checks = v.commander.armed, v.checks.arming_check
-        present, enabled, healthy = health.arducopter_sys_status(failures, fix_ok, armed, checks)
+        fence = v.geofence.sys_status_geofence()
+        present, enabled, healthy = health.arducopter_sys_status(failures, fix_ok, armed, checks,
+                                                                 fence)  # fmt: skip
     else:
         present, enabled, healthy = health.px4_sys_status(failures, fix_ok)
     refused = sum(lk.stats.targets_refused for lk in v.links)

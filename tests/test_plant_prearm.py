@@ -181,3 +181,14 @@ def test_statustext_chunks_as_mavlink_2_has_them():
     long = statustext_chunks(prearm.PX4_ARM_DENIED_TEXT)
     assert b"".join(long).decode() == prearm.PX4_ARM_DENIED_TEXT and len(long[0]) == 50
     assert [len(c) for c in statustext_chunks("x" * 100)] == [50, 50, 0], "an empty last"
+
+
+def test_arducopter_sys_status_carries_the_fence_bits():
+    """The fence's own (present, enabled, healthy) go to MAV_SYS_STATUS_GEOFENCE: a breach
+    clears the health bit, which MAVProxy's fence module reads as "fence breach"."""
+    bit = m.MAV_SYS_STATUS_GEOFENCE
+    present, enabled, healthy = health.arducopter_sys_status((), True, True, 1, (True, True, True))
+    assert present & bit and enabled & bit and healthy & bit
+    present, enabled, healthy = health.arducopter_sys_status((), True, True, 1, (True, True, False))
+    assert present & bit and enabled & bit and not healthy & bit
+    assert not health.arducopter_sys_status((), True, True, 1, (True, False, True))[1] & bit
