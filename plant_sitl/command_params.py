@@ -29,6 +29,9 @@ REQUIRED: dict[int, tuple[int, ...]] = {
     mavlink.MAV_CMD_GET_MESSAGE_INTERVAL: (1,),
     mavlink.MAV_CMD_REQUEST_MESSAGE: (1,),  # message id; params 2-7 message-specific
     mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: (),
+    mavlink.MAV_CMD_CONDITION_YAW: (1,),  # angle; rate NaN: the slew limit; direction NaN: cw
+    mavlink.MAV_CMD_DO_CHANGE_SPEED: (),  # speed NaN: each firmware's answer to none
+    mavlink.MAV_CMD_DO_ORBIT: (),  # each NaN: the orbit's current (or default) value
 }
 """The commands the vehicle carries out, with the (1-based) parameters that must be given."""
 

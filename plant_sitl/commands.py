@@ -3,8 +3,9 @@
 ``Commands.handle`` takes one accepted message of a link: COMMAND_LONG and COMMAND_INT
 (arm/disarm, set mode, take-off, land, return, set/get message interval, request message,
 capabilities; parameters as ``command_params`` reads them, NaN where MAVLink allows it),
-SET_MODE, TIMESYNC, MISSION_REQUEST_LIST and the OFFBOARD setpoints
-(SET_ACTUATOR_CONTROL_TARGET, SET_POSITION_TARGET_LOCAL_NED, SET_ATTITUDE_TARGET). The arming
+SET_MODE, TIMESYNC, MISSION_REQUEST_LIST, the OFFBOARD setpoints
+(SET_ACTUATOR_CONTROL_TARGET, SET_POSITION_TARGET_LOCAL_NED and _GLOBAL_INT, SET_ATTITUDE_TARGET),
+the guided moves (ArduPilot's MISSION_ITEM goto, CONDITION_YAW, DO_CHANGE_SPEED). The arming
 and mode rules are the commander's; this module reads the MAVLink fields, asks it, and answers:
 every command gets a COMMAND_ACK with an honest result, a refusal the result code and the
 STATUSTEXT the firmware sends (:meth:`Commands._refused`).
@@ -19,6 +20,7 @@ import numpy as np
 
 from plant_sitl import ftp, stream_modes
 from plant_sitl.ardupilot_streams import default_interval_us, request_data_stream
+from plant_sitl.autopilot import Setpoint
 from plant_sitl.clock import target_answered
 from plant_sitl.command_params import (
     REQUIRED,
@@ -28,6 +30,16 @@ from plant_sitl.command_params import (
     invalid_reason,
 )
 from plant_sitl.commander import AUTO_TAKEOFF, REJECT_MODE_TEXT, Decision
+from plant_sitl.guided_moves import FixedYaw, condition_yaw_refusal
+from plant_sitl.guided_targets import (
+    ALTITUDE_ITEM,
+    GUIDED_ITEM,
+    Here,
+    arducopter_global_target,
+    arducopter_local_target,
+    mission_item_goto,
+    px4_global_target,
+)
 from plant_sitl.link import Link, interval_us_from_hz
 from plant_sitl.navigator import LOITER, takeoff_altitude
 from plant_sitl.rotation import yaw_from_quat
@@ -61,6 +73,11 @@ _RELATIVE_ALT_FRAMES = frozenset(
 )
 
 
+_LOOP_TARGETS = frozenset(
+    {"SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET"}
+)
+_MISSION_ITEMS = frozenset({"MISSION_ITEM", "MISSION_ITEM_INT"})
+
 _NAVIGATOR_SEVERITY = {"info": mavlink.MAV_SEVERITY_INFO, "critical": mavlink.MAV_SEVERITY_CRITICAL}
 
 
@@ -82,8 +99,10 @@ class Commands:
         kind = msg.get_type()
         if kind == "SET_ACTUATOR_CONTROL_TARGET":
             self._actuator_target(link, msg)
-        elif kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET"):
+        elif kind in _LOOP_TARGETS:
             self._loop_target(link, msg)
+        elif kind in _MISSION_ITEMS and v.ardupilot and msg.current in (GUIDED_ITEM, ALTITUDE_ITEM):
+            self._guided_item(link, msg)
         elif kind == "COMMAND_LONG":
             self._command(link, msg, from_command_long(msg))
         elif kind == "COMMAND_INT":
@@ -245,6 +264,114 @@ class Commands:
         elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             send(v, link, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
+        elif cmd == mavlink.MAV_CMD_CONDITION_YAW and v.ardupilot:
+            self._condition_yaw(link, msg, command)
+        elif cmd == mavlink.MAV_CMD_DO_CHANGE_SPEED:
+            self._change_speed(link, msg, command)
+        elif cmd in (mavlink.MAV_CMD_CONDITION_YAW, mavlink.MAV_CMD_DO_ORBIT):
+            # PX4 outside a mission: CONDITION_YAW is no command of its commander; ArduCopter
+            # has no DO_ORBIT handler (GCS_MAVLINK::handle_command_int_packet's default). Both
+            # answer UNSUPPORTED without a text.  The PX4 orbit: not emulated (conformance).
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_UNSUPPORTED)
+
+    # --- guided moves -------------------------------------------------------------------------
+    def _here(self) -> Here:
+        """The read-only view a guided target is read with."""
+        v = self.vehicle
+        s = v.sensor_sample()
+        home_alt_m = v.config.home[2] - float(v.flight.navigator.home_ned[2])
+        return Here(tuple(float(c) for c in s.p_ned), yaw_from_quat(s.q), tuple(v.config.home),
+                    home_alt_m, ned_from_geodetic)  # fmt: skip
+
+    def _guided_item(self, link: Link, msg) -> None:
+        """ArduPilot's MISSION_ITEM(_INT) with current 2 (a guided waypoint) or 3 (an altitude
+        change), as ``GCS_MAVLINK::handle_mission_item`` answers them, before the mission
+        protocol: current 2 a NAV_WAYPOINT flown in GUIDED (``ModeAuto::do_guided``,
+        ``ModeGuided::set_destination``: ACCEPTED; not in GUIDED, another command or a place it
+        cannot fly to: MAV_MISSION_ERROR); CONDITION_YAW is taken as the command is; current 3
+        is ACCEPTED and changes nothing, as ArduCopter's ``handle_change_alt_request``
+        (Copter has none of its own) does. A mission type other than MISSION goes to the
+        mission protocol as ArduPilot sends it there."""
+        v = self.vehicle
+        if msg.target_system not in (0, v.config.system_id):
+            link.rx.wrong_target += 1
+            return
+        mission_type = getattr(msg, "mission_type", mavlink.MAV_MISSION_TYPE_MISSION)
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        if mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
+            self._mission(link, msg)
+            return
+        result = mavlink.MAV_MISSION_ACCEPTED
+        if msg.current == GUIDED_ITEM:
+            result = self._guided_request(msg)
+        link.conn.mav.mission_ack_send(*peer, result, mavlink.MAV_MISSION_TYPE_MISSION)
+
+    def _guided_request(self, msg) -> int:
+        """The MISSION_ACK result of a guided waypoint (:meth:`_guided_item`)."""
+        v = self.vehicle
+        in_guided = v.commander.in_offboard and v.flight.takes(Setpoint())
+        if msg.command == mavlink.MAV_CMD_CONDITION_YAW and in_guided:
+            if condition_yaw_refusal(msg.param1, msg.param4) is None:
+                self._turn(msg.param1, msg.param2, msg.param3, msg.param4)
+            return mavlink.MAV_MISSION_ACCEPTED
+        if msg.command != mavlink.MAV_CMD_NAV_WAYPOINT or not in_guided:
+            return mavlink.MAV_MISSION_ERROR
+        try:
+            target = mission_item_goto(msg, self._here())
+        except ValueError as exc:
+            v.log(f"guided waypoint refused: {exc}")
+            return mavlink.MAV_MISSION_ERROR
+        v.flight.offboard_target(Setpoint(target), v.now_us)
+        v.commander.target_received(v.now_us)
+        return mavlink.MAV_MISSION_ACCEPTED
+
+    def _turn(self, angle_deg: float, rate_deg_s: float, direction: float, relative: float):
+        v = self.vehicle
+        turn = FixedYaw.from_command(yaw_from_quat(v.sensor_sample().q), angle_deg, rate_deg_s,
+                                     direction, relative == 1.0)  # fmt: skip
+        v.flight.condition_yaw(turn)
+
+    def _condition_yaw(self, link: Link, msg, command: Command) -> None:
+        """MAV_CMD_CONDITION_YAW as ArduCopter (``handle_MAV_CMD_CONDITION_YAW``): param1 the
+        angle (0-360 deg), param2 the rate (deg/s; 0 or NaN: ATC_SLEW_YAW), param3 the direction
+        (-1 ccw, 1 cw), param4 1 relative, 0 absolute; ACCEPTED in any mode (flown where a mode
+        has an automatic heading: GUIDED here), FAILED out of range, without a text."""
+        v, cmd = self.vehicle, command.command
+        angle, relative = command.param(1, math.nan), command.param(4, 0.0)
+        if condition_yaw_refusal(angle, relative) is not None:
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_FAILED)
+            return
+        if v.commander.in_offboard:
+            self._turn(angle, command.param(2, 0.0), command.param(3, 0.0), relative)
+        self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
+
+    def _change_speed(self, link: Link, msg, command: Command) -> None:
+        """MAV_CMD_DO_CHANGE_SPEED outside a mission, as each firmware handles it.
+
+        ArduCopter (``handle_MAV_CMD_DO_CHANGE_SPEED``): param2 not positive (or NaN) DENIED;
+        param1 0 (airspeed, taken as ground speed) or 1 the horizontal speed, 2 climb, 3
+        descent, more DENIED; the mode takes it or answers FAILED: GUIDED takes the horizontal
+        speed (``ModeGuided::set_speed_NE_ms``, reset when GUIDED is entered again); the climb
+        and descent speeds are accepted and not flown (plant-sitl's GUIDED has no waypoint
+        controller's vertical limit apart from the loops'). PX4 (``Navigator::run``): always
+        ACCEPTED; param2 positive sets the cruising speed, otherwise it is reset; the next
+        reposition flies at it (``plant_sitl.flight``)."""
+        v, cmd = self.vehicle, command.command
+        speed = command.param(2, math.nan)
+        if not v.ardupilot:
+            v.flight.cruise_speed_m_s = speed if speed > 0.0 else None
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
+            return
+        kind = command.param(1, 0.0)
+        if not speed > 0.0 or not 0.0 <= kind < 4.0:
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_DENIED)
+            return
+        if not v.commander.in_offboard:
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_FAILED)
+            return
+        if int(kind) in (0, 1):
+            v.flight.speed_xy_m_s = speed
+        self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
 
     def _arm_disarm(self, link: Link, msg, command: Command) -> None:
         """MAV_CMD_COMPONENT_ARM_DISARM: param1 1 arm, 0 disarm (anything else denied, as
@@ -305,9 +432,10 @@ class Commands:
     def _reposition(self, link: Link, msg, command: Command) -> None:
         """MAV_CMD_DO_REPOSITION (as PX4: AUTO.LOITER at the given place): params 5/6
         latitude/longitude (NaN: where it is), param7 altitude AMSL, or above home in a
-        relative-altitude COMMAND_INT frame (NaN: the current one). The ground speed (param1)
-        and the yaw (param4) are not used: the position loop's limits apply, the heading is
-        held."""
+        relative-altitude COMMAND_INT frame (NaN: the current one). param1, a ground speed,
+        as PX4's ``Navigator::run`` takes it: positive, the speed flown there; otherwise the
+        cruising speed (DO_CHANGE_SPEED), or the loops' limit. The yaw (param4) is not used:
+        the heading is held (PX4 turns to it)."""
         v, cmd = self.vehicle, command.command
         if not v.commander.armed or v.on_ground:
             self._deny(link, msg, cmd, "Reposition denied: not flying")
@@ -330,6 +458,8 @@ class Commands:
             return
         v.execute(decision.events)
         v.flight.navigator.reposition(np.array(target))
+        speed = command.param(1, -1.0)  # PX4: a ground speed given, else the cruising speed
+        v.flight.loiter_speed_m_s = speed if speed > 0.0 else v.flight.cruise_speed_m_s
         self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
 
     def _request_mode(
@@ -385,14 +515,23 @@ class Commands:
             v.statustext(mavlink.MAV_SEVERITY_WARNING, f"{kind} refused: {exc}")
 
     def _loop_target(self, link: Link, msg) -> None:
-        """SET_POSITION_TARGET_LOCAL_NED or SET_ATTITUDE_TARGET: flown by the vehicle's loops."""
+        """SET_POSITION_TARGET_LOCAL_NED, SET_POSITION_TARGET_GLOBAL_INT or SET_ATTITUDE_TARGET:
+        flown by the vehicle's loops, read as the firmware reads them (``plant_sitl.setpoints``,
+        ``plant_sitl.guided_targets``). ArduCopter's GUIDED stops and holds for one it does not
+        take (``mode_guided.init(true)``); PX4 drops it."""
         v = self.vehicle
         if msg.target_system not in (0, v.config.system_id):
             link.rx.wrong_target += 1
             return
         raw_rates = None
+        kind = msg.get_type()
         try:
-            if msg.get_type() != "SET_ATTITUDE_TARGET":
+            if kind == "SET_POSITION_TARGET_GLOBAL_INT":
+                reader = arducopter_global_target if v.ardupilot else px4_global_target
+                setpoint = reader(msg, self._here())
+            elif kind == "SET_POSITION_TARGET_LOCAL_NED" and v.ardupilot:
+                setpoint = arducopter_local_target(msg, self._here())
+            elif kind == "SET_POSITION_TARGET_LOCAL_NED":
                 setpoint = setpoint_from_position_target(msg, yaw_from_quat(v.sensor_sample().q))
             elif v.ardupilot:
                 setpoint = ardupilot_attitude_target(msg)
@@ -401,11 +540,7 @@ class Commands:
                 setpoint = raw_rates if attitude is None else attitude
                 raw_rates = None if attitude is None else raw_rates
         except ValueError as exc:
-            if (
-                v.ardupilot
-                and msg.get_type() == "SET_ATTITUDE_TARGET"
-                and v.commander.offboard_flying
-            ):
+            if v.ardupilot and v.commander.offboard_flying:
                 v.flight.stop(v.sensor_sample().p_ned, v.now_us, v.on_ground)
             self._refuse_target(link, exc, "Setpoint")
             return

@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from plant_sitl.autopilot import AttitudeSetpoint, BuiltinAutopilot, Setpoint
-from plant_sitl.navigator import LAND, Navigator
+from plant_sitl.guided_moves import speed_limited
+from plant_sitl.navigator import LAND, LOITER, Navigator
 from plant_sitl.rotation import yaw_from_quat
 from quadlink import px4
 
@@ -34,6 +35,12 @@ class FlightModes:
         """PX4's second publisher: a SET_ATTITUDE_TARGET with an attitude and rates also
         publishes ``vehicle_rates_setpoint``, which the rate loop flies until the attitude
         loop next publishes its own (``quadlink.px4_release``): one loop step here."""
+        self.cruise_speed_m_s: float | None = None
+        """PX4's cruising speed (MAV_CMD_DO_CHANGE_SPEED, ``Navigator::set_cruising_speed``;
+        None: the loops' limit), which the next reposition takes."""
+        self.loiter_speed_m_s: float | None = None
+        """The horizontal speed AUTO.LOITER flies a reposition at (its param1, or the cruising
+        speed when it came)."""
 
     def armed_at(self, p_ned: np.ndarray) -> None:
         """Arming: home is here."""
@@ -51,6 +58,7 @@ class FlightModes:
         if mode[0] == px4.MAIN_OFFBOARD:
             return
         self.autopilot.landing = mode == LAND
+        self.loiter_speed_m_s = None
         self.navigator.engage(mode, p_ned, takeoff_alt_m)
 
     guided = False
@@ -81,6 +89,8 @@ class FlightModes:
         """``(thrust_n, torque_nm, next_mode)`` of the built-in mode for the estimate;
         ``next_mode`` when the mode is done (take-off reached, home reached), else None."""
         sp, next_mode = self.navigator.setpoint(p_ned)
+        if self.navigator.mode == LOITER:
+            sp = speed_limited(sp, p_ned, self.loiter_speed_m_s, self.autopilot.gains.k_p_per_s)
         thrust, torque = self.autopilot.track(sp, p_ned, v_ned, q, w_body, dt_s)
         return thrust, torque, next_mode
 

@@ -21,7 +21,12 @@ small (``GuidedSettings`` holds its parameters):
   where the vehicle stopped; a position with velocity keeps flying to the position, without
   the feed-forward (:meth:`GuidedFlight.timed_out`);
 * on the ground, a setpoint that does not climb (thrust or climb rate not positive) keeps the
-  motors at idle, as ArduCopter's ground handling.
+  motors at idle, as ArduCopter's ground handling;
+* MAV_CMD_CONDITION_YAW turns the heading of the position, velocity and acceleration targets
+  (``plant_sitl.guided_moves.FixedYaw``) until the next target, which sets its own yaw
+  (``ModeGuided::set_yaw_state``); MAV_CMD_DO_CHANGE_SPEED's horizontal speed
+  (``ModeGuided::set_speed_NE_ms``) limits how fast a position target is flown to
+  (``guided_moves.speed_limited``), as WPNAV_SPEED limits its waypoint controller.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ import numpy as np
 from plant_sitl.arducopter import GUIDED_NOGPS_BEHAVIOUR
 from plant_sitl.autopilot import AttitudeSetpoint, Setpoint
 from plant_sitl.flight import FlightModes, OffboardSetpoint
+from plant_sitl.guided_moves import FixedYaw, speed_limited
 from plant_sitl.motors import angle_boost
 from plant_sitl.navigator import LOITER, TAKEOFF
 from plant_sitl.rotation import rotation_matrix, yaw_from_quat
@@ -88,6 +94,22 @@ class GuidedFlight(FlightModes):
         super().__init__(autopilot, navigator)
         self.settings = settings or GuidedSettings()
         self.nogps = False
+        self.fixed_yaw: FixedYaw | None = None
+        """CONDITION_YAW's turn, until the next target."""
+        self.speed_xy_m_s: float | None = None
+        """DO_CHANGE_SPEED's horizontal speed in GUIDED (None: the loops' limit)."""
+
+    def offboard_target(self, setpoint, now_us: int = 0, raw_rates=None) -> None:
+        """A new target (``FlightModes.offboard_target``): it sets its own heading, ending a
+        CONDITION_YAW turn."""
+        super().offboard_target(setpoint, now_us, raw_rates)
+        if self.fixed_yaw is not None:  # a target without a yaw keeps the heading turned to
+            self.autopilot.hold_heading(self.fixed_yaw.yaw_rad)
+        self.fixed_yaw = None
+
+    def condition_yaw(self, turn: FixedYaw) -> None:
+        """MAV_CMD_CONDITION_YAW: turn the target's heading as ``turn`` says."""
+        self.fixed_yaw = turn
 
     def engage(self, mode, p_ned, q, takeoff_alt_m: float | None = None) -> None:
         """A new behaviour; GUIDED (and GUIDED_NOGPS) start holding where the vehicle is, with
@@ -96,6 +118,8 @@ class GuidedFlight(FlightModes):
             self.nogps = mode == GUIDED_NOGPS_BEHAVIOUR
             self.offboard_setpoint = None
             self.target_us = None
+            self.fixed_yaw = None
+            self.speed_xy_m_s = None
             mode = LOITER
         elif mode == TAKEOFF:
             self.offboard_setpoint = None
@@ -149,7 +173,15 @@ class GuidedFlight(FlightModes):
         if isinstance(sp, Setpoint):
             if stale:
                 sp = self.timed_out(sp, p_ned, v_ned)
+            sp = speed_limited(sp, p_ned, self.speed_xy_m_s, ap.gains.k_p_per_s)
+            if self.fixed_yaw is not None:
+                self.fixed_yaw = self.fixed_yaw.step(dt_s)
+                sp = self.fixed_yaw.applied(sp)
             return (*ap.track(sp, p_ned, v_ned, q, w_body, dt_s), None)
         if on_ground and self.navigator.mode != TAKEOFF:
             return 0.0, np.zeros(3), None
+        if self.fixed_yaw is not None and self.navigator.mode == LOITER:  # the hold, turned
+            hold, _ = self.navigator.setpoint(p_ned)
+            self.fixed_yaw = self.fixed_yaw.step(dt_s)
+            return (*ap.track(self.fixed_yaw.applied(hold), p_ned, v_ned, q, w_body, dt_s), None)
         return self.builtin(p_ned, v_ned, q, w_body, dt_s)
