@@ -35,11 +35,13 @@ POSCTL = (px4.MAIN_POSCTL, 0)
 OFFBOARD = (px4.MAIN_OFFBOARD, 0)
 AUTO_LAND = (px4.MAIN_AUTO, px4.SUB_AUTO_LAND)
 AUTO_TAKEOFF = (px4.MAIN_AUTO, px4.SUB_AUTO_TAKEOFF)
+ORBIT = (px4.MAIN_POSCTL, px4.SUB_POSCTL_ORBIT)
 
 FLOWN_MODES: frozenset[tuple[int, int]] = frozenset(
     {
         (px4.MAIN_MANUAL, 0),
         POSCTL,
+        ORBIT,
         AUTO_TAKEOFF,
         (px4.MAIN_AUTO, px4.SUB_AUTO_LOITER),
         (px4.MAIN_AUTO, px4.SUB_AUTO_RTL),

@@ -20,7 +20,6 @@ import numpy as np
 
 from plant_sitl import ftp, stream_modes
 from plant_sitl.ardupilot_streams import default_interval_us, request_data_stream
-from plant_sitl.autopilot import Setpoint
 from plant_sitl.clock import target_answered
 from plant_sitl.command_params import (
     REQUIRED,
@@ -30,14 +29,12 @@ from plant_sitl.command_params import (
     invalid_reason,
 )
 from plant_sitl.commander import AUTO_TAKEOFF, REJECT_MODE_TEXT, Decision
-from plant_sitl.guided_moves import FixedYaw, condition_yaw_refusal
+from plant_sitl.guided_commands import GuidedCommands
 from plant_sitl.guided_targets import (
     ALTITUDE_ITEM,
     GUIDED_ITEM,
-    Here,
     arducopter_global_target,
     arducopter_local_target,
-    mission_item_goto,
     px4_global_target,
 )
 from plant_sitl.link import Link, interval_us_from_hz
@@ -85,7 +82,7 @@ def _requester(msg) -> str:
     return f"{msg.get_srcSystem()}/{msg.get_srcComponent()}"
 
 
-class Commands:
+class Commands(GuidedCommands):
     """The message handlers of ``vehicle`` (a ``VehicleServer``)."""
 
     def __init__(self, vehicle: VehicleServer) -> None:
@@ -268,110 +265,13 @@ class Commands:
             self._condition_yaw(link, msg, command)
         elif cmd == mavlink.MAV_CMD_DO_CHANGE_SPEED:
             self._change_speed(link, msg, command)
+        elif cmd == mavlink.MAV_CMD_DO_ORBIT and not v.ardupilot:
+            self._orbit(link, msg, command)
         elif cmd in (mavlink.MAV_CMD_CONDITION_YAW, mavlink.MAV_CMD_DO_ORBIT):
             # PX4 outside a mission: CONDITION_YAW is no command of its commander; ArduCopter
             # has no DO_ORBIT handler (GCS_MAVLINK::handle_command_int_packet's default). Both
-            # answer UNSUPPORTED without a text.  The PX4 orbit: not emulated (conformance).
+            # answer UNSUPPORTED without a text.
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_UNSUPPORTED)
-
-    # --- guided moves -------------------------------------------------------------------------
-    def _here(self) -> Here:
-        """The read-only view a guided target is read with."""
-        v = self.vehicle
-        s = v.sensor_sample()
-        home_alt_m = v.config.home[2] - float(v.flight.navigator.home_ned[2])
-        return Here(tuple(float(c) for c in s.p_ned), yaw_from_quat(s.q), tuple(v.config.home),
-                    home_alt_m, ned_from_geodetic)  # fmt: skip
-
-    def _guided_item(self, link: Link, msg) -> None:
-        """ArduPilot's MISSION_ITEM(_INT) with current 2 (a guided waypoint) or 3 (an altitude
-        change), as ``GCS_MAVLINK::handle_mission_item`` answers them, before the mission
-        protocol: current 2 a NAV_WAYPOINT flown in GUIDED (``ModeAuto::do_guided``,
-        ``ModeGuided::set_destination``: ACCEPTED; not in GUIDED, another command or a place it
-        cannot fly to: MAV_MISSION_ERROR); CONDITION_YAW is taken as the command is; current 3
-        is ACCEPTED and changes nothing, as ArduCopter's ``handle_change_alt_request``
-        (Copter has none of its own) does. A mission type other than MISSION goes to the
-        mission protocol as ArduPilot sends it there."""
-        v = self.vehicle
-        if msg.target_system not in (0, v.config.system_id):
-            link.rx.wrong_target += 1
-            return
-        mission_type = getattr(msg, "mission_type", mavlink.MAV_MISSION_TYPE_MISSION)
-        peer = (msg.get_srcSystem(), msg.get_srcComponent())
-        if mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
-            self._mission(link, msg)
-            return
-        result = mavlink.MAV_MISSION_ACCEPTED
-        if msg.current == GUIDED_ITEM:
-            result = self._guided_request(msg)
-        link.conn.mav.mission_ack_send(*peer, result, mavlink.MAV_MISSION_TYPE_MISSION)
-
-    def _guided_request(self, msg) -> int:
-        """The MISSION_ACK result of a guided waypoint (:meth:`_guided_item`)."""
-        v = self.vehicle
-        in_guided = v.commander.in_offboard and v.flight.takes(Setpoint())
-        if msg.command == mavlink.MAV_CMD_CONDITION_YAW and in_guided:
-            if condition_yaw_refusal(msg.param1, msg.param4) is None:
-                self._turn(msg.param1, msg.param2, msg.param3, msg.param4)
-            return mavlink.MAV_MISSION_ACCEPTED
-        if msg.command != mavlink.MAV_CMD_NAV_WAYPOINT or not in_guided:
-            return mavlink.MAV_MISSION_ERROR
-        try:
-            target = mission_item_goto(msg, self._here())
-        except ValueError as exc:
-            v.log(f"guided waypoint refused: {exc}")
-            return mavlink.MAV_MISSION_ERROR
-        v.flight.offboard_target(Setpoint(target), v.now_us)
-        v.commander.target_received(v.now_us)
-        return mavlink.MAV_MISSION_ACCEPTED
-
-    def _turn(self, angle_deg: float, rate_deg_s: float, direction: float, relative: float):
-        v = self.vehicle
-        turn = FixedYaw.from_command(yaw_from_quat(v.sensor_sample().q), angle_deg, rate_deg_s,
-                                     direction, relative == 1.0)  # fmt: skip
-        v.flight.condition_yaw(turn)
-
-    def _condition_yaw(self, link: Link, msg, command: Command) -> None:
-        """MAV_CMD_CONDITION_YAW as ArduCopter (``handle_MAV_CMD_CONDITION_YAW``): param1 the
-        angle (0-360 deg), param2 the rate (deg/s; 0 or NaN: ATC_SLEW_YAW), param3 the direction
-        (-1 ccw, 1 cw), param4 1 relative, 0 absolute; ACCEPTED in any mode (flown where a mode
-        has an automatic heading: GUIDED here), FAILED out of range, without a text."""
-        v, cmd = self.vehicle, command.command
-        angle, relative = command.param(1, math.nan), command.param(4, 0.0)
-        if condition_yaw_refusal(angle, relative) is not None:
-            self._ack(link, msg, cmd, mavlink.MAV_RESULT_FAILED)
-            return
-        if v.commander.in_offboard:
-            self._turn(angle, command.param(2, 0.0), command.param(3, 0.0), relative)
-        self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
-
-    def _change_speed(self, link: Link, msg, command: Command) -> None:
-        """MAV_CMD_DO_CHANGE_SPEED outside a mission, as each firmware handles it.
-
-        ArduCopter (``handle_MAV_CMD_DO_CHANGE_SPEED``): param2 not positive (or NaN) DENIED;
-        param1 0 (airspeed, taken as ground speed) or 1 the horizontal speed, 2 climb, 3
-        descent, more DENIED; the mode takes it or answers FAILED: GUIDED takes the horizontal
-        speed (``ModeGuided::set_speed_NE_ms``, reset when GUIDED is entered again); the climb
-        and descent speeds are accepted and not flown (plant-sitl's GUIDED has no waypoint
-        controller's vertical limit apart from the loops'). PX4 (``Navigator::run``): always
-        ACCEPTED; param2 positive sets the cruising speed, otherwise it is reset; the next
-        reposition flies at it (``plant_sitl.flight``)."""
-        v, cmd = self.vehicle, command.command
-        speed = command.param(2, math.nan)
-        if not v.ardupilot:
-            v.flight.cruise_speed_m_s = speed if speed > 0.0 else None
-            self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
-            return
-        kind = command.param(1, 0.0)
-        if not speed > 0.0 or not 0.0 <= kind < 4.0:
-            self._ack(link, msg, cmd, mavlink.MAV_RESULT_DENIED)
-            return
-        if not v.commander.in_offboard:
-            self._ack(link, msg, cmd, mavlink.MAV_RESULT_FAILED)
-            return
-        if int(kind) in (0, 1):
-            v.flight.speed_xy_m_s = speed
-        self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
 
     def _arm_disarm(self, link: Link, msg, command: Command) -> None:
         """MAV_CMD_COMPONENT_ARM_DISARM: param1 1 arm, 0 disarm (anything else denied, as

@@ -13,8 +13,10 @@ from __future__ import annotations
 import numpy as np
 
 from plant_sitl.autopilot import AttitudeSetpoint, BuiltinAutopilot, Setpoint
+from plant_sitl.commander import ORBIT
 from plant_sitl.guided_moves import speed_limited
 from plant_sitl.navigator import LAND, LOITER, Navigator
+from plant_sitl.orbit import Orbit
 from plant_sitl.rotation import yaw_from_quat
 from quadlink import px4
 
@@ -38,6 +40,8 @@ class FlightModes:
         self.cruise_speed_m_s: float | None = None
         """PX4's cruising speed (MAV_CMD_DO_CHANGE_SPEED, ``Navigator::set_cruising_speed``;
         None: the loops' limit), which the next reposition takes."""
+        self.orbit: Orbit | None = None
+        """PX4's orbit while in ORBIT (``plant_sitl.orbit``)."""
         self.loiter_speed_m_s: float | None = None
         """The horizontal speed AUTO.LOITER flies a reposition at (its param1, or the cruising
         speed when it came)."""
@@ -59,6 +63,7 @@ class FlightModes:
             return
         self.autopilot.landing = mode == LAND
         self.loiter_speed_m_s = None
+        self.orbit = Orbit.entered(p_ned, yaw_from_quat(q)) if mode == ORBIT else None
         self.navigator.engage(mode, p_ned, takeoff_alt_m)
 
     guided = False
@@ -89,7 +94,9 @@ class FlightModes:
         """``(thrust_n, torque_nm, next_mode)`` of the built-in mode for the estimate;
         ``next_mode`` when the mode is done (take-off reached, home reached), else None."""
         sp, next_mode = self.navigator.setpoint(p_ned)
-        if self.navigator.mode == LOITER:
+        if self.orbit is not None:
+            sp = self.orbit.setpoint(p_ned)
+        elif self.navigator.mode == LOITER:
             sp = speed_limited(sp, p_ned, self.loiter_speed_m_s, self.autopilot.gains.k_p_per_s)
         thrust, torque = self.autopilot.track(sp, p_ned, v_ned, q, w_body, dt_s)
         return thrust, torque, next_mode
