@@ -200,7 +200,7 @@ def test_mavsdk_offboard_velocity_attitude_and_global_position(spawn, ports):
 def test_mavsdk_orbit_set_current_speed_and_goto(spawn, ports):
     figures, out = _run(spawn, ports, _orbit_speed_goto)
     low, high = figures["orbit_radius_m"]
-    assert 1.6 < low and high < 2.4, figures
+    assert low > 1.6 and high < 2.4, figures
     assert figures["goto_fastest_m_s"] < 0.65, figures
     assert "Mode ORBIT" in out and "Disarmed: landed" in out
     assert "denied" not in out, out
