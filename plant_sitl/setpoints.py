@@ -7,7 +7,9 @@ SET_ATTITUDE_TARGET, as each firmware reads it: :func:`px4_attitude_target` (an 
 setpoint and a rate setpoint, published side by side) and :func:`ardupilot_attitude_target`
 (an attitude with body-rate feed-forward, or body rates). A used field that is not finite, a
 force setpoint or another frame: ValueError saying which (PX4 ignores such setpoints as well;
-it does not say why).
+it does not say why). FORCE_SET matters only with an acceleration used
+(``MavlinkReceiver::handle_message_set_position_target_local_ned``: "force not supported");
+otherwise it is ignored, as DroneKit's velocity mask sets it.
 """
 
 from __future__ import annotations
@@ -52,11 +54,11 @@ def setpoint_from_position_target(msg, yaw_now_rad: float) -> Setpoint:
     """The loops' setpoint of a SET_POSITION_TARGET_LOCAL_NED; ``yaw_now_rad`` turns a body
     frame velocity and acceleration into NED."""
     mask = int(msg.type_mask)
-    if mask & FORCE_SET:
-        raise ValueError("force setpoints are not supported")
     p = _used(mask, POS_IGNORE, (msg.x, msg.y, msg.z), "position")
     v = _used(mask, VEL_IGNORE, (msg.vx, msg.vy, msg.vz), "velocity")
     a = _used(mask, ACC_IGNORE, (msg.afx, msg.afy, msg.afz), "acceleration")
+    if mask & FORCE_SET and not all(math.isnan(c) for c in a):  # only with an acceleration
+        raise ValueError("SET_POSITION_TARGET_LOCAL_NED force not supported")
     if all(math.isnan(c) for c in (*p, *v, *a)):
         raise ValueError("no position, velocity or acceleration is used (type_mask)")
     frame = int(msg.coordinate_frame)

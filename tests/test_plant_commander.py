@@ -147,7 +147,8 @@ def test_disarming_ends_the_failsafe():
 # --- modes -----------------------------------------------------------------------------------
 def test_only_the_flown_modes_are_accepted():
     takeoff, rtl = (px4.MAIN_AUTO, px4.SUB_AUTO_TAKEOFF), (px4.MAIN_AUTO, px4.SUB_AUTO_RTL)
-    assert {MANUAL, POSCTL, takeoff, LOITER, rtl, AUTO_LAND, OFFBOARD} == FLOWN_MODES
+    orbit = (px4.MAIN_POSCTL, px4.SUB_POSCTL_ORBIT)
+    assert {MANUAL, POSCTL, orbit, takeoff, LOITER, rtl, AUTO_LAND, OFFBOARD} == FLOWN_MODES
     cmd = Commander()
     for mode in ((px4.MAIN_ALTCTL, 0), (px4.MAIN_AUTO, px4.SUB_AUTO_MISSION), (8, 0)):
         assert cmd.request_mode(mode, T0, "a") == Decision(

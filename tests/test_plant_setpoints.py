@@ -85,7 +85,7 @@ def test_body_frame_velocity_turns_with_the_heading():
     [
         (POSITION_ONLY, mavlink.MAV_FRAME_LOCAL_NED, (NAN, 0, 0), "position x is nan"),
         (511, mavlink.MAV_FRAME_LOCAL_NED, (0, 0, 0), "no position, velocity"),
-        (POSITION_ONLY | 512, mavlink.MAV_FRAME_LOCAL_NED, (0, 0, 0), "force"),
+        (POSITION_ONLY & ~64 | 512, mavlink.MAV_FRAME_LOCAL_NED, (0, 0, 0), "force not supp"),
         (POSITION_ONLY, mavlink.MAV_FRAME_BODY_NED, (0, 0, 0), "velocity and acceleration"),
         (POSITION_ONLY, mavlink.MAV_FRAME_GLOBAL, (0, 0, 0), "frame 0 not supported"),
     ],
