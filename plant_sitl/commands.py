@@ -31,10 +31,9 @@ from plant_sitl.command_params import (
 from plant_sitl.commander import AUTO_TAKEOFF, REJECT_MODE_TEXT, Decision
 from plant_sitl.guided_commands import GuidedCommands
 from plant_sitl.guided_targets import (
-    ALTITUDE_ITEM,
-    GUIDED_ITEM,
     arducopter_global_target,
     arducopter_local_target,
+    is_guided_item,
     px4_global_target,
 )
 from plant_sitl.link import Link, interval_us_from_hz
@@ -98,7 +97,7 @@ class Commands(GuidedCommands):
             self._actuator_target(link, msg)
         elif kind in _LOOP_TARGETS:
             self._loop_target(link, msg)
-        elif kind in _MISSION_ITEMS and v.ardupilot and msg.current in (GUIDED_ITEM, ALTITUDE_ITEM):
+        elif kind in _MISSION_ITEMS and v.ardupilot and is_guided_item(msg):
             self._guided_item(link, msg)
         elif kind == "COMMAND_LONG":
             self._command(link, msg, from_command_long(msg))

@@ -52,18 +52,14 @@ class GuidedCommands:
         protocol: current 2 a NAV_WAYPOINT flown in GUIDED (``ModeAuto::do_guided``,
         ``ModeGuided::set_destination``: ACCEPTED; not in GUIDED, another command or a place it
         cannot fly to: MAV_MISSION_ERROR); CONDITION_YAW is taken as the command is; current 3
-        is ACCEPTED and changes nothing, as ArduCopter's ``handle_change_alt_request``
-        (Copter has none of its own) does. A mission type other than MISSION goes to the
-        mission protocol as ArduPilot sends it there."""
+        is ACCEPTED and changes nothing, as with ArduCopter's ``handle_change_alt_request``
+        (older releases: a to-do that only adds home's altitude; newer: none of Copter's own).
+        Other items are the mission protocol's (``guided_targets.is_guided_item``)."""
         v = self.vehicle
         if msg.target_system not in (0, v.config.system_id):
             link.rx.wrong_target += 1
             return
-        mission_type = getattr(msg, "mission_type", mavlink.MAV_MISSION_TYPE_MISSION)
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
-        if mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
-            self._mission(link, msg)
-            return
         result = mavlink.MAV_MISSION_ACCEPTED
         if msg.current == GUIDED_ITEM:
             result = self._guided_request(msg)

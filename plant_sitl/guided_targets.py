@@ -280,6 +280,17 @@ ALTITUDE_ITEM = 3
 """MISSION_ITEM(_INT).current: an altitude change only."""
 
 
+def is_guided_item(msg) -> bool:
+    """Whether a MISSION_ITEM(_INT) is ArduPilot's guided waypoint or altitude change (current 2
+    or 3, mission type MISSION), which ``GCS_MAVLINK::handle_mission_item`` takes before the
+    mission protocol; any other item is the protocol's."""
+    mission_type = getattr(msg, "mission_type", mavlink.MAV_MISSION_TYPE_MISSION)
+    return mission_type == mavlink.MAV_MISSION_TYPE_MISSION and msg.current in (
+        GUIDED_ITEM,
+        ALTITUDE_ITEM,
+    )
+
+
 def mission_item_goto(msg, here: Here) -> tuple[float, float, float]:
     """Where ArduCopter's GUIDED goes for a MISSION_ITEM or MISSION_ITEM_INT with current = 2
     and command NAV_WAYPOINT (``ModeAuto::do_guided``, ``ModeGuided::set_destination``): the
