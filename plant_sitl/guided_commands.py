@@ -28,6 +28,11 @@ if TYPE_CHECKING:
     from plant_sitl.server import VehicleServer
 
 
+SPEED_TYPE_ENUM_END = 4
+"""MAVLink's SPEED_TYPE_ENUM_END, which ArduCopter's DO_CHANGE_SPEED answers DENIED; a larger
+type matches none of its cases and is FAILED."""
+
+
 def _requester(msg) -> str:
     return f"{msg.get_srcSystem()}/{msg.get_srcComponent()}"
 
@@ -109,10 +114,11 @@ class GuidedCommands:
 
         ArduCopter (``handle_MAV_CMD_DO_CHANGE_SPEED``): param2 not positive (or NaN) DENIED;
         param1 0 (airspeed, taken as ground speed) or 1 the horizontal speed, 2 climb, 3
-        descent, more DENIED; the mode takes it or answers FAILED: GUIDED takes the horizontal
-        speed (``ModeGuided::set_speed_NE_ms``, reset when GUIDED is entered again); the climb
-        and descent speeds are accepted and not flown (plant-sitl's GUIDED has no waypoint
-        controller's vertical limit apart from the loops'). PX4 (``Navigator::run``): always
+        descent, 4 (SPEED_TYPE_ENUM_END) DENIED, others FAILED; the mode takes it or answers
+        FAILED: GUIDED takes the horizontal speed (``ModeGuided::set_speed_NE_ms``, reset when
+        GUIDED is entered again); the climb and descent speeds are accepted and not flown
+        (plant-sitl's GUIDED has no waypoint controller's vertical limit apart from the
+        loops'). PX4 (``Navigator::run``): always
         ACCEPTED; param2 positive sets the cruising speed, otherwise it is reset; the next
         reposition flies at it (``plant_sitl.flight``)."""
         v, cmd = self.vehicle, command.command
@@ -121,14 +127,14 @@ class GuidedCommands:
             v.flight.cruise_speed_m_s = speed if speed > 0.0 else None
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
             return
-        kind = command.param(1, 0.0)
-        if not speed > 0.0 or not 0.0 <= kind < 4.0:
+        kind = int(command.param(1, 0.0))  # SPEED_TYPE(param1): truncated
+        if not speed > 0.0 or kind == SPEED_TYPE_ENUM_END:
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_DENIED)
             return
-        if not v.commander.in_offboard:
+        if kind not in (0, 1, 2, 3) or not v.commander.in_offboard:  # no case, or not GUIDED
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_FAILED)
             return
-        if int(kind) in (0, 1):
+        if kind in (0, 1):
             v.flight.speed_xy_m_s = speed
         self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
 

@@ -43,7 +43,8 @@ def test_arducopter_answers_the_guided_moves_as_it_does(tmp_path):
         assert _mission_ack(conn, 2) == mavlink.MAV_MISSION_ACCEPTED
         assert _mission_ack(conn, 2, mavlink.MAV_CMD_NAV_LOITER_UNLIM) == mavlink.MAV_MISSION_ERROR
         assert command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, 0.0) == DENIED  # not positive
-        assert command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 5, 2.0) == DENIED  # no such type
+        assert command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 4, 2.0) == DENIED  # SPEED_TYPE_ENUM_END
+        assert command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 5, 2.0) == FAILED  # no case of its own
         assert command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, 2.0) == ACCEPTED
 
 
