@@ -32,6 +32,9 @@ REQUIRED: dict[int, tuple[int, ...]] = {
     mavlink.MAV_CMD_DO_FENCE_ENABLE: (1,),  # ArduPilot: 0 off, 1 on, 2 floor off
     mavlink.MAV_CMD_MISSION_START: (),  # first/last item NaN: from the current one to the end
     mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: (1,),  # the item
+    mavlink.MAV_CMD_CONDITION_YAW: (1,),  # angle; rate NaN: the slew limit; direction NaN: cw
+    mavlink.MAV_CMD_DO_CHANGE_SPEED: (),  # speed NaN: each firmware's answer to none
+    mavlink.MAV_CMD_DO_ORBIT: (),  # each NaN: the orbit's current (or default) value
 }
 """The commands the vehicle carries out, with the (1-based) parameters that must be given."""
 

@@ -3,9 +3,10 @@
 ``Commands.handle`` takes one accepted message of a link: COMMAND_LONG and COMMAND_INT
 (arm/disarm, set mode, take-off, land, return, set/get message interval, request message,
 capabilities; parameters as ``command_params`` reads them, NaN where MAVLink allows it),
-SET_MODE, TIMESYNC, the mission protocol's messages (``plant_sitl.mission_protocol``) and the
-OFFBOARD setpoints
-(SET_ACTUATOR_CONTROL_TARGET, SET_POSITION_TARGET_LOCAL_NED, SET_ATTITUDE_TARGET). The arming
+SET_MODE, TIMESYNC, the mission protocol's messages (``plant_sitl.mission_protocol``), the
+OFFBOARD setpoints (SET_ACTUATOR_CONTROL_TARGET, SET_POSITION_TARGET_LOCAL_NED and _GLOBAL_INT,
+SET_ATTITUDE_TARGET) and the guided moves (ArduPilot's MISSION_ITEM goto, CONDITION_YAW,
+DO_CHANGE_SPEED, PX4's DO_ORBIT). The arming
 and mode rules are the commander's; this module reads the MAVLink fields, asks it, and answers:
 every command gets a COMMAND_ACK with an honest result, a refusal the result code and the
 STATUSTEXT the firmware sends (:meth:`Commands._refused`).
@@ -29,6 +30,12 @@ from plant_sitl.command_params import (
     invalid_reason,
 )
 from plant_sitl.commander import AUTO_TAKEOFF, REJECT_MODE_TEXT, Decision
+from plant_sitl.guided_commands import GuidedCommands
+from plant_sitl.guided_targets import (
+    arducopter_global_target,
+    arducopter_local_target,
+    px4_global_target,
+)
 from plant_sitl.link import Link, interval_us_from_hz
 from plant_sitl.mission_commands import MissionCommands
 from plant_sitl.mission_items import is_protocol_item
@@ -81,6 +88,10 @@ MISSION_MESSAGES = frozenset(
     }
 )  # fmt: skip
 """The messages of the mission protocol."""
+_LOOP_TARGETS = frozenset(
+    {"SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET"}
+)
+_MISSION_ITEMS = frozenset({"MISSION_ITEM", "MISSION_ITEM_INT"})
 
 _NAVIGATOR_SEVERITY = {"info": mavlink.MAV_SEVERITY_INFO, "critical": mavlink.MAV_SEVERITY_CRITICAL}
 
@@ -89,7 +100,7 @@ def _requester(msg) -> str:
     return f"{msg.get_srcSystem()}/{msg.get_srcComponent()}"
 
 
-class Commands:
+class Commands(GuidedCommands):
     """The message handlers of ``vehicle`` (a ``VehicleServer``)."""
 
     def __init__(self, vehicle: VehicleServer) -> None:
@@ -104,8 +115,10 @@ class Commands:
         kind = msg.get_type()
         if kind == "SET_ACTUATOR_CONTROL_TARGET":
             self._actuator_target(link, msg)
-        elif kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET"):
+        elif kind in _LOOP_TARGETS:
             self._loop_target(link, msg)
+        elif kind in _MISSION_ITEMS and not is_protocol_item(msg, v.ardupilot):
+            self._guided_item(link, msg)
         elif kind == "COMMAND_LONG":
             self._command(link, msg, from_command_long(msg))
         elif kind == "COMMAND_INT":
@@ -261,6 +274,17 @@ class Commands:
         elif cmd == mavlink.MAV_CMD_DO_FENCE_ENABLE:
             enabled = v.geofence.enable_command(command.param(1, 0)) if v.ardupilot else None
             self._ack(link, msg, cmd, FENCE_ENABLE_RESULT[enabled])
+        elif cmd == mavlink.MAV_CMD_CONDITION_YAW and v.ardupilot:
+            self._condition_yaw(link, msg, command)
+        elif cmd == mavlink.MAV_CMD_DO_CHANGE_SPEED:
+            self._change_speed(link, msg, command)
+        elif cmd == mavlink.MAV_CMD_DO_ORBIT and not v.ardupilot:
+            self._orbit(link, msg, command)
+        elif cmd in (mavlink.MAV_CMD_CONDITION_YAW, mavlink.MAV_CMD_DO_ORBIT):
+            # PX4 outside a mission: CONDITION_YAW is no command of its commander; ArduCopter
+            # has no DO_ORBIT handler (GCS_MAVLINK::handle_command_int_packet's default). Both
+            # answer UNSUPPORTED without a text.
+            self._ack(link, msg, cmd, mavlink.MAV_RESULT_UNSUPPORTED)
 
     def _arm_disarm(self, link: Link, msg, command: Command) -> None:
         """MAV_CMD_COMPONENT_ARM_DISARM: param1 1 arm, 0 disarm (anything else denied, as
@@ -338,9 +362,10 @@ class Commands:
     def _reposition(self, link: Link, msg, command: Command) -> None:
         """MAV_CMD_DO_REPOSITION (as PX4: AUTO.LOITER at the given place): params 5/6
         latitude/longitude (NaN: where it is), param7 altitude AMSL, or above home in a
-        relative-altitude COMMAND_INT frame (NaN: the current one). The ground speed (param1)
-        and the yaw (param4) are not used: the position loop's limits apply, the heading is
-        held."""
+        relative-altitude COMMAND_INT frame (NaN: the current one). param1, a ground speed,
+        as PX4's ``Navigator::run`` takes it: positive, the speed flown there; otherwise the
+        cruising speed (DO_CHANGE_SPEED), or the loops' limit. The yaw (param4) is not used:
+        the heading is held (PX4 turns to it)."""
         v, cmd = self.vehicle, command.command
         if not v.commander.armed or v.on_ground:
             self._deny(link, msg, cmd, "Reposition denied: not flying")
@@ -363,6 +388,8 @@ class Commands:
             return
         v.execute(decision.events)
         v.flight.navigator.reposition(np.array(target))
+        speed = command.param(1, -1.0)  # PX4: a ground speed given, else the cruising speed
+        v.flight.loiter_speed_m_s = speed if speed > 0.0 else v.flight.cruise_speed_m_s
         self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
 
     def _request_mode(
@@ -423,14 +450,23 @@ class Commands:
             v.statustext(mavlink.MAV_SEVERITY_WARNING, f"{kind} refused: {exc}")
 
     def _loop_target(self, link: Link, msg) -> None:
-        """SET_POSITION_TARGET_LOCAL_NED or SET_ATTITUDE_TARGET: flown by the vehicle's loops."""
+        """SET_POSITION_TARGET_LOCAL_NED, SET_POSITION_TARGET_GLOBAL_INT or SET_ATTITUDE_TARGET:
+        flown by the vehicle's loops, read as the firmware reads them (``plant_sitl.setpoints``,
+        ``plant_sitl.guided_targets``). ArduCopter's GUIDED stops and holds for one it does not
+        take (``mode_guided.init(true)``); PX4 drops it."""
         v = self.vehicle
         if msg.target_system not in (0, v.config.system_id):
             link.rx.wrong_target += 1
             return
         raw_rates = None
+        kind = msg.get_type()
         try:
-            if msg.get_type() != "SET_ATTITUDE_TARGET":
+            if kind == "SET_POSITION_TARGET_GLOBAL_INT":
+                reader = arducopter_global_target if v.ardupilot else px4_global_target
+                setpoint = reader(msg, self._here())
+            elif kind == "SET_POSITION_TARGET_LOCAL_NED" and v.ardupilot:
+                setpoint = arducopter_local_target(msg, self._here())
+            elif kind == "SET_POSITION_TARGET_LOCAL_NED":
                 setpoint = setpoint_from_position_target(msg, yaw_from_quat(v.sensor_sample().q))
             elif v.ardupilot:
                 setpoint = ardupilot_attitude_target(msg)
@@ -439,11 +475,7 @@ class Commands:
                 setpoint = raw_rates if attitude is None else attitude
                 raw_rates = None if attitude is None else raw_rates
         except ValueError as exc:
-            if (
-                v.ardupilot
-                and msg.get_type() == "SET_ATTITUDE_TARGET"
-                and v.commander.offboard_flying
-            ):
+            if v.ardupilot and v.commander.offboard_flying:
                 v.flight.stop(v.sensor_sample().p_ned, v.now_us, v.on_ground)
             self._refuse_target(link, exc, "Setpoint")
             return

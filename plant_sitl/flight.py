@@ -13,8 +13,11 @@ from __future__ import annotations
 import numpy as np
 
 from plant_sitl.autopilot import AttitudeSetpoint, BuiltinAutopilot, Setpoint
+from plant_sitl.commander import ORBIT
+from plant_sitl.guided_moves import speed_limited
 from plant_sitl.mission_exec import MissionRun, MissionSettings
-from plant_sitl.navigator import LAND, MISSION, RTL, Navigator
+from plant_sitl.navigator import LAND, LOITER, MISSION, RTL, Navigator
+from plant_sitl.orbit import Orbit
 from plant_sitl.rotation import yaw_from_quat
 from quadlink import px4
 
@@ -39,6 +42,14 @@ class FlightModes:
         """The mission the mission mode flies (``plant_sitl.mission_exec``)."""
         self.mission_settings = MissionSettings(acceptance_radius_m=10.0, cruise_m_s=5.0)
         """PX4's NAV_ACC_RAD, NAV_MC_ALT_RAD, MPC_XY_CRUISE defaults."""
+        self.cruise_speed_m_s: float | None = None
+        """PX4's cruising speed (MAV_CMD_DO_CHANGE_SPEED, ``Navigator::set_cruising_speed``;
+        None: the loops' limit), which the next reposition takes."""
+        self.orbit: Orbit | None = None
+        """PX4's orbit while in ORBIT (``plant_sitl.orbit``)."""
+        self.loiter_speed_m_s: float | None = None
+        """The horizontal speed AUTO.LOITER flies a reposition at (its param1, or the cruising
+        speed when it came)."""
 
     def armed_at(self, p_ned: np.ndarray) -> None:
         """Arming: home is here."""
@@ -56,6 +67,8 @@ class FlightModes:
         if mode[0] == px4.MAIN_OFFBOARD:
             return
         self.autopilot.landing = mode == LAND
+        self.loiter_speed_m_s = None
+        self.orbit = Orbit.entered(p_ned, yaw_from_quat(q)) if mode == ORBIT else None
         self.navigator.engage(mode, p_ned, takeoff_alt_m)
 
     guided = False
@@ -90,6 +103,10 @@ class FlightModes:
             next_mode = {"rtl": RTL, "land": LAND}.get(handover)
         else:
             sp, next_mode = self.navigator.setpoint(p_ned)
+        if self.orbit is not None:
+            sp = self.orbit.setpoint(p_ned)
+        elif self.navigator.mode == LOITER:
+            sp = speed_limited(sp, p_ned, self.loiter_speed_m_s, self.autopilot.gains.k_p_per_s)
         thrust, torque = self.autopilot.track(sp, p_ned, v_ned, q, w_body, dt_s)
         return thrust, torque, next_mode
 

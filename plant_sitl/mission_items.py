@@ -93,10 +93,13 @@ _ACCEPTED = {
 
 
 def is_protocol_item(msg, ardupilot: bool) -> bool:
-    """Whether a MISSION_ITEM(_INT) belongs to the mission protocol: on ArduPilot one with
-    ``current`` 2 (GUIDED go-to) or 3 (altitude change) is a command of GUIDED
-    (``GCS_MAVLINK_Copter::handle_mission_item``) and not an item of a list."""
-    return not (ardupilot and getattr(msg, "current", 0) in (2, 3))
+    """Whether a message belongs to the mission protocol: on ArduPilot a MISSION_ITEM(_INT) of
+    the mission with ``current`` 2 (GUIDED go-to) or 3 (altitude change) is a command of GUIDED
+    (``GCS_MAVLINK::handle_mission_item`` takes it before the protocol), not an item of a list
+    (``plant_sitl.guided_targets.mission_item_goto``)."""
+    mission_type = getattr(msg, "mission_type", MISSION)
+    current = getattr(msg, "current", 0)
+    return not (ardupilot and mission_type == MISSION and current in (2, 3))
 
 
 def item_from_message(msg) -> MissionItem:

@@ -148,7 +148,9 @@ def test_disarming_ends_the_failsafe():
 def test_only_the_flown_modes_are_accepted():
     takeoff, rtl = (px4.MAIN_AUTO, px4.SUB_AUTO_TAKEOFF), (px4.MAIN_AUTO, px4.SUB_AUTO_RTL)
     mission = (px4.MAIN_AUTO, px4.SUB_AUTO_MISSION)
-    assert {MANUAL, POSCTL, takeoff, LOITER, mission, rtl, AUTO_LAND, OFFBOARD} == FLOWN_MODES
+    orbit = (px4.MAIN_POSCTL, px4.SUB_POSCTL_ORBIT)
+    expected = {MANUAL, POSCTL, orbit, takeoff, LOITER, mission, rtl, AUTO_LAND, OFFBOARD}
+    assert expected == FLOWN_MODES
     cmd = Commander()
     no_mission = "Switching to Mission is currently not available"  # without a valid mission
     assert cmd.request_mode(mission, T0, "a") == Decision(no_mission)
