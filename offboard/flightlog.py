@@ -10,7 +10,7 @@ import numpy as np
 
 from estimators.kinematics import v_body_from_ned
 from offboard.control import Command, Reference, State
-from offboard.link import Telemetry
+from offboard.telemetry import Telemetry
 from quadlink.logs import FLIGHT_LOG_COLUMNS
 
 NO_ATTITUDE = np.array([0.0, 0.0, 0.0, 1.0])

@@ -10,7 +10,7 @@ import numpy as np
 from estimators.common import all_finite
 from estimators.kinematics import v_body_from_ned, v_dot_body_from_imu
 from offboard.control import Command, State
-from offboard.link import Telemetry
+from offboard.telemetry import Telemetry
 
 if TYPE_CHECKING:
     from estimators.common import Estimator

@@ -12,15 +12,19 @@ that is zero, over a slow link it is the round trip plus the offboard's computin
 
 :class:`LatencyProbe` collects these delays (the median is robust to a late or lost reply) and
 says when it has enough. :class:`LatencyCompensation` is the offboard's side of it: when to ask,
-when to stop waiting, what to compensate, and the targets still on their way to the vehicle.
+when to stop waiting, what to compensate (the flight step, ``offboard.step``, keeps the
+targets still on their way to the vehicle).
 """
 
 from __future__ import annotations
 
 import statistics
-from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from offboard.step import InFlight
 
 MAX_PLAUSIBLE_S = 0.2
 """Delays outside [0, this] are not taken as answers to our requests (a reply to someone
@@ -68,17 +72,14 @@ class LatencyProbe:
         return statistics.median(self.delays_s) if len(self.delays_s) >= least else None
 
 
-InFlight = tuple[float, tuple[float, float, float]]
-"""A target as the predictor takes it: (thrust N, torque N·m body FRD)."""
-
-
 class LatencyCompensation:
-    """How far ahead the offboard predicts, and the targets sent that have not acted yet.
+    """How far ahead the offboard predicts: given, or measured before arming.
 
     Parameters
     ----------
-    rate_hz : float
-        Control rate (Hz): the prediction is rounded to whole control periods.
+    ahead : InFlight
+        The flight step's targets in flight (``offboard.step``): the delay settled is
+        compensated there, rounded to whole control periods.
     latency_s : float or None
         The sample-to-actuation delay (s) when given; None: measure it with a
         :class:`LatencyProbe` during the pre-arm stream.
@@ -87,23 +88,20 @@ class LatencyCompensation:
         (the pre-arm stream plus the probe's allowance).
     """
 
-    def __init__(self, rate_hz: float, latency_s: float | None, give_up_s: float) -> None:
-        self.rate_hz = rate_hz
+    def __init__(self, ahead: InFlight, latency_s: float | None, give_up_s: float) -> None:
+        self.ahead = ahead
         self.give_up_s = give_up_s
         self.probe = LatencyProbe() if latency_s is None else None
-        self.in_flight: deque[InFlight] | None = None
-        """Targets in order, oldest (acting now) first; None: no prediction."""
-        self.compensated_s = 0.0
+        self.compensate(0.0 if latency_s is None else latency_s)
+
+    @property
+    def compensated_s(self) -> float:
         """The delay predicted for (s), a whole number of control periods."""
-        if latency_s is not None:
-            self.compensate(latency_s)
+        return self.ahead.compensated_s
 
     def compensate(self, latency_s: float) -> None:
         """Predict ``latency_s`` ahead (rounded to whole control periods; 0: off)."""
-        n_ahead = round(latency_s * self.rate_hz)
-        zero = (0.0, (0.0, 0.0, 0.0))
-        self.in_flight = deque([zero] * (n_ahead + 1), maxlen=n_ahead + 1) if n_ahead > 0 else None
-        self.compensated_s = n_ahead / self.rate_hz
+        self.ahead.compensate(latency_s)
 
     def asks(self, stamp_us: int, stream_since_us: int | None) -> bool:
         """True when the target answering the sample stamped ``stamp_us`` goes with a TIMESYNC
@@ -150,8 +148,3 @@ class LatencyCompensation:
             f"{len(probe.delays_s)} TIMESYNC replies): {what}"
         )
         return True
-
-    def sent(self, thrust_n: float, torque_nm: Sequence[float]) -> None:
-        """A target went out (kept while predicting)."""
-        if self.in_flight is not None:
-            self.in_flight.append((thrust_n, tuple(float(x) for x in torque_nm)))

@@ -2,7 +2,8 @@
 I/O wrapper around a pymavlink connection.
 
 Everything MAVLink-shaped stops here: the rest of the offboard sees SI values in the frames of
-``docs/conventions.md`` (NED, FRD body, scalar-last quaternions).
+``docs/conventions.md`` (NED, FRD body, scalar-last quaternions), each sample as an
+``offboard.telemetry.Telemetry`` that :class:`TelemetryAssembler` builds.
 """
 
 from __future__ import annotations
@@ -15,26 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from offboard.telemetry import Telemetry
 from quadlink.mav import RxCounts, mavlink, mavutil, recv_datagram
 from quadlink.quat import q_xyzw_from_mavlink
 from quadlink.signing import SignatureGuard, SigningSession
 from quadlink.tlog import TlogWriter
-
-
-@dataclass(frozen=True)
-class Telemetry:
-    """One sensor sample of the vehicle in SI units, project frames, stamped with vehicle time.
-
-    ``stamp_us`` is HIGHRES_IMU's ``time_usec``, echoed in the actuator target computed from it."""
-
-    stamp_us: int
-    t_s: float
-    p_ned: np.ndarray
-    v_ned: np.ndarray
-    q: np.ndarray
-    gyro_rad_s: np.ndarray
-    accel_m_s2: np.ndarray
-
 
 MAX_STAMP_JUMP_S = 10.0
 """A HIGHRES_IMU stamped further than this ahead of the last accepted one is refused: the

@@ -13,7 +13,7 @@ import math
 from collections.abc import Sequence
 
 from .control.position import GRAVITY_M_S2
-from .nominal_vehicle import NominalVehicle
+from .control.vehicle import NominalVehicle
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]

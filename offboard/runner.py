@@ -20,9 +20,6 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, TextIO
 
-import numpy as np
-
-from estimators.kinematics import v_body_from_ned
 from offboard.commands import (
     CommandClient,
     describe_mode,
@@ -36,9 +33,8 @@ from offboard.control import Command, Reference, State
 from offboard.control.position import GRAVITY_M_S2
 from offboard.controllers import CONTROLLERS, build_controller
 from offboard.flightlog import FlightLog
-from offboard.inputs import state_from_telemetry
 from offboard.latency import PROBE_SETTLE_S, LatencyCompensation, LatencyProbe
-from offboard.link import Telemetry, TelemetryAssembler, VehicleLink
+from offboard.link import TelemetryAssembler, VehicleLink
 from offboard.missions import Mission
 from offboard.nominal_vehicle import NominalVehicle
 from offboard.outputs import (
@@ -51,7 +47,6 @@ from offboard.outputs import (
     reader_of,
     refuses_actuator_targets,
 )
-from offboard.predictor import predict_state
 from offboard.prepare import angle_boost_on, ensure_thrust_as_thrust, thrust_scale
 from offboard.response import MotorResponseCheck
 from offboard.sequencer import (
@@ -67,6 +62,7 @@ from offboard.sequencer import (
     Send,
     StartMission,
 )
+from offboard.step import FlightStep
 from offboard.streamcheck import (
     CHECKED,
     IMU_ALTERNATIVES,
@@ -74,6 +70,7 @@ from offboard.streamcheck import (
     StreamReport,
     vehicle_stamp_s,
 )
+from offboard.telemetry import Telemetry
 from offboard.thrust_scale import ThrustFeed, ThrustScaleEstimator
 from quadlink.actuators import controls_from_thrust_torque
 from quadlink.mav import mavlink
@@ -202,19 +199,20 @@ class OffboardRunner:
             hand_back=config.hand_back,
             stream_check_hz=config.rate_hz,
         )
-        give_up_s = config.prearm_stream_s + config.latency_probe_s
-        self.latency = LatencyCompensation(config.rate_hz, config.latency_s, give_up_s)
         self.commands = CommandClient(
             link.send_command, config.command_timeout_s, config.command_retries
         )
         self.controller = build_controller(config.controller, vehicle, config.rate_hz,
                                            config.disturbance_feedforward)  # fmt: skip
+        self.step = FlightStep(self.controller, vehicle, config.rate_hz, estimator)
+        """Sample -> State -> prediction -> command (``offboard.step``, as ``quad-sim``)."""
+        give_up_s = config.prearm_stream_s + config.latency_probe_s
+        self.latency = LatencyCompensation(self.step.ahead, config.latency_s, give_up_s)
         self.assembler = TelemetryAssembler()
         self.report = FlightReport()
         self._say = say or (lambda text: print(f"offboard: {text}", file=sys.stderr, flush=True))
         self.flight_log = FlightLog(log_file) if log_file is not None else None
         self._last_stamp_us = -1
-        self._last_cmd: Command | None = None
         self._heartbeat_wall_s = -math.inf
         self.output = config.output if config.output != "auto" else "actuators"
         """The output flown (``offboard.outputs``): set from the vehicle once it is found."""
@@ -363,27 +361,21 @@ class OffboardRunner:
         self._act(step.actions)
         t_m, active, mission = step.t_mission_s, step.active, self.sequencer.mission
         ref: Reference | None = None
+        state: State | None = None
         if active:
-            ref = mission.reference(t_m)
-            state = state_from_telemetry(tel, self.estimator, self._last_cmd)
+            out = self.step.fly(t_m, tel, mission)
+            state, ref, cmd = out.state, out.reference, out.command
             if self.estimator is not None and state.w_dot_body is None:
                 rep.estimator_fallbacks += 1
-            if self.latency.in_flight is None:
-                cmd = self.controller.update(t_m, state, ref)
-            else:
-                cmd = self._update_ahead(t_m, tel, state)
             if not self.sequencer.takeover and (why := self._response_check(tel, cmd)):
                 self._act(self.sequencer.on_no_response(self._no_response_text(why)))
         else:
-            state = None
-            cmd = Command(0.0, np.zeros(3), False)
+            cmd = self.step.idle()
         if self.latency.asks(tel.stamp_us, self.sequencer.stream_since_us):
             # just before the target, so that it is handled when the target is (lockstep too)
             self.link.send_timesync(0, LatencyProbe.ts1_for(tel.stamp_us))
         self._send_target(tel, cmd, active)
-        self.latency.sent(cmd.thrust_n, cmd.torque_nm)
         rep.targets_sent += 1
-        self._last_cmd = cmd
         if self.flight_log is not None and t_m is not None:
             q_d = self.controller.diagnostics().q_d if active else None
             ref = ref or mission.reference(t_m)
@@ -427,22 +419,6 @@ class OffboardRunner:
         out = replace(out, thrust=self.thrust.sent(out.thrust, tel.q))
         self.link.send_attitude_target(tel.stamp_us, out.q_xyzw, out.w_body_rad_s, out.thrust,
                                        out.type_mask)  # fmt: skip
-
-    def _update_ahead(self, t_m: float, tel: Telemetry, state: State) -> Command:
-        """Latency compensation (``OffboardConfig.latency_s``, rounded to whole control periods):
-        control the state predicted where the targets already sent will have taken the vehicle
-        when this one acts, for the reference of that time (see ``offboard.predictor``)."""
-        period = 1.0 / self.config.rate_hz
-        applied, *commands = self.latency.in_flight  # the oldest acts now, the others are coming
-        p, v_ned, q, w = predict_state(
-            (tuple(state.p_ned.tolist()), tuple(tel.v_ned.tolist()), tuple(state.q.tolist()),
-             tuple(state.w_body.tolist())),
-            commands, period, self.vehicle, applied,
-        )  # fmt: skip
-        t_ahead = t_m + len(commands) * period
-        ahead = State(p, v_body_from_ned(np.array(q), np.array(v_ned)), q, w,
-                      a_ext_ned=state.a_ext_ned)  # the push taken as lasting  # fmt: skip
-        return self.controller.update(t_ahead, ahead, self.sequencer.mission.reference(t_ahead))
 
     def _prepare(self, autopilot: int, version) -> list:
         """The attitude and rate outputs' thrust scale, and ArduCopter's GUID_OPTIONS

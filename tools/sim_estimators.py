@@ -10,9 +10,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from estimators.actuators import MixerGeometry
 from estimators.common import Estimate, Estimator, EstimatorCounters
 from estimators.registry import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, EstimatorSetup, make_estimator
+from offboard.estimation import estimator_setup as offboard_estimator_setup
 
 if TYPE_CHECKING:
     from offboard.nominal_vehicle import NominalVehicle
@@ -81,24 +81,38 @@ def estimator_setup(
     rate_hz: float,
     external_force: bool = True,
 ) -> EstimatorSetup:
-    """Estimator parameters in the simulation: the NOMINAL inertia and mass, the IMU at the
-    control rate, the noise figures of the vehicle file's [sensors] table (the filter is tuned
-    for the sensors the vehicle carries, whether or not the case switches the noise on) and the
-    motor time constant of the vehicle file (the nominal file has none), the nominal mixer;
-    ``external_force`` as in ``EstimatorSetup`` (``offboard.controllers.uses_external_force``
-    says whether a controller needs it)."""
+    """Estimator parameters in the simulation: ``offboard.estimation.estimator_setup`` (the
+    one the ``offboard`` process uses) with the NOMINAL inertia, mass and mixer, the IMU at the
+    control rate, and the noise and motor-lag figures of the TRUE vehicle file (its
+    ``[sensors]`` table, whether or not the case switches the noise on, and its motor time
+    constant), where the offboard takes its nominal file's; ``external_force`` as in
+    ``EstimatorSetup`` (``offboard.controllers.uses_external_force`` says whether a controller
+    needs it).
+
+    Parameters
+    ----------
+    truth_vehicle : VehicleModel
+        The plant's vehicle: gives the noise figures and the motor time constant.
+    nominal_vehicle : NominalVehicle
+        The controller's vehicle: gives the inertia, mass and mixer.
+    rate_hz : float
+        The IMU (control) rate, Hz.
+    external_force : bool
+        Whether the EKF estimates the external acceleration too.
+
+    Returns
+    -------
+    EstimatorSetup
+        For ``estimators.registry.make_estimator``.
+    """
     sensors = truth_vehicle.sensors
-    return EstimatorSetup(
-        J=nominal_vehicle.J,
-        mass_kg=nominal_vehicle.mass_kg,
-        imu_rate_hz=rate_hz,
+    return offboard_estimator_setup(
+        nominal_vehicle,
+        rate_hz,
         gyro_noise_rad_s=sensors.gyro_rad_s,
         accel_noise_m_s2=sensors.accel_m_s2,
-        motor_time_constant_s=truth_vehicle.motor_time_constant_s,
-        mixer=MixerGeometry(
-            nominal_vehicle.arm_length_m, nominal_vehicle.c_d_m, nominal_vehicle.motor_thrust_max_n
-        ),
         velocity_noise_m_s=sensors.velocity_m_s,
+        motor_time_constant_s=truth_vehicle.motor_time_constant_s,
         external_force=external_force,
     )
 

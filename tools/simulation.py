@@ -33,15 +33,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from estimators.kinematics import v_body_from_ned
-from offboard.control import Command, LyapunovController, State
+from offboard.control import LyapunovController
 from offboard.control.controller import Limits
 from offboard.controllers import uses_external_force
-from offboard.inputs import state_from_telemetry
-from offboard.link import Telemetry
 from offboard.missions import Mission, get_mission
 from offboard.nominal_vehicle import PAPER_VEHICLE, NominalVehicle
-from offboard.predictor import predict_state
+from offboard.step import FlightStep
+from offboard.telemetry import Telemetry
 from plant_sitl.dynamics import PAPER_MIXER_BIAS_N, Perturbations, Quadrotor
 from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.true_vehicle import VehicleModel, load_vehicle_model
@@ -320,46 +318,33 @@ def simulate(
     load = np.empty((n, 3)) if has_load else None
     w_dot_true, w_dot_est = np.empty((n, 3)), np.full((n, 3), np.nan)
     identity_q = np.array([0.0, 0.0, 0.0, 1.0])
-    zero3 = np.zeros(3)
-    cmd_thrust, cmd_torque = 0.0, zero3
-    last_cmd: Command | None = None  # the last command computed (None: motors off, zero)
     delay_steps = round(delay_s * physics_hz)
     steps_per_period = physics_hz / rate_hz
     on_the_way: deque[tuple[int, float, np.ndarray]] = deque()  # (acting step, thrust, torque)
     step_now = 0  # the plant's step while delayed (whole steps since t = 0)
-    n_ahead = round(latency_s * rate_hz)
-    nominal = ctrl.vehicle if n_ahead else None
-    zero_cmd = (0.0, (0.0, 0.0, 0.0))
-    in_flight = deque([zero_cmd] * (n_ahead + 1), maxlen=n_ahead + 1) if n_ahead else None
+    # the offboard's flight step; the prediction integrates the controller's own vehicle (a
+    # stand-in controller without one flies without prediction only)
+    step = FlightStep(ctrl, getattr(ctrl, "vehicle", None), rate_hz, estimator, latency_s)
     for k in range(n):
         tr = quad.truth()
         sample = sensors.sample(tr)
         t = tr.t_s
-        ref = mission.reference(t)
         if mission.active(t):
             tel = Telemetry(round(t * 1e6), t, sample.p_ned, sample.v_ned, sample.q,
                             sample.gyro_rad_s, sample.accel_m_s2)  # fmt: skip
             if truth_feed is not None:
                 truth_feed.observe(tr)
-            state = state_from_telemetry(tel, estimator, last_cmd)
-            if state.w_dot_body is not None:
-                w_dot_est[k] = state.w_dot_body
-            if in_flight is None:
-                cmd = ctrl.update(t, state, ref)
-            else:
-                cmd = _update_ahead(ctrl, mission, in_flight, dt, nominal, t, tel.p_ned,
-                                    tel.v_ned, state)  # fmt: skip
-            last_cmd = cmd
-            cmd_thrust, cmd_torque = cmd.thrust_n, cmd.torque_nm
+            out = step.fly(t, tel, mission)
+            ref, cmd = out.reference, out.command
+            if out.state.w_dot_body is not None:
+                w_dot_est[k] = out.state.w_dot_body
             ctrl_sat[k] = cmd.saturated
             active[k] = True
             q_d[k] = ctrl.diagnostics().q_d
         else:
-            last_cmd = None
-            cmd_thrust, cmd_torque = 0.0, zero3
+            ref, cmd = mission.reference(t), step.idle()
             q_d[k] = identity_q
-        if in_flight is not None:
-            in_flight.append((float(cmd_thrust), tuple(float(x) for x in cmd_torque)))
+        cmd_thrust, cmd_torque = cmd.thrust_n, cmd.torque_nm
         if delay_steps == 0:
             quad.set_command(cmd_thrust, cmd_torque)
         else:
@@ -389,23 +374,6 @@ def simulate(
     motor_sat = np.any((motors <= 0.0) | (motors >= t_max), axis=1)
     return FlightLog(t_log, p, v, q, w, p_ref, v_ref, yaw_ref, q_d, thrust, torque, motors,
                      motor_sat, ctrl_sat, active, load, w_dot_true, w_dot_est)  # fmt: skip
-
-
-def _update_ahead(ctrl, mission, in_flight, period_s, vehicle, t, p_ned, v_ned, state):
-    """The offboard's latency compensation (``OffboardRunner._update_ahead``): control the state
-    predicted where the commands on their way will have taken the vehicle when this one acts,
-    for the reference of that time. ``in_flight`` holds the last commands sent, oldest first:
-    the oldest acts now, the others are on their way."""
-    applied, *commands = in_flight
-    q, w_body = state.q, state.w_body
-    p, v, q_a, w = predict_state(
-        (tuple(p_ned.tolist()), tuple(v_ned.tolist()), tuple(q.tolist()), tuple(w_body.tolist())),
-        commands, period_s, vehicle, applied,
-    )  # fmt: skip
-    t_ahead = t + len(commands) * period_s
-    ahead = State(p, v_body_from_ned(np.array(q_a), np.array(v)), q_a, w,
-                  a_ext_ned=state.a_ext_ned)  # the push taken as lasting  # fmt: skip
-    return ctrl.update(t_ahead, ahead, mission.reference(t_ahead))
 
 
 def metrics_of(log: FlightLog, mission: Mission, transient_s: float = TRANSIENT_S) -> FlightMetrics:
