@@ -1,5 +1,6 @@
-"""From a sensor sample to the controller's input: the one function the offboard and the
-in-process simulation (``tools.simulation``) both fly with."""
+"""From a sensor sample to the controller's input, the first part of the one flight step
+(``offboard.step``) the offboard and the in-process simulation (``tools.simulation``) both fly.
+Pure."""
 
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ if TYPE_CHECKING:
 def state_from_telemetry(
     tel: Telemetry, estimator: Estimator | None, last_cmd: Command | None
 ) -> State:
-    """The controller's State from one sample (``tools.simulation`` flies with it too): velocity
+    """The controller's State from one sample (``offboard.step.FlightStep.fly``): velocity
     rotated to body, rates from the gyro, v_dot from the accelerometer (Eq. 2 rearranged) unless
     an estimator gives w, w_dot and v_dot. When the estimator raises or returns something not
     finite, the sample falls back to the raw sensors (``w_dot_body`` None tells)."""

@@ -3,10 +3,10 @@ controller) and score it against the plant's true state. ``quad-sim`` (``tools.s
 command line.
 
 The loop runs at the control rate with a zero-order hold between control steps: read the
-truth, sample the sensors, turn the sample into an ``offboard.link.Telemetry`` and that into
-the controller's State with ``offboard.inputs.state_from_telemetry`` (the function the
-``offboard`` process flies with: velocity rotated to body, the estimator's w, w_dot and v_dot,
-or the raw sensors when there is none or it fails), compute the command, hold it while the plant
+truth, sample the sensors, turn the sample into an ``offboard.telemetry.Telemetry`` and fly it
+through ``offboard.step.FlightStep``, the step the ``offboard`` process flies (the State:
+velocity rotated to body, the estimator's w, w_dot and v_dot, or the raw sensors when there is
+none or it fails; the latency prediction; the command), hold the command while the plant
 integrates one control period. Everything is logged against the plant's TRUE state
 (``tools.metrics``).
 
@@ -222,9 +222,9 @@ def simulate(
 ) -> FlightLog:
     """Fly ``mission`` from t = 0 to its end in one process and return the log.
 
-    Each control step samples the sensors, builds an ``offboard.link.Telemetry`` from the
-    sample and the controller's State from it with ``offboard.inputs.state_from_telemetry``,
-    as the ``offboard`` process does (module docstring).
+    Each control step samples the sensors, builds an ``offboard.telemetry.Telemetry`` from the
+    sample and flies it through ``offboard.step.FlightStep``, as the ``offboard`` process does
+    (module docstring).
 
     Parameters
     ----------
