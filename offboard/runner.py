@@ -7,8 +7,9 @@ flight sequence advances between samples, one command in flight at a time. Nothi
 re-sent from a timer: when samples stop, commanding stops and the vehicle's failsafe takes over.
 
 The rooms: ``offboard.sequencer`` decides the flight (pure), ``offboard.commands`` carries its
-commands, ``offboard.latency`` measures and compensates the link's delay, ``offboard.flightlog``
-writes the log; this module joins them to the link, the estimator and the controller.
+commands, ``offboard.latency`` measures the link's delay, ``offboard.step`` turns each sample
+into its command (estimator, prediction over that delay, controller: the step ``quad-sim``
+flies too), ``offboard.flightlog`` writes the log; this module joins them to the link.
 """
 
 from __future__ import annotations
