@@ -1,12 +1,11 @@
 """DroneKit (the ``dronekit2`` package, DroneKit-Python's maintained fork) flies plant-sitl as
-ArduCopter the way its documentation's guided-mode examples fly ArduCopter SITL: GUIDED,
-``vehicle.armed = True`` and a wait, ``simple_takeoff`` and the altitude wait (the docs' first
-``while not vehicle.is_armable`` loop is left out until the health work makes ``is_armable``
-true), then each flow of the guide "Guiding and controlling copter": ``simple_goto`` with the
-wait on the distance left, ``vehicle.groundspeed`` (DO_CHANGE_SPEED), ``condition_yaw``
+ArduCopter the way its documentation's guided-mode examples fly ArduCopter SITL: the wait on
+``vehicle.is_armable``, GUIDED, ``vehicle.armed = True`` and a wait, ``simple_takeoff`` and the
+altitude wait, then each flow of the guide "Guiding and controlling copter": ``simple_goto``
+with the wait on the distance left, ``vehicle.groundspeed`` (DO_CHANGE_SPEED), ``condition_yaw``
 (CONDITION_YAW), ``send_ned_velocity`` (SET_POSITION_TARGET_LOCAL_NED with the FORCE bit set,
-sent at 1 Hz as the docs send it), ``send_global_velocity`` (SET_POSITION_TARGET_GLOBAL_INT), the
-``set_attitude`` example (SET_ATTITUDE_TARGET, thrust 0.5: hold the altitude), then LAND.
+sent at 1 Hz as the docs send it), ``send_global_velocity`` (SET_POSITION_TARGET_GLOBAL_INT),
+the ``set_attitude`` example (SET_ATTITUDE_TARGET, thrust 0.5: hold the altitude), then LAND.
 Each function below is the docs' own, with the docs' masks."""
 
 from __future__ import annotations
@@ -55,7 +54,8 @@ def vehicle(spawn):
 
 
 def arm_and_takeoff(vehicle, target_alt_m: float) -> None:
-    """The docs' ``arm_and_takeoff`` (``is_armable`` wait left out: module docstring)."""
+    """The docs' ``arm_and_takeoff``."""
+    _until(lambda: vehicle.is_armable, "is_armable")
     vehicle.mode = VehicleMode("GUIDED")
     _until(lambda: vehicle.mode.name == "GUIDED", "GUIDED")
     vehicle.armed = True

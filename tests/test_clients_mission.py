@@ -65,7 +65,7 @@ async def _mission_flight(port: int) -> dict:
             MissionAsync(system),
         )
         async for health in telemetry.subscribe_health():  # MAVSDK's own first loop
-            if health.is_local_position_ok and health.is_home_position_ok:
+            if health.is_global_position_ok and health.is_home_position_ok:
                 break
         plan = MissionPlan([_item(0.0, 0.0, 2.0, 2.0), _item(3.0, 0.0, 2.0, 2.0),
                             _item(3.0, 3.0, 2.0, 2.0)])  # fmt: skip
@@ -164,7 +164,8 @@ def _dronekit_mission(port: int) -> dict:
         cmds.download()
         cmds.wait_ready()
         uploaded = [(c.command, round(c.x, 6), round(c.y, 6)) for c in cmds]
-        # arm_and_takeoff, as the example (without its is_armable wait: the health work's)
+        # arm_and_takeoff, as the example
+        _until(lambda: vehicle.is_armable, "is_armable")
         vehicle.mode = VehicleMode("GUIDED")
         _until(lambda: vehicle.mode.name == "GUIDED", "GUIDED")
         vehicle.armed = True
