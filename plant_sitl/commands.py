@@ -258,6 +258,10 @@ class Commands(GuidedCommands):
             self._set_message_interval(link, msg, int(command.param(1, 0)), command.param(2, 0))
         elif cmd == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
             msg_id = int(command.param(1, 0))
+            if not 0 <= msg_id <= 0xFFFF:  # MESSAGE_INTERVAL's id is 16 bits: ArduPilot's
+                # handle_command_get_message_interval answers FAILED; so does plant-sitl for PX4
+                self._ack(link, msg, cmd, mavlink.MAV_RESULT_FAILED)
+                return
             link.conn.mav.message_interval_send(msg_id, link.interval_us.get(msg_id, -1))
             self._ack(link, msg, cmd, mavlink.MAV_RESULT_ACCEPTED)
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:

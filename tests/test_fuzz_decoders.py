@@ -25,6 +25,7 @@ from offboard.inputs import state_from_telemetry
 from offboard.link import TelemetryAssembler
 from offboard.missions import get_mission
 from offboard.nominal_vehicle import load_vehicle
+from plant_sitl.command_params import REQUIRED
 from plant_sitl.dynamics import Perturbations, Quadrotor
 from plant_sitl.sensors import SensorModel, SensorNoise
 from plant_sitl.server import ServerConfig, VehicleServer
@@ -231,6 +232,16 @@ VEHICLE_INPUTS = [
     mavlink.MAVLink_command_int_message,
     mavlink.MAVLink_param_set_message,
     mavlink.MAVLink_request_data_stream_message,
+    mavlink.MAVLink_set_position_target_global_int_message,
+    mavlink.MAVLink_mission_count_message,
+    mavlink.MAVLink_mission_item_int_message,
+    mavlink.MAVLink_mission_item_message,
+    mavlink.MAVLink_mission_request_int_message,
+    mavlink.MAVLink_mission_request_message,
+    mavlink.MAVLink_mission_ack_message,
+    mavlink.MAVLink_mission_clear_all_message,
+    mavlink.MAVLink_mission_set_current_message,
+    mavlink.MAVLink_mission_write_partial_list_message,
 ]
 any_vehicle_input = st.sampled_from(VEHICLE_INPUTS).flatmap(message_of)
 
@@ -277,6 +288,46 @@ def vehicle_server(request):
         assert server.commander.armed and server.commander.in_offboard
     yield server, vehicle
     server.close()
+
+
+_SUPPORTED_COMMANDS = sorted(REQUIRED)
+"""Every command the vehicle carries out: drawn over the whole uint16 range, a fuzzed command
+is almost never one of them, so these are drawn from this list (their parameters from all)."""
+_FRAMES = st.sampled_from([0, 3, 5, 6, 10, 11, 1, 7, 8, 2, 255])
+_param = st.floats(width=32, allow_nan=True, allow_infinity=True)
+supported_command = st.one_of(
+    st.builds(mavlink.MAVLink_command_long_message, st.just(1), st.just(1),
+              st.sampled_from(_SUPPORTED_COMMANDS), st.integers(0, 255), *[_param] * 7),
+    st.builds(mavlink.MAVLink_command_int_message, st.just(1), st.just(1), _FRAMES,
+              st.sampled_from(_SUPPORTED_COMMANDS), st.integers(0, 3), st.integers(0, 1),
+              *[_param] * 4, st.integers(-(2**31), 2**31 - 1), st.integers(-(2**31), 2**31 - 1),
+              _param),
+    st.builds(mavlink.MAVLink_mission_item_int_message, st.just(1), st.just(1),
+              st.integers(0, 3), _FRAMES, st.sampled_from([16, 17, 19, 20, 21, 22, 115, 177, 178,
+                                                           5001, 5002, 5003, 5004, 5100, 0]),
+              st.integers(0, 3), st.integers(0, 1), *[_param] * 4,
+              st.integers(-(2**31), 2**31 - 1), st.integers(-(2**31), 2**31 - 1), _param,
+              st.integers(0, 2)),
+)  # fmt: skip
+
+
+@FUZZ
+@given(messages=st.lists(supported_command, min_size=1, max_size=8))
+def test_vehicle_survives_its_supported_commands_with_any_parameters(vehicle_server, messages):
+    """Each command the vehicle carries out, and mission and guided items, with NaN, inf and
+    huge parameters and frames it does not take: refused or carried out, never a crash, and
+    what it flies stays finite and in range."""
+    server, vehicle = vehicle_server
+    link = server.links[0]
+    for msg in messages:
+        for decoded in _decode_all(_frame(msg)):
+            if decoded.get_type() != "BAD_DATA":
+                with contextlib.suppress(ValueError, OverflowError):
+                    server.handle(link, decoded)
+        server.tick()
+    assert math.isfinite(server.thrust_n) and 0.0 <= server.thrust_n <= vehicle.thrust_max_n
+    assert np.all(np.isfinite(server.torque_nm))
+    assert np.all(np.isfinite(server.quad.truth().p_ned))
 
 
 @FUZZ
@@ -364,3 +415,17 @@ def test_guard_accepts_no_frame_with_an_arbitrary_signature(msg, block):
     decoded = receiver.mav.parse_buffer(frame) or []
     assert all(m.get_type() == "BAD_DATA" for m in decoded)
     assert guard.forged == 1 and guard.rejected == 1
+
+
+@pytest.mark.parametrize("msg_id", [65536.0, -1.0, 1e9])
+def test_a_message_interval_asked_of_an_id_past_16_bits_is_answered_not_raised(
+    vehicle_server, msg_id
+):
+    """MESSAGE_INTERVAL's id is 16 bits: the fuzz found GET_MESSAGE_INTERVAL of 65536 raising
+    from the encoder. It is answered FAILED now, as ArduPilot does."""
+    server, _ = vehicle_server
+    msg = mavlink.MAVLink_command_long_message(
+        1, 1, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, 0, msg_id, 0, 0, 0, 0, 0, 0
+    )
+    for decoded in _decode_all(_frame(msg)):
+        server.handle(server.links[0], decoded)
