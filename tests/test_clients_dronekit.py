@@ -14,23 +14,14 @@ from __future__ import annotations
 
 import time
 
-import pytest
+from clientwait import STEP_S, until
 from dronekit import VehicleMode, connect
 
 from tools.demo import wait_for_text
 from tools.netutil import START_UP_WAIT_S, free_tcp_port
 
-STEP_S = 60.0  # a loaded machine five times slower has room
 NOT_READY_S = 8.0  # how long a wait that must not end is watched
 TAKEOFF_ALT_M = 1.5
-
-
-def _until(predicate, what: str, timeout_s: float = STEP_S) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            pytest.fail(f"DroneKit never saw {what} within {timeout_s:g} s")
-        time.sleep(0.2)
 
 
 def _vehicle(spawn, *args: str):
@@ -46,12 +37,12 @@ def _vehicle(spawn, *args: str):
 def test_dronekit_is_armable_guided_arm_takeoff_land(spawn):
     plant, vehicle = _vehicle(spawn)
     try:
-        _until(lambda: vehicle.is_armable, "is_armable")
+        until(lambda: vehicle.is_armable, "is_armable")
         vehicle.mode = VehicleMode("GUIDED")
         vehicle.armed = True
-        _until(lambda: vehicle.armed, "armed")
+        until(lambda: vehicle.armed, "armed")
         vehicle.simple_takeoff(TAKEOFF_ALT_M)
-        _until(lambda: vehicle.location.global_relative_frame.alt >= TAKEOFF_ALT_M * 0.95,
+        until(lambda: vehicle.location.global_relative_frame.alt >= TAKEOFF_ALT_M * 0.95,
                "the take-off altitude")  # fmt: skip
         figures = {
             "groundspeed": vehicle.groundspeed,
@@ -62,7 +53,7 @@ def test_dronekit_is_armable_guided_arm_takeoff_land(spawn):
             "ekf_ok": vehicle.ekf_ok,
         }
         vehicle.mode = VehicleMode("LAND")
-        _until(lambda: not vehicle.armed, "the disarm after landing")
+        until(lambda: not vehicle.armed, "the disarm after landing")
     finally:
         vehicle.close()
     assert figures["groundspeed"] is not None and figures["groundspeed"] < 0.5, figures
@@ -84,9 +75,9 @@ def _refused(vehicle, expected: str) -> tuple[bool, list[str]]:
         ever_armable |= vehicle.is_armable
         time.sleep(0.2)
     vehicle.mode = VehicleMode("GUIDED")
-    _until(lambda: vehicle.mode.name == "GUIDED", "GUIDED")
+    until(lambda: vehicle.mode.name == "GUIDED", "GUIDED")
     vehicle.armed = True
-    _until(lambda: expected in texts, f"the refusal {expected!r}")
+    until(lambda: expected in texts, f"the refusal {expected!r}")
     return ever_armable, texts
 
 
@@ -95,7 +86,7 @@ def test_dronekit_without_a_fix_is_never_armable_and_arming_is_refused(spawn):
     try:
         ever_armable, texts = _refused(vehicle, "Arm: Need Position Estimate")
         # ArduCopter's own report, from its 1 Hz check once GUIDED needs a position
-        _until(lambda: "PreArm: Need Position Estimate" in texts, "the PreArm report")
+        until(lambda: "PreArm: Need Position Estimate" in texts, "the PreArm report")
         armed = vehicle.armed
         fix = vehicle.gps_0.fix_type
     finally:
@@ -109,9 +100,9 @@ def test_dronekit_battery_below_arming_capacity_is_refused(spawn):
     plant, vehicle = _vehicle(spawn, "--battery-charge", "0.2")
     try:
         vehicle.parameters["BATT_ARM_MAH"] = 300
-        _until(lambda: vehicle.parameters["BATT_ARM_MAH"] == 300, "BATT_ARM_MAH written")
+        until(lambda: vehicle.parameters["BATT_ARM_MAH"] == 300, "BATT_ARM_MAH written")
         _, texts = _refused(vehicle, "Arm: Battery 1 below minimum arming capacity")
-        _until(lambda: "PreArm: Battery 1 below minimum arming capacity" in texts, "PreArm")
+        until(lambda: "PreArm: Battery 1 below minimum arming capacity" in texts, "PreArm")
         armed = vehicle.armed
     finally:
         vehicle.close()

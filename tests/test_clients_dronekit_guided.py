@@ -14,23 +14,14 @@ import math
 import time
 
 import pytest
+from clientwait import STEP_S, until
 from dronekit import LocationGlobalRelative, VehicleMode, connect
 from pymavlink import mavutil
 
 from tools.demo import wait_for_text
 from tools.netutil import START_UP_WAIT_S, free_tcp_port
 
-STEP_S = 60.0  # each step takes seconds here: a machine five times slower, loaded, has room
 TAKEOFF_ALT_M = 2.0
-
-
-def _until(predicate, what: str, timeout_s: float = STEP_S) -> None:
-    """Poll ``predicate`` (DroneKit's attributes are updated by its own thread) until it holds."""
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            pytest.fail(f"DroneKit never saw {what} within {timeout_s:g} s")
-        time.sleep(0.1)
 
 
 @pytest.fixture
@@ -55,19 +46,19 @@ def vehicle(spawn):
 
 def arm_and_takeoff(vehicle, target_alt_m: float) -> None:
     """The docs' ``arm_and_takeoff``."""
-    _until(lambda: vehicle.is_armable, "is_armable")
+    until(lambda: vehicle.is_armable, "is_armable")
     vehicle.mode = VehicleMode("GUIDED")
-    _until(lambda: vehicle.mode.name == "GUIDED", "GUIDED")
+    until(lambda: vehicle.mode.name == "GUIDED", "GUIDED")
     vehicle.armed = True
-    _until(lambda: vehicle.armed, "armed")
+    until(lambda: vehicle.armed, "armed")
     vehicle.simple_takeoff(target_alt_m)
-    _until(lambda: vehicle.location.global_relative_frame.alt >= target_alt_m * 0.95,
+    until(lambda: vehicle.location.global_relative_frame.alt >= target_alt_m * 0.95,
            "the take-off altitude")  # fmt: skip
 
 
 def land(vehicle) -> None:
     vehicle.mode = VehicleMode("LAND")
-    _until(lambda: not vehicle.armed, "the disarm after landing")
+    until(lambda: not vehicle.armed, "the disarm after landing")
 
 
 def get_location_metres(original, d_north: float, d_east: float) -> LocationGlobalRelative:
@@ -224,14 +215,14 @@ def test_dronekit_simple_goto_groundspeed_and_condition_yaw(vehicle):
     assert vehicle.mission_acks and vehicle.mission_acks[-1].type == 0  # MAV_MISSION_ACCEPTED
     assert _ned(vehicle)[0] == pytest.approx(3.0, abs=0.15)
     vehicle.groundspeed = 0.5  # MAV_CMD_DO_CHANGE_SPEED, speed type 1
-    _until(lambda: any(a.command == mavutil.mavlink.MAV_CMD_DO_CHANGE_SPEED for a in vehicle.acks),
+    until(lambda: any(a.command == mavutil.mavlink.MAV_CMD_DO_CHANGE_SPEED for a in vehicle.acks),
            "the DO_CHANGE_SPEED ACK")  # fmt: skip
     slow = goto(vehicle, -2.0, 0.0)
     assert fast > 1.0 and slow < 0.65, (fast, slow)
     condition_yaw(vehicle, 90)  # absolute: face east
-    _until(lambda: abs(math.degrees(vehicle.attitude.yaw) - 90.0) < 3.0, "the heading 90 deg")
+    until(lambda: abs(math.degrees(vehicle.attitude.yaw) - 90.0) < 3.0, "the heading 90 deg")
     condition_yaw(vehicle, 45, relative=True)  # 45 deg more, clockwise
-    _until(lambda: abs(math.degrees(vehicle.attitude.yaw) - 135.0) < 3.0, "the heading 135 deg")
+    until(lambda: abs(math.degrees(vehicle.attitude.yaw) - 135.0) < 3.0, "the heading 135 deg")
     results = {a.command: a.result for a in vehicle.acks}
     assert results[mavutil.mavlink.MAV_CMD_CONDITION_YAW] == 0  # MAV_RESULT_ACCEPTED
     assert results[mavutil.mavlink.MAV_CMD_DO_CHANGE_SPEED] == 0
@@ -242,12 +233,12 @@ def test_dronekit_velocity_in_local_and_global_frames(vehicle):
     arm_and_takeoff(vehicle, TAKEOFF_ALT_M)
     start = _ned(vehicle)
     send_ned_velocity(vehicle, 1.0, 0.0, 0.0, 2)  # north at 1 m/s for 2 s
-    _until(lambda: (vehicle.groundspeed or 0.0) < 0.1, "the stop after GUID_TIMEOUT")
+    until(lambda: (vehicle.groundspeed or 0.0) < 0.1, "the stop after GUID_TIMEOUT")
     after_local = _ned(vehicle)
     assert after_local[0] - start[0] > 1.0, (start, after_local)
     assert abs(after_local[1] - start[1]) < 0.3, (start, after_local)
     send_global_velocity(vehicle, 0.0, 1.0, 0.0, 2)  # east
-    _until(lambda: (vehicle.groundspeed or 0.0) < 0.1, "the stop after GUID_TIMEOUT")
+    until(lambda: (vehicle.groundspeed or 0.0) < 0.1, "the stop after GUID_TIMEOUT")
     after_global = _ned(vehicle)
     assert after_global[1] - after_local[1] > 1.0, (after_local, after_global)
     assert abs(after_global[2] - start[2]) < 0.3, (start, after_global)

@@ -17,6 +17,7 @@ from pathlib import Path
 import mavsdk.asyncio as mavsdk
 import pexpect
 import pytest
+from clientwait import STEP_S, Latest, follow, stop_following, until_async
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.geofence import (
     FenceType,
@@ -34,8 +35,6 @@ from quadlink.mav import mavutil
 from tools.demo import plant_links, wait_for_text
 from tools.netutil import START_UP_WAIT_S, free_tcp_port
 
-STEP_S = 60.0  # each step takes seconds here: a machine five times slower, loaded, has room
-
 
 def _offset_deg(north_m: float, east_m: float) -> tuple[float, float]:
     """Latitude and longitude this far from the plant's default home."""
@@ -49,30 +48,6 @@ def _offset_deg(north_m: float, east_m: float) -> tuple[float, float]:
 SQUARE_M = ((-4.0, -4.0), (-4.0, 4.0), (4.0, 4.0), (4.0, -4.0))
 
 
-class _Latest:
-    def __init__(self) -> None:
-        self.ned = None
-        self.armed = None
-        self.mode = None
-        self.position = None
-
-
-async def _follow(stream, latest: _Latest, attr: str) -> None:
-    async for value in stream:
-        setattr(latest, attr, value)
-
-
-async def _until(predicate, what: str, timeout_s: float = STEP_S) -> None:
-    async def wait() -> None:
-        while not predicate():
-            await asyncio.sleep(0.05)
-
-    try:
-        await asyncio.wait_for(wait(), timeout_s)
-    except TimeoutError:
-        pytest.fail(f"MAVSDK never saw {what} within {timeout_s:g} s")
-
-
 async def _mavsdk_fence_flight(port: int) -> dict:
     config = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)
     async with mavsdk.Mavsdk(config) as sdk:  # destroyed at the end: its threads and socket
@@ -81,18 +56,18 @@ async def _mavsdk_fence_flight(port: int) -> dict:
         assert system is not None, "MAVSDK discovered no autopilot"
         telemetry, action = TelemetryAsync(system), ActionAsync(system)
         geofence, param = GeofenceAsync(system), ParamAsync(system)
-        latest = _Latest()
+        latest = Latest()
         tasks = [
             asyncio.ensure_future(
-                _follow(telemetry.subscribe_position_velocity_ned(), latest, "ned")
+                follow(telemetry.subscribe_position_velocity_ned(), latest, "ned")
             ),
-            asyncio.ensure_future(_follow(telemetry.subscribe_armed(), latest, "armed")),
-            asyncio.ensure_future(_follow(telemetry.subscribe_flight_mode(), latest, "mode")),
-            asyncio.ensure_future(_follow(telemetry.subscribe_position(), latest, "position")),
+            asyncio.ensure_future(follow(telemetry.subscribe_armed(), latest, "armed")),
+            asyncio.ensure_future(follow(telemetry.subscribe_flight_mode(), latest, "mode")),
+            asyncio.ensure_future(follow(telemetry.subscribe_position(), latest, "position")),
         ]
         out: dict = {}
         try:
-            await _until(lambda: latest.position is not None and latest.mode is not None,
+            await until_async(lambda: latest.position is not None and latest.mode is not None,
                          "telemetry")  # fmt: skip
             # MAVSDK's geofence example: the polygon's points around home, then upload
             two = Polygon([Point(*_offset_deg(*c)) for c in SQUARE_M[:2]], FenceType.INCLUSION)
@@ -111,20 +86,18 @@ async def _mavsdk_fence_flight(port: int) -> dict:
             await param.set_param_float("RTL_RETURN_ALT", 1.5)
             await action.set_takeoff_altitude(1.5)
             await action.arm()
-            await _until(lambda: latest.armed, "armed")
+            await until_async(lambda: latest.armed, "armed")
             await action.takeoff()
-            await _until(lambda: latest.mode.name == "HOLD", "the take-off done (HOLD)")
+            await until_async(lambda: latest.mode.name == "HOLD", "the take-off done (HOLD)")
             here = latest.position
             lat, lon = _offset_deg(10.0, 0.0)
             await action.goto_location(lat, lon, here.absolute_altitude_m, math.nan)
-            await _until(lambda: latest.mode.name == "RETURN_TO_LAUNCH", "the breach's return")
+            await until_async(lambda: latest.mode.name == "RETURN_TO_LAUNCH", "the breach's return")
             out["north_at_breach_m"] = latest.ned.position.north_m
-            await _until(lambda: not latest.armed, "the landing at home and the disarm")
+            await until_async(lambda: not latest.armed, "the landing at home and the disarm")
             out["north_landed_m"] = latest.ned.position.north_m
         finally:
-            for task in tasks:
-                task.cancel()
-            await asyncio.gather(*tasks, return_exceptions=True)
+            await stop_following(tasks)
         return out
 
 

@@ -20,6 +20,7 @@ import time
 import mavclient
 import mavsdk.asyncio as mavsdk
 import pytest
+from clientwait import stop_following
 from mavclient import recv
 from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
 from mavsdk.asyncio.plugins.param import ParamAsync
@@ -116,8 +117,7 @@ async def _not_ready(port: int) -> dict:
                 arm_error = exc
             await asyncio.sleep(1.0)  # the refusal's STATUSTEXTs follow its ACK
         finally:
-            task.cancel()
-            await asyncio.gather(task, return_exceptions=True)
+            await stop_following([task])
         return {"ended": ended, "health": health, "arm_error": arm_error, "texts": texts}
 
 

@@ -10,6 +10,7 @@ import math
 
 import mavsdk.asyncio as mavsdk
 import pytest
+from clientwait import STEP_S, Latest, follow, stop_following, until_async
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.offboard import AttitudeRate, OffboardAsync, PositionNedYaw
 from mavsdk.asyncio.plugins.param import ParamAsync
@@ -17,37 +18,8 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 from tools.demo import plant_links
 
-STEP_S = 60.0  # each step takes seconds here: a machine five times slower, loaded, has room
 
-
-class _Latest:
-    """The latest telemetry MAVSDK reported."""
-
-    def __init__(self) -> None:
-        self.ned = None
-        self.armed = None
-        self.mode = None
-        self.attitude = None
-        self.position = None
-
-
-async def _follow(stream, latest: _Latest, attr: str) -> None:
-    async for value in stream:
-        setattr(latest, attr, value)
-
-
-async def _until(predicate, what: str, timeout_s: float = STEP_S) -> None:
-    async def wait() -> None:
-        while not predicate():
-            await asyncio.sleep(0.05)
-
-    try:
-        await asyncio.wait_for(wait(), timeout_s)
-    except TimeoutError:
-        pytest.fail(f"MAVSDK never saw {what} within {timeout_s:g} s")
-
-
-async def _hold(latest: _Latest, seconds: float) -> float:
+async def _hold(latest: Latest, seconds: float) -> float:
     """The largest distance from where the vehicle was at the start, over ``seconds``."""
     start = _ned(latest)
     worst = 0.0
@@ -57,7 +29,7 @@ async def _hold(latest: _Latest, seconds: float) -> float:
     return worst
 
 
-def _ned(latest: _Latest) -> tuple[float, float, float]:
+def _ned(latest: Latest) -> tuple[float, float, float]:
     p = latest.ned.position
     return p.north_m, p.east_m, p.down_m
 
@@ -74,24 +46,24 @@ async def _fly_with(sdk, port: int) -> dict[str, float]:
     assert system is not None, "MAVSDK discovered no autopilot"
     telemetry, action = TelemetryAsync(system), ActionAsync(system)
     offboard, param = OffboardAsync(system), ParamAsync(system)
-    latest = _Latest()
+    latest = Latest()
     tasks = [
-        asyncio.ensure_future(_follow(telemetry.subscribe_position_velocity_ned(), latest, "ned")),
-        asyncio.ensure_future(_follow(telemetry.subscribe_armed(), latest, "armed")),
-        asyncio.ensure_future(_follow(telemetry.subscribe_flight_mode(), latest, "mode")),
-        asyncio.ensure_future(_follow(telemetry.subscribe_attitude_euler(), latest, "attitude")),
-        asyncio.ensure_future(_follow(telemetry.subscribe_position(), latest, "position")),
+        asyncio.ensure_future(follow(telemetry.subscribe_position_velocity_ned(), latest, "ned")),
+        asyncio.ensure_future(follow(telemetry.subscribe_armed(), latest, "armed")),
+        asyncio.ensure_future(follow(telemetry.subscribe_flight_mode(), latest, "mode")),
+        asyncio.ensure_future(follow(telemetry.subscribe_attitude_euler(), latest, "attitude")),
+        asyncio.ensure_future(follow(telemetry.subscribe_position(), latest, "position")),
     ]
     figures = {}
     try:
-        await _until(lambda: latest.ned is not None and latest.armed is not None, "telemetry")
+        await until_async(lambda: latest.ned is not None and latest.armed is not None, "telemetry")
         await action.set_takeoff_altitude(1.5)
         figures["takeoff_param_m"] = await param.get_param_float("MIS_TAKEOFF_ALT")
         hover = await param.get_param_float("MPC_THR_HOVER")
         await action.arm()
-        await _until(lambda: latest.armed, "armed")
+        await until_async(lambda: latest.armed, "armed")
         await action.takeoff()
-        await _until(lambda: latest.mode is not None and latest.mode.name == "HOLD",
+        await until_async(lambda: latest.mode is not None and latest.mode.name == "HOLD",
                      "the take-off done (HOLD)")  # fmt: skip
         await asyncio.sleep(2.0)  # the last 0.1 m of the climb, in HOLD (as PX4)
         figures["takeoff_alt_m"] = -latest.ned.position.down_m
@@ -100,8 +72,8 @@ async def _fly_with(sdk, port: int) -> dict[str, float]:
         target = (p.north_m + 0.5, p.east_m, p.down_m)
         await offboard.set_position_ned(PositionNedYaw(*target, 0.0))
         await offboard.start()
-        await _until(lambda: latest.mode.name == "OFFBOARD", "OFFBOARD")
-        await _until(lambda: math.dist(target, _ned(latest)) < 0.1, "the setpoint reached")
+        await until_async(lambda: latest.mode.name == "OFFBOARD", "OFFBOARD")
+        await until_async(lambda: math.dist(target, _ned(latest)) < 0.1, "the setpoint reached")
         await offboard.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, hover))
         await asyncio.sleep(1.0)
         att = latest.attitude
@@ -113,17 +85,12 @@ async def _fly_with(sdk, port: int) -> dict[str, float]:
         await action.goto_location(here.latitude_deg, here.longitude_deg + east_deg,
                                    here.absolute_altitude_m, math.nan)  # fmt: skip
         goal = (ned[0], ned[1] + 1.0, ned[2])
-        await _until(lambda: math.dist(goal, _ned(latest)) < 0.1, "the goto_location reached")
+        await until_async(lambda: math.dist(goal, _ned(latest)) < 0.1, "the goto_location reached")
         await action.land()
-        await _until(lambda: not latest.armed, "the disarm after landing")
+        await until_async(lambda: not latest.armed, "the disarm after landing")
         figures["landed_down_m"] = latest.ned.position.down_m
     finally:
-        for task in tasks:
-            task.cancel()
-        ended = await asyncio.gather(*tasks, return_exceptions=True)
-    died = [e for e in ended if isinstance(e, Exception)]  # not the cancellations asked for
-    if died:
-        raise AssertionError(f"a telemetry subscription died: {died!r}") from died[0]
+        await stop_following(tasks)
     return figures
 
 

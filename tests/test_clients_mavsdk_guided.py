@@ -12,7 +12,7 @@ import asyncio
 import math
 
 import mavsdk.asyncio as mavsdk
-import pytest
+from clientwait import STEP_S, stop_following, until_async
 from mavsdk.asyncio.plugins.action import ActionAsync, OrbitYawBehavior
 from mavsdk.asyncio.plugins.offboard import (
     Attitude,
@@ -26,7 +26,6 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 from tools.demo import plant_links
 
-STEP_S = 60.0  # each step takes seconds here: a machine five times slower, loaded, has room
 EARTH_RADIUS_M = 6_378_137.0
 
 
@@ -64,35 +63,22 @@ class _Drone:
         return math.hypot(v.north_m_s, v.east_m_s)
 
     async def close(self) -> None:
-        for task in self.tasks:
-            task.cancel()
-        await asyncio.gather(*self.tasks, return_exceptions=True)
-
-
-async def _until(predicate, what: str, timeout_s: float = STEP_S) -> None:
-    async def wait() -> None:
-        while not predicate():
-            await asyncio.sleep(0.05)
-
-    try:
-        await asyncio.wait_for(wait(), timeout_s)
-    except TimeoutError:
-        pytest.fail(f"MAVSDK never saw {what} within {timeout_s:g} s")
+        await stop_following(self.tasks)
 
 
 async def _take_off(d: _Drone) -> None:
-    await _until(lambda: d.ned is not None and d.armed is not None and d.position is not None,
+    await until_async(lambda: d.ned is not None and d.armed is not None and d.position is not None,
                  "telemetry")  # fmt: skip
     await d.action.set_takeoff_altitude(1.5)
     await d.action.arm()
-    await _until(lambda: d.armed, "armed")
+    await until_async(lambda: d.armed, "armed")
     await d.action.takeoff()
-    await _until(lambda: -d.ned.position.down_m > 1.4, "the take-off altitude")
+    await until_async(lambda: -d.ned.position.down_m > 1.4, "the take-off altitude")
 
 
 async def _land(d: _Drone) -> None:
     await d.action.land()
-    await _until(lambda: not d.armed, "the disarm after landing")
+    await until_async(lambda: not d.armed, "the disarm after landing")
 
 
 async def _fly(port: int, flow) -> dict:
@@ -126,24 +112,24 @@ async def _offboard_velocity_attitude_global(d: _Drone) -> dict:
     await d.offboard.start()
     start = d.p_ned()
     await d.offboard.set_velocity_ned(VelocityNedYaw(0.5, 0.0, 0.0, 0.0))  # north, facing north
-    await _until(lambda: d.p_ned()[0] - start[0] > 1.0, "1 m north at 0.5 m/s")
+    await until_async(lambda: d.p_ned()[0] - start[0] > 1.0, "1 m north at 0.5 m/s")
     figures["ned_east_drift_m"] = abs(d.p_ned()[1] - start[1])
     await d.offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.5, 0.0, 0.0))  # right: east
     here = d.p_ned()
-    await _until(lambda: d.p_ned()[1] - here[1] > 1.0, "1 m to the right (east)")
+    await until_async(lambda: d.p_ned()[1] - here[1] > 1.0, "1 m to the right (east)")
     await d.offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, 30.0))  # turn
-    await _until(lambda: d.attitude.yaw_deg > 45.0, "the yaw rate turning past 45 deg")
+    await until_async(lambda: d.attitude.yaw_deg > 45.0, "the yaw rate turning past 45 deg")
     await d.offboard.set_attitude(Attitude(0.0, 0.0, 90.0, hover))  # level, facing east
-    await _until(lambda: abs(d.attitude.yaw_deg - 90.0) < 3.0, "the attitude's heading")
+    await until_async(lambda: abs(d.attitude.yaw_deg - 90.0) < 3.0, "the attitude's heading")
     await d.offboard.set_attitude(Attitude(5.0, 0.0, 90.0, hover))  # roll 5 deg
-    await _until(lambda: abs(d.attitude.roll_deg - 5.0) < 1.0, "the attitude's 5 deg roll")
+    await until_async(lambda: abs(d.attitude.roll_deg - 5.0) < 1.0, "the attitude's 5 deg roll")
     home = d.position
     north_deg = math.degrees(1.0 / EARTH_RADIUS_M)
     goal_alt = home.absolute_altitude_m
     await d.offboard.set_position_global(PositionGlobalYaw(
         home.latitude_deg + north_deg, home.longitude_deg, goal_alt, 0.0,
         PositionGlobalYaw.AltitudeType.AMSL))  # fmt: skip
-    await _until(lambda: abs(d.position.latitude_deg - home.latitude_deg - north_deg) < 1e-6
+    await until_async(lambda: abs(d.position.latitude_deg - home.latitude_deg - north_deg) < 1e-6
                  and d.speed_xy() < 0.1, "the global position target")  # fmt: skip
     figures["global_alt_error_m"] = abs(d.position.absolute_altitude_m - goal_alt)
     await d.offboard.stop()
@@ -168,10 +154,10 @@ async def _orbit_speed_goto(d: _Drone) -> dict:
         turned["radius"].append(math.hypot(n - center[0], e - center[1]))
         return turned["max"] > math.pi / 2
 
-    await _until(around, "a quarter of the orbit")
+    await until_async(around, "a quarter of the orbit")
     figures["orbit_radius_m"] = (min(turned["radius"][-20:]), max(turned["radius"][-20:]))
     await d.action.hold()
-    await _until(lambda: d.speed_xy() < 0.1, "the hold stopping the orbit")
+    await until_async(lambda: d.speed_xy() < 0.1, "the hold stopping the orbit")
     await d.action.set_current_speed(0.5)
     here, ned = d.position, d.p_ned()
     east_deg = math.degrees(2.0 / (EARTH_RADIUS_M * math.cos(math.radians(here.latitude_deg))))
@@ -184,7 +170,7 @@ async def _orbit_speed_goto(d: _Drone) -> dict:
         fastest["v"] = max(fastest["v"], d.speed_xy())
         return math.dist(goal, d.p_ned()) < 0.1
 
-    await _until(arrived, "the goto_location reached")
+    await until_async(arrived, "the goto_location reached")
     figures["goto_fastest_m_s"] = fastest["v"]
     return figures
 

@@ -16,6 +16,7 @@ import dronekit
 import mavsdk.asyncio as mavsdk
 import pexpect
 import pytest
+from clientwait import STEP_S, until
 from dronekit import Command, VehicleMode
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mission import MissionAsync
@@ -28,7 +29,6 @@ from quadlink.mav import mavutil
 from tools.demo import ardupilot_links, plant_links, wait_for_text
 from tools.netutil import START_UP_WAIT_S, free_tcp_port
 
-STEP_S = 60.0  # a machine five times slower, loaded, has room
 HOME = (47.397742, 8.545594, 488.0)  # the plant's default home (PX4 SITL's)
 M_PER_DEG_LAT = 6_378_137.0 * math.pi / 180.0
 
@@ -133,15 +133,6 @@ def test_mavsdk_mission_raw_upload_and_download(spawn, ports):
 
 
 # --- DroneKit on the ArduPilot flavour -----------------------------------------------------------
-def _until(predicate, what: str, timeout_s: float = STEP_S) -> None:
-    """Poll ``predicate`` (DroneKit's attributes update in its own thread) until true."""
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            pytest.fail(f"DroneKit never saw {what} within {timeout_s:g} s")
-        time.sleep(0.1)
-
-
 def _dronekit_mission(port: int) -> dict:
     """DroneKit's mission example (``examples/mission_basic``), shortened to a few metres."""
     vehicle = dronekit.connect(f"tcp:127.0.0.1:{port}", wait_ready=True, heartbeat_timeout=STEP_S)
@@ -165,13 +156,13 @@ def _dronekit_mission(port: int) -> dict:
         cmds.wait_ready()
         uploaded = [(c.command, round(c.x, 6), round(c.y, 6)) for c in cmds]
         # arm_and_takeoff, as the example
-        _until(lambda: vehicle.is_armable, "is_armable")
+        until(lambda: vehicle.is_armable, "is_armable")
         vehicle.mode = VehicleMode("GUIDED")
-        _until(lambda: vehicle.mode.name == "GUIDED", "GUIDED")
+        until(lambda: vehicle.mode.name == "GUIDED", "GUIDED")
         vehicle.armed = True
-        _until(lambda: vehicle.armed, "armed")
+        until(lambda: vehicle.armed, "armed")
         vehicle.simple_takeoff(2)
-        _until(lambda: vehicle.location.global_relative_frame.alt >= 2 * 0.95, "the take-off")
+        until(lambda: vehicle.location.global_relative_frame.alt >= 2 * 0.95, "the take-off")
         vehicle.commands.next = 0
         vehicle.mode = VehicleMode("AUTO")
         nexts = []

@@ -312,29 +312,14 @@ supported_command = st.one_of(
 
 
 @FUZZ
-@given(messages=st.lists(supported_command, min_size=1, max_size=8))
-def test_vehicle_survives_its_supported_commands_with_any_parameters(vehicle_server, messages):
-    """Each command the vehicle carries out, and mission and guided items, with NaN, inf and
-    huge parameters and frames it does not take: refused or carried out, never a crash, and
-    what it flies stays finite and in range."""
-    server, vehicle = vehicle_server
-    link = server.links[0]
-    for msg in messages:
-        for decoded in _decode_all(_frame(msg)):
-            if decoded.get_type() != "BAD_DATA":
-                with contextlib.suppress(ValueError, OverflowError):
-                    server.handle(link, decoded)
-        server.tick()
-    assert math.isfinite(server.thrust_n) and 0.0 <= server.thrust_n <= vehicle.thrust_max_n
-    assert np.all(np.isfinite(server.torque_nm))
-    assert np.all(np.isfinite(server.quad.truth().p_ned))
-
-
-@FUZZ
-@given(messages=st.lists(any_vehicle_input, min_size=1, max_size=8), aim=st.booleans())
+@given(
+    messages=st.lists(st.one_of(any_vehicle_input, supported_command), min_size=1, max_size=8),
+    aim=st.booleans(),
+)
 def test_vehicle_survives_crc_valid_frames_with_any_values(vehicle_server, messages, aim):
     """The plant's handler on decoded frames with NaN, inf, huge or negative fields, wrong
-    targets, unknown commands, setpoints, parameters and stream requests: it never raises, and
+    targets, unknown commands, setpoints, parameters and stream requests, and the commands it
+    carries out and the mission and guided items with any parameters: it never raises, and
     what it applies stays finite and in range."""
     server, vehicle = vehicle_server
     link = server.links[0]
