@@ -269,10 +269,16 @@ def test_ardupilot_wrong_sequence_bad_items_and_past_the_end(ardupilot):
 
 
 def test_ardupilot_guided_goto_is_not_a_mission_item(ardupilot):
+    """GUIDED's go-to (current 2) is GUIDED's, not the protocol's: outside GUIDED it is answered
+    as ``handle_guided_request`` fails (MAV_MISSION_ERROR), no item is asked for, and the
+    mission is untouched."""
+    before = [(m.seq, m.command, m.x, m.y) for m in download(ardupilot)]
     drain(ardupilot)
-    send_item(ardupilot, 0, wp(3), current=2)  # GUIDED's go-to: not answered by the protocol
-    msg = ardupilot.recv_match(type=["MISSION_ACK", *REQUESTS], blocking=True, timeout=0.6)
-    assert msg is None or msg.get_type() != "MISSION_ACK" or msg.type != mavlink.MAV_MISSION_ERROR
+    send_item(ardupilot, 0, wp(3), current=2)
+    ack = recv(ardupilot, "MISSION_ACK", 5.0)
+    assert ack.type == mavlink.MAV_MISSION_ERROR  # the vehicle boots in STABILIZE
+    assert ardupilot.recv_match(type=REQUESTS[:2], blocking=True, timeout=0.6) is None
+    assert [(m.seq, m.command, m.x, m.y) for m in download(ardupilot)] == before
 
 
 # --- the mission's parameters ---------------------------------------------------------------------
