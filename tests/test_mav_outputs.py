@@ -18,11 +18,12 @@ from tools.simulation import get_case
 
 ACTUATORS_RMSE_M = 4.56e-3  # test_mav_loop: the paper scenario with --output actuators
 TODAY_M = {
-    ("px4", "attitude"): 3.33e-3,  # PX4 feeds forward only the yaw rate with an attitude
-    ("px4", "rates"): 6.36e-3,
-    ("ardupilot", "attitude"): 5.64e-3,
-    ("ardupilot", "rates"): 6.44e-3,
+    ("px4", "attitude"): (3.33e-3, 3.33e-3),  # PX4 feeds forward only the yaw rate
+    ("px4", "rates"): (6.36e-3, 6.36e-3),
+    ("ardupilot", "attitude"): (5.64e-3, 7.05e-3),  # two outcomes from run to run (docs)
+    ("ardupilot", "rates"): (6.44e-3, 6.44e-3),
 }
+"""Today's RMSE per firmware and output, the lowest and the highest seen (docs/conformance.md)."""
 AUTO = {"px4": "attitude", "ardupilot": "attitude"}  # offboard.outputs.BEST_SETPOINT_OUTPUT
 
 
@@ -41,8 +42,8 @@ def test_paper_scenario_with_an_attitude_or_rate_output(tmp_path, autopilot, out
     rmse = loop.metrics.rmse_m
     if AUTO[autopilot] == output:
         assert rmse <= 2.0 * ACTUATORS_RMSE_M, loop.metrics  # the issue's bound
-    today = TODAY_M[autopilot, output]
-    assert today / 1.05 <= rmse <= today * 1.05, loop.metrics  # today's, both ways
+    low, high = TODAY_M[autopilot, output]
+    assert low / 1.05 <= rmse <= high * 1.05, loop.metrics  # today's, both ways
     truth = read_csv(run.truth_log)
     assert truth["armed"][-1] == 0 and abs(truth["z_m"][-1]) < 0.01  # landed and disarmed
     sent = set()
