@@ -90,9 +90,13 @@ class GuidedCommands:
         return mavlink.MAV_MISSION_ACCEPTED
 
     def _turn(self, angle_deg: float, rate_deg_s: float, direction: float, relative: float) -> None:
+        """Start the turn from the heading commanded now, as ArduCopter's ``set_fixed_yaw``
+        starts from its attitude target: a turn's own heading while one is on, else the
+        estimate (GUIDED holds the heading it has)."""
         v = self.vehicle
-        turn = FixedYaw.from_command(yaw_from_quat(v.sensor_sample().q), angle_deg, rate_deg_s,
-                                     direction, relative == 1.0)  # fmt: skip
+        on = v.flight.fixed_yaw
+        yaw_now = on.yaw_rad if on is not None else yaw_from_quat(v.sensor_sample().q)
+        turn = FixedYaw.from_command(yaw_now, angle_deg, rate_deg_s, direction, relative == 1.0)
         v.flight.condition_yaw(turn)
 
     def _condition_yaw(self, link: Link, msg, command: Command) -> None:
